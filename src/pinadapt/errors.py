@@ -1,0 +1,43 @@
+"""One exception family. Each is also a built-in, so ``except ValueError`` keeps working."""
+
+from __future__ import annotations
+
+
+class PinadaptError(Exception):
+    """Base class of every error pinadapt raises on purpose."""
+
+
+class ShapeError(PinadaptError, ValueError):
+    """An array has the wrong shape for the robot or the law."""
+
+
+class NonFiniteError(PinadaptError, ValueError):
+    """An input contains NaN or infinity."""
+
+
+class RobotLoadError(PinadaptError, ValueError):
+    """A URDF could not be found or parsed, or describes a robot pinadapt cannot control."""
+
+
+class UnknownNameError(PinadaptError, KeyError):
+    """A robot, body, joint, parameter column or law name is not known.
+
+    The message lists the names that are known.
+    """
+
+    def __str__(self) -> str:  # KeyError quotes its message; keep it readable
+        return str(self.args[0]) if self.args else ""
+
+
+class GainError(PinadaptError, ValueError):
+    """A gain is not of the kind the paper requires (e.g. not symmetric positive definite)."""
+
+
+class ParameterError(PinadaptError, ValueError):
+    """An invalid choice of unknown parameters or an invalid payload."""
+
+
+def known_names_message(kind: str, name: object, known: list[str] | tuple[str, ...]) -> str:
+    """The one message format for every unknown-name error."""
+    shown = ", ".join(repr(k) for k in known)
+    return f"unknown {kind} {name!r}; known {kind}s: {shown}"

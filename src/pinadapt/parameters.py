@@ -1,0 +1,432 @@
+"""Which inertial parameters are unknown, and every regressor form the paper's laws need.
+
+A :class:`Parameters` object splits the robot's parameters into the unknown Θ (size p) and a
+known remainder, and evaluates, for any state, a regressor W (nv × p) and the known torque w0
+(nv,) so that ``W @ Θ + w0`` equals one of:
+
+===============  ==========================================  ===================
+method           W Θ + w0 =                                  paper
+===============  ==========================================  ===================
+``passive``      D v̇ + C(q, q̇) v + G                        (9), (37), (55)
+``nonpassive``   −½ Ḋ s + D v̇ + C(q, q̇) q̇ + G              (8), (69), (82)
+``plain``        D q̈ + C q̇ + G                              Property 9
+``energy``       ½ q̇ᵀ D q̇ + potential energy (a row)         Property 11, (41)
+``momentum``     D q̇  and  −Ḋ q̇ + C q̇ + G, whose sum        (20)–(22)
+                 ``d/dt(Yp) + Z`` is the plain regressor
+===============  ==========================================  ===================
+
+(plus friction, Property 4, when asked for). All come from Pinocchio's
+``computeJointTorqueRegressor`` (Y(q, x, a) π = D a + C(q, x) x + G), its energy regressors,
+and the joint Jacobians with their time variation; every identity is exact (no finite
+differences) and is tested in ``tests/test_parameters.py``.
+
+How each form is computed (Y is the joint-torque regressor, π the stacked body parameters):
+
+- passive: C(q, x) y is the polarisation of the quadratic form C(q, x) x, so
+  ``W = 2 Y(q, (q̇+v)/(2√2), v̇) − Y(q, (q̇−v)/2, v̇)``: the quadratic terms combine to
+  C(q, q̇) v, the gravity and inertia terms to G + D v̇. Two regressor calls.
+- Ḋ x: D = Σ_j J_jᵀ I_j J_j with J_j the body Jacobian in the joint frame, so
+  Ḋ x = Σ_j J̇_jᵀ (I_j J_j x) + J_jᵀ (I_j J̇_j x); each term is linear in π_j through
+  ``bodyRegressor``. Only the bodies with unknown columns are evaluated; the known part comes
+  from ``computeCoriolisMatrix`` (Ḋ = C + Cᵀ).
+- nonpassive: ``Y(q, q̇, v̇) − ½ Ḋs-regressor``.
+- momentum: D q̇ from the regressor of a zero-gravity copy of the model; Z = Y(q, q̇, 0) − Ḋ q̇.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from ._validation import as_vector
+from .errors import ParameterError, UnknownNameError, known_names_message
+from .robot import PARAMETER_COLUMNS, Robot, load_robot
+
+__all__ = ["FRICTION_KINDS", "Parameters"]
+
+#: Friction columns per joint (Property 4): viscous f_v q̇ and Coulomb f_c sgn(q̇).
+FRICTION_KINDS = ("viscous", "coulomb")
+
+_C1 = 1.0 / (2.0 * np.sqrt(2.0))
+_Pair = tuple[np.ndarray, np.ndarray]
+
+
+class Parameters:
+    """The unknown parameters Θ of a robot and the regressors that multiply them.
+
+    Parameters
+    ----------
+    robot
+        A :class:`~pinadapt.robot.Robot` (or anything :func:`load_robot` accepts). Its inertial
+        parameters are the *nominal* ones: everything not unknown is taken from it as known.
+    unknown
+        Which parameters are unknown:
+
+        - ``None``: the robot's default (the paper's θ1..θ3 on the reference arm, else all ten
+          columns of the end body, where a payload goes);
+        - a link name: all ten of Pinocchio's columns of that body;
+        - a list of link names;
+        - a mapping ``{link: columns}``, columns from :data:`PARAMETER_COLUMNS` or ``"all"``,
+          e.g. ``{"link2": ["m", "I_yy", "mc_x"]}`` for the paper's (θ1, θ2, θ3);
+        - ``"base"``: every body, reduced to base (identifiable) parameters;
+        - ``()`` / ``{}``: no inertial unknowns (e.g. friction only).
+    friction
+        ``False``, ``True`` (viscous and Coulomb on every joint), or a subset of
+        :data:`FRICTION_KINDS`. Friction columns come after the inertial ones.
+    base_seed
+        Seed of the random states used to find base parameters.
+
+    Attributes
+    ----------
+    p : int
+        Number of unknowns.
+    names : tuple of str
+        A name per unknown, ``"link.column"`` or ``"joint.f_v"`` / ``"joint.f_c"``.
+    """
+
+    def __init__(
+        self,
+        robot: Robot | str,
+        unknown: object = None,
+        *,
+        friction: bool | Sequence[str] = False,
+        base_seed: int = 0,
+    ) -> None:
+        robot = load_robot(robot)
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        self._model_ng = self.model.copy()
+        self._model_ng.gravity = pin.Motion.Zero()
+        self._data_ng = self._model_ng.createData()
+        self.nv = robot.nv
+        self.nq = robot.nq
+        self.pi_nominal = robot.inertial_parameters()
+        nfull = self.pi_nominal.size
+
+        if unknown is None:
+            unknown = robot.default_unknowns or robot.end_body
+        self.spec = unknown
+        if isinstance(unknown, str) and unknown == "base":
+            self.kind = "base"
+            cols, T, names = self._base_parameters(base_seed)
+            pi0 = np.zeros(nfull)
+        else:
+            self.kind = "selection"
+            cols, names = self._selection(unknown)
+            T = np.zeros((cols.size, nfull))
+            T[np.arange(cols.size), cols] = 1.0
+            pi0 = self.pi_nominal.copy()
+            pi0[cols] = 0.0
+        self.cols = cols
+        self.T = T
+        self.pi0 = pi0
+        self.n_inertial = cols.size
+
+        self.friction = _friction_kinds(friction)
+        fnames = [
+            f"{j}.{'f_v' if k == 'viscous' else 'f_c'}"
+            for k in self.friction
+            for j in robot.joint_names
+        ]
+        self.names = tuple(names) + tuple(fnames)
+        self.p = len(self.names)
+
+        # Bodies (1-based joint ids) whose columns are unknown: the Ḋ regressor needs only them.
+        self._bodies = np.unique(cols // 10) + 1 if cols.size else np.zeros(0, dtype=int)
+        block_of = {int(b): k for k, b in enumerate(self._bodies)}
+        self._cols_in_blocks = np.array(
+            [10 * block_of[int(c // 10) + 1] + c % 10 for c in cols], dtype=int
+        )
+        block_full = (
+            np.concatenate([np.arange(10 * (b - 1), 10 * b) for b in self._bodies])
+            if (self._bodies.size)
+            else np.zeros(0, dtype=int)
+        )
+        self._block_full = block_full
+        outside = np.ones(nfull, dtype=bool)
+        outside[block_full] = False
+        # Ḋ(π0) x = Ḋ(π_nom) x − R_blocks (π_nom − π0)_blocks, or R_blocks π0_blocks when π0
+        # vanishes outside the blocks (then no Coriolis call is needed).
+        self._pi0_outside = bool(np.any(pi0[outside] != 0.0))
+        self._dpi_blocks = (self.pi_nominal - pi0)[block_full]
+        self._pi0_blocks = pi0[block_full]
+        self._has_pi0 = bool(np.any(pi0 != 0.0))
+
+    # ------------------------------------------------------------------ construction
+    def _selection(self, unknown: object) -> tuple[np.ndarray, list[str]]:
+        robot = self.robot
+        if isinstance(unknown, str):
+            spec: list[tuple[str, object]] = [(unknown, "all")]
+        elif isinstance(unknown, Mapping):
+            spec = list(unknown.items())
+        elif isinstance(unknown, Iterable):
+            spec = [(b, "all") for b in unknown]
+        else:
+            raise ParameterError(
+                "unknown must be None, 'base', a link name, a list of link names or a mapping "
+                f"{{link: columns}}, got {unknown!r}"
+            )
+        cols: list[int] = []
+        names: list[str] = []
+        for body, which in spec:
+            if not isinstance(body, str):
+                raise ParameterError(f"body names must be strings, got {body!r}")
+            b = robot.body_index(body)
+            if isinstance(which, str) and which == "all":
+                columns: Sequence[str] = PARAMETER_COLUMNS
+            elif isinstance(which, str):
+                columns = [which]
+            else:
+                columns = list(which)  # type: ignore[call-overload]
+            for c in columns:
+                if c not in PARAMETER_COLUMNS:
+                    raise UnknownNameError(
+                        known_names_message("parameter column", c, PARAMETER_COLUMNS)
+                    )
+                k = 10 * b + PARAMETER_COLUMNS.index(c)
+                if k in cols:
+                    raise ParameterError(
+                        f"parameter {robot.body_names[b]}.{c} is chosen twice (link {body!r})"
+                    )
+                cols.append(k)
+                names.append(f"{robot.body_names[b]}.{c}")
+        return np.array(cols, dtype=int), names
+
+    def _base_parameters(self, seed: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Base parameters by QR with column pivoting of stacked random regressors."""
+        robot, m, d = self.robot, self.model, self.data
+        rng = np.random.default_rng(seed)
+        nfull = 10 * robot.nb
+        nsamples = int(np.ceil(3 * nfull / robot.nv)) + 10
+        rows = []
+        for _ in range(nsamples):
+            q = robot.random_configuration(rng)
+            rows.append(
+                pin.computeJointTorqueRegressor(
+                    m, d, q, rng.standard_normal(robot.nv), rng.standard_normal(robot.nv)
+                )
+            )
+        Y = np.vstack(rows)
+        scale = np.linalg.norm(Y, axis=0)
+        scale[scale == 0.0] = 1.0
+        _, R, piv = scipy.linalg.qr(Y / scale, mode="economic", pivoting=True)
+        diag = np.abs(np.diag(R))
+        rank = int(np.sum(diag > 1e-9 * diag[0]))
+        ind = np.sort(piv[:rank])
+        dep = np.setdiff1d(np.arange(nfull), ind)
+        beta, *_ = np.linalg.lstsq(Y[:, ind], Y[:, dep], rcond=None)
+        beta[np.abs(beta) < 1e-10] = 0.0
+        resid = np.abs(Y[:, dep] - Y[:, ind] @ beta).max() if dep.size else 0.0
+        if resid > 1e-8 * max(1.0, np.abs(Y).max()):
+            raise ParameterError(f"base-parameter reduction failed (residual {resid:.3g})")
+        T = np.zeros((rank, nfull))
+        T[np.arange(rank), ind] = 1.0
+        T[:, dep] = beta
+        names = []
+        for r, k in enumerate(ind):
+            name = f"{robot.body_names[k // 10]}.{PARAMETER_COLUMNS[k % 10]}"
+            if np.any(beta[r] != 0.0):
+                name += "+"  # a combination with dependent columns (see Parameters.T)
+            names.append(name)
+        return ind, T, names
+
+    # ------------------------------------------------------------------ parameter values
+    def theta(self, robot: Robot | None = None) -> np.ndarray:
+        """True Θ of ``robot`` (default: the nominal robot) in these coordinates.
+
+        ``robot`` must have the same structure, e.g. the nominal robot with a payload attached.
+        Friction values come from the URDF ``<dynamics damping friction>`` (model.damping,
+        model.friction).
+        """
+        robot = self.robot if robot is None else robot
+        if robot.joint_names != self.robot.joint_names:
+            raise ParameterError(
+                f"robot {robot.name!r} has joints {robot.joint_names}, these parameters were "
+                f"made for {self.robot.joint_names}"
+            )
+        theta = self.T @ robot.inertial_parameters()
+        extra = []
+        for k in self.friction:
+            extra.append(
+                np.array(robot.model.damping if k == "viscous" else robot.model.friction, float)
+            )
+        return np.concatenate([theta, *extra]) if extra else theta
+
+    def inertial_from_theta(self, theta: object) -> np.ndarray:
+        """The full π (10·nb) that the known part and ``theta`` make (selections only)."""
+        theta = as_vector(theta, self.p, "theta")
+        if self.kind != "selection":
+            raise ParameterError(
+                "inertial_from_theta needs a column selection, not base parameters"
+            )
+        pi = self.pi0.copy()
+        pi[self.cols] = theta[: self.n_inertial]
+        return pi
+
+    # ------------------------------------------------------------------ checked public forms
+    def _check(self, q: object, *vs: tuple[object, str]) -> tuple[np.ndarray, ...]:
+        out = [as_vector(q, self.nq, "q")]
+        out += [as_vector(v, self.nv, name) for v, name in vs]
+        return tuple(out)
+
+    def passive(
+        self, q: object, dq: object, v: object, dv: object
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(W, w0) with W Θ + w0 = D(q) v̇ + C(q, q̇) v + G(q) [+ F(q̇)], eq. (9)/(37)."""
+        return self._passive(*self._check(q, (dq, "dq"), (v, "v"), (dv, "dv")))
+
+    def nonpassive(
+        self, q: object, dq: object, s: object, dv: object
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(W, w0) with W Θ + w0 = −½ Ḋ s + D v̇ + C(q, q̇) q̇ + G [+ F(q̇)], eq. (8)/(69)."""
+        return self._nonpassive(*self._check(q, (dq, "dq"), (s, "s"), (dv, "dv")))
+
+    def plain(self, q: object, dq: object, ddq: object) -> tuple[np.ndarray, np.ndarray]:
+        """(Y, y0) with Y Θ + y0 = D q̈ + C q̇ + G [+ F(q̇)], Property 9."""
+        return self._plain(*self._check(q, (dq, "dq"), (ddq, "ddq")))
+
+    def energy(self, q: object, dq: object) -> tuple[np.ndarray, float]:
+        """(w_H, w_H0), a row and a scalar with w_H Θ + w_H0 = ½ q̇ᵀ D q̇ + potential energy.
+
+        Property 11. Friction columns are zero here: their power q̇ᵀ F(q̇) is in
+        :meth:`power_loss`. With base parameters the energy is exact up to a constant (the
+        potential energy of a body that no joint can lift is not identifiable); differences of
+        energy, and so every filtered prediction error, are exact.
+        """
+        return self._energy(*self._check(q, (dq, "dq")))
+
+    def power_loss(self, dq: object) -> np.ndarray:
+        """Row r with r Θ = q̇ᵀ F(q̇), the power that friction takes (zero without friction)."""
+        return self._power_loss(as_vector(dq, self.nv, "dq"))
+
+    def momentum(
+        self, q: object, dq: object
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(Yp, yp0, Z, z0) with Yp Θ + yp0 = D q̇ and Z Θ + z0 = −Ḋ q̇ + C q̇ + G [+ F(q̇)].
+
+        d/dt(Yp) + Z is the plain regressor, so the filtered regressor of (20) needs no q̈:
+        W_f = λ (Yp − f(Yp)) + f(Z) with f = λ/(p+λ) started at f(Yp)(0) = Yp(0).
+        """
+        return self._momentum(*self._check(q, (dq, "dq")))
+
+    def ddot(self, q: object, dq: object, x: object) -> tuple[np.ndarray, np.ndarray]:
+        """(R, r0) with R Θ + r0 = Ḋ(q, q̇) x, the regressor of the inertia's time derivative."""
+        q, dq, x = self._check(q, (dq, "dq"), (x, "x"))
+        return self._ddot(q, dq, x)
+
+    # ------------------------------------------------------------------ unchecked kernels
+    def _finish(self, Yfull: np.ndarray, dq: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        W = Yfull[:, self.cols]
+        w0 = Yfull @ self.pi0 if self._has_pi0 else np.zeros(self.nv)
+        if self.friction:
+            W = np.hstack([W, *self._friction_blocks(dq)])  # type: ignore[arg-type]
+        return W, w0
+
+    def _friction_blocks(self, dq: np.ndarray | None) -> list[np.ndarray]:
+        blocks = []
+        for k in self.friction:
+            if dq is None:
+                blocks.append(np.zeros((self.nv, self.nv)))
+            else:
+                blocks.append(np.diag(dq if k == "viscous" else np.sign(dq)))
+        return blocks
+
+    def _passive(self, q, dq, v, dv):
+        m, d = self.model, self.data
+        Y = 2.0 * pin.computeJointTorqueRegressor(m, d, q, _C1 * (dq + v), dv)
+        Y -= pin.computeJointTorqueRegressor(m, d, q, 0.5 * (dq - v), dv)
+        return self._finish(Y, dq)
+
+    def _plain(self, q, dq, ddq):
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq)
+        return self._finish(Y, dq)
+
+    def _ddot_blocks(self, q, dq, x) -> np.ndarray:
+        """Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u)."""
+        m, d = self.model, self.data
+        pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+        blocks = np.empty((self.nv, 10 * self._bodies.size))
+        zero = pin.Motion.Zero()
+        for k, j in enumerate(self._bodies):
+            J = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
+            dJ = pin.getJointJacobianTimeVariation(m, d, int(j), pin.LOCAL)
+            phi_a = pin.bodyRegressor(zero, pin.Motion(J @ x))
+            phi_b = pin.bodyRegressor(zero, pin.Motion(dJ @ x))
+            blocks[:, 10 * k : 10 * k + 10] = dJ.T @ phi_a + J.T @ phi_b
+        return blocks
+
+    def _ddot_known(self, q, dq, x, blocks) -> np.ndarray:
+        """Ḋ(π0) x, the known part of Ḋ x."""
+        if not self._has_pi0:
+            return np.zeros(self.nv)
+        if not self._pi0_outside:
+            return blocks @ self._pi0_blocks
+        C = pin.computeCoriolisMatrix(self.model, self.data, q, dq)
+        return C @ x + C.T @ x - blocks @ self._dpi_blocks
+
+    def _ddot(self, q, dq, x):
+        blocks = self._ddot_blocks(q, dq, x)
+        R = blocks[:, self._cols_in_blocks]
+        if self.friction:
+            R = np.hstack([R, *self._friction_blocks(None)])
+        return R, self._ddot_known(q, dq, x, blocks)
+
+    def _nonpassive(self, q, dq, s, dv):
+        blocks = self._ddot_blocks(q, dq, s)
+        r0 = self._ddot_known(q, dq, s, blocks)
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, dv)
+        W, w0 = self._finish(Y, dq)
+        W[:, : self.n_inertial] -= 0.5 * blocks[:, self._cols_in_blocks]
+        w0 -= 0.5 * r0
+        return W, w0
+
+    def _momentum(self, q, dq):
+        zero = np.zeros(self.nv)
+        Yp_full = pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, zero, dq)
+        Yp, yp0 = self._finish(Yp_full, None)
+        blocks = self._ddot_blocks(q, dq, dq)
+        r0 = self._ddot_known(q, dq, dq, blocks)
+        Yz = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, zero)
+        Z, z0 = self._finish(Yz, dq)
+        Z[:, : self.n_inertial] -= blocks[:, self._cols_in_blocks]
+        z0 -= r0
+        return Yp, yp0, Z, z0
+
+    def _energy(self, q, dq):
+        m, d = self.model, self.data
+        row = pin.computeKineticEnergyRegressor(m, d, q, dq) + pin.computePotentialEnergyRegressor(
+            m, d, q
+        )
+        w = row[self.cols]
+        w0 = float(row @ self.pi0)
+        if self.friction:
+            w = np.concatenate([w, np.zeros(self.p - self.n_inertial)])
+        return w, w0
+
+    def _power_loss(self, dq):
+        r = np.zeros(self.p)
+        k0 = self.n_inertial
+        for i, k in enumerate(self.friction):
+            r[k0 + i * self.nv : k0 + (i + 1) * self.nv] = dq * dq if k == "viscous" else np.abs(dq)
+        return r
+
+    def __repr__(self) -> str:
+        return f"Parameters({self.robot.name!r}, p={self.p}, kind={self.kind!r})"
+
+
+def _friction_kinds(friction: bool | Sequence[str]) -> tuple[str, ...]:
+    if friction is True:
+        return FRICTION_KINDS
+    if friction is False or friction is None:
+        return ()
+    if isinstance(friction, str):
+        friction = [friction]
+    kinds = tuple(friction)
+    for k in kinds:
+        if k not in FRICTION_KINDS:
+            raise UnknownNameError(known_names_message("friction kind", k, FRICTION_KINDS))
+    return tuple(k for k in FRICTION_KINDS if k in kinds)

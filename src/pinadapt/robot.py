@@ -1,0 +1,553 @@
+"""Robots from URDF: the one place that talks to Pinocchio for dynamics.
+
+``load_robot`` accepts a URDF path, the name of an example-robot-data arm, or ``"two-link"``
+for the paper's reference arm. A :class:`Robot` exposes D(q), C(q, q̇), Ḋ(q, q̇), G(q), the
+energies, and a payload attach that returns a new robot (the "truth" of a simulation).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_finite_scalar, as_matrix, as_vector
+from .errors import ParameterError, RobotLoadError, UnknownNameError, known_names_message
+
+__all__ = [
+    "EXAMPLE_ROBOTS",
+    "PARAMETER_COLUMNS",
+    "Payload",
+    "Robot",
+    "example_robot_data_dir",
+    "load_robot",
+    "reference_payload",
+    "robots_dir",
+]
+
+#: Pinocchio's ten inertial parameters of one body, in the order of
+#: ``Inertia.toDynamicParameters()``: mass, first moments, and the inertia about the joint origin.
+PARAMETER_COLUMNS = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
+
+#: Names accepted for the paper's reference arm.
+REFERENCE_NAMES = ("two-link", "two_link", "reference")
+
+
+@dataclass(frozen=True)
+class _ExampleRobot:
+    urdf: str
+    srdf: str | None = None
+    reference: str | None = None  # name of the SRDF reference configuration to start from
+    lock: tuple[str, ...] = ()
+    description: str = ""
+
+
+#: Arms of example-robot-data that ``load_robot`` knows by name (fixed base, serial chain).
+EXAMPLE_ROBOTS: dict[str, _ExampleRobot] = {
+    "ur3": _ExampleRobot("ur_description/urdf/ur3_robot.urdf", description="UR3, 6 DOF"),
+    "ur5": _ExampleRobot("ur_description/urdf/ur5_robot.urdf", description="UR5, 6 DOF"),
+    "ur10": _ExampleRobot("ur_description/urdf/ur10_robot.urdf", description="UR10, 6 DOF"),
+    "panda": _ExampleRobot(
+        "panda_description/urdf/panda.urdf",
+        "panda_description/srdf/panda.srdf",
+        "default",
+        description="Franka Panda, 7 DOF arm + 2 finger joints",
+    ),
+    "panda_arm": _ExampleRobot(
+        "panda_description/urdf/panda.urdf",
+        "panda_description/srdf/panda.srdf",
+        "default",
+        lock=("panda_finger_joint1", "panda_finger_joint2"),
+        description="Franka Panda, 7 DOF, fingers locked",
+    ),
+    "kinova": _ExampleRobot(
+        "kinova_description/robots/kinova.urdf",
+        "kinova_description/srdf/kinova.srdf",
+        "arm_up",
+        description="Kinova Jaco2, 6 DOF with continuous joints",
+    ),
+    "z1": _ExampleRobot(
+        "z1_description/urdf/z1.urdf",
+        "z1_description/srdf/z1.srdf",
+        "arm_up",
+        description="Unitree Z1, 6 DOF arm + gripper joint",
+    ),
+    "xarm7": _ExampleRobot(
+        "xarm_description/urdf/xarm7.urdf",
+        "xarm_description/srdf/xarm7.srdf",
+        "hold-up",
+        description="UFactory xArm7, 7 DOF",
+    ),
+    "double_pendulum": _ExampleRobot(
+        "double_pendulum_description/urdf/double_pendulum.urdf", description="2 DOF pendulum"
+    ),
+    "double_pendulum_continuous": _ExampleRobot(
+        "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
+        description="2 DOF pendulum with continuous joints (nq = 4, nv = 2)",
+    ),
+}
+
+_FLOATING_JOINTS = {
+    "JointModelFreeFlyer",
+    "JointModelPlanar",
+    "JointModelSpherical",
+    "JointModelSphericalZYX",
+    "JointModelTranslation",
+}
+
+
+def robots_dir() -> Path:
+    """The folder holding the shipped reference robots (installed copy, else the source tree)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "robots", here.parent.parent / "robots"):
+        if (candidate / "two_link.urdf").is_file():
+            return candidate
+    raise RobotLoadError(
+        f"the reference robots are missing: looked for two_link.urdf in {here / 'robots'} "
+        f"and {here.parent.parent / 'robots'}"
+    )
+
+
+def example_robot_data_dir() -> Path:
+    """The ``robots/`` folder of the installed example-robot-data package."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        dist = None
+    if dist is not None:
+        path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+        if path.is_dir():
+            return path
+    for env in ("EXAMPLE_ROBOT_DATA_DIR",):
+        if os.environ.get(env) and Path(os.environ[env]).is_dir():
+            return Path(os.environ[env])
+    raise RobotLoadError(
+        "example-robot-data is not installed (pip install example-robot-data), "
+        "or set EXAMPLE_ROBOT_DATA_DIR to its robots/ folder"
+    )
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A rigid payload: mass [kg], centre of mass [m] and inertia about it [kg m²].
+
+    ``com`` and ``inertia`` are expressed in the frame of the link it is attached to.
+    """
+
+    mass: float
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+
+    def __post_init__(self) -> None:
+        mass = as_finite_scalar(self.mass, "payload mass")
+        if mass <= 0.0:
+            raise ParameterError(f"payload mass must be positive, got {mass} kg")
+        com = as_vector(self.com, 3, "payload com")
+        inertia = as_matrix(self.inertia, (3, 3), "payload inertia")
+        if not np.allclose(inertia, inertia.T, atol=1e-12):
+            raise ParameterError(f"payload inertia must be symmetric, got {inertia.tolist()}")
+        eig = np.linalg.eigvalsh(inertia)
+        if eig.min() < -1e-12:
+            raise ParameterError(
+                f"payload inertia must be positive semi-definite, eigenvalues {eig.tolist()}"
+            )
+        object.__setattr__(self, "mass", mass)
+        object.__setattr__(self, "com", com.copy())
+        object.__setattr__(self, "inertia", inertia.copy())
+
+    @classmethod
+    def point(cls, mass: float, com: object = (0.0, 0.0, 0.0)) -> Payload:
+        """A point mass at ``com``."""
+        return cls(mass, np.asarray(com, dtype=float), np.zeros((3, 3)))
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Payload:
+        """Read ``mass``, ``com`` and ``inertia`` from a TOML file."""
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+        missing = [k for k in ("mass", "com", "inertia") if k not in data]
+        if missing:
+            raise ParameterError(f"payload file {path} lacks {missing}")
+        return cls(data["mass"], np.asarray(data["com"]), np.asarray(data["inertia"]))
+
+    def to_inertia(self) -> pin.Inertia:
+        """The payload as a Pinocchio spatial inertia in the link frame."""
+        return pin.Inertia(self.mass, self.com, self.inertia)
+
+    def to_dict(self) -> dict:
+        return {"mass": self.mass, "com": self.com.tolist(), "inertia": self.inertia.tolist()}
+
+
+def reference_payload() -> Payload:
+    """The payload the reference arm picks up at t = 1 s in §6 (robots/two_link_payload.toml)."""
+    return Payload.from_toml(robots_dir() / "two_link_payload.toml")
+
+
+class Robot:
+    """A fixed-base arm: a Pinocchio model, its own Data, and the dynamics the laws need.
+
+    Use :func:`load_robot` to make one. Methods take ``q`` of size ``nq`` and velocities of size
+    ``nv`` (they differ for continuous joints, whose q is (cos, sin)). Every method checks shapes
+    and finiteness; the controllers call Pinocchio directly in their hot path.
+
+    A Robot is not thread-safe (it owns one ``pin.Data``); controllers make their own.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        name: str,
+        urdf_path: Path | None = None,
+        package_dirs: tuple[str, ...] = (),
+        q_reference: np.ndarray | None = None,
+        locked_joints: tuple[str, ...] = (),
+        payloads: tuple[tuple[str, Payload], ...] = (),
+        default_unknowns: dict[str, tuple[str, ...]] | None = None,
+    ) -> None:
+        _check_model(model, name)
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.urdf_path = urdf_path
+        self.package_dirs = tuple(package_dirs)
+        self.locked_joints = tuple(locked_joints)
+        self.payloads = tuple(payloads)
+        self.q_reference = (
+            pin.neutral(model) if q_reference is None else as_vector(q_reference, model.nq, "q")
+        )
+        #: The unknowns a controller adapts when the user does not say (see Parameters).
+        self.default_unknowns = default_unknowns
+        self._lock_q: np.ndarray | None = None  # full configuration the locked joints froze at
+
+    # ------------------------------------------------------------------ structure
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def nb(self) -> int:
+        """Number of moving bodies (one per joint), each with 10 inertial parameters."""
+        return self.model.njoints - 1
+
+    @cached_property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(self.model.names[j] for j in range(1, self.model.njoints))
+
+    @cached_property
+    def body_names(self) -> tuple[str, ...]:
+        """One link name per moving body: the child link of each joint."""
+        names = []
+        for j in range(1, self.model.njoints):
+            links = [
+                f.name
+                for f in self.model.frames
+                if f.type == pin.FrameType.BODY and f.parentJoint == j
+            ]
+            names.append(links[0] if links else self.model.names[j])
+        return tuple(names)
+
+    @cached_property
+    def link_names(self) -> tuple[str, ...]:
+        """Every URDF link that moves (links fixed to another link included)."""
+        return tuple(
+            f.name for f in self.model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0
+        )
+
+    @cached_property
+    def end_body(self) -> str:
+        """The body at the end of the chain, where a payload goes by default."""
+        parents = {self.model.parents[j] for j in range(1, self.model.njoints)}
+        leaves = [j for j in range(1, self.model.njoints) if j not in parents]
+        if len(leaves) != 1:
+            names = [self.body_names[j - 1] for j in leaves]
+            raise ParameterError(
+                f"robot {self.name!r} is a tree with {len(leaves)} end bodies {names}: "
+                "name the body explicitly"
+            )
+        return self.body_names[leaves[0] - 1]
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Joint effort limits from the URDF [N·m or N], size nv."""
+        return np.array(self.model.effortLimit, dtype=float)
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        return np.array(self.model.velocityLimit, dtype=float)
+
+    def body_index(self, name: str) -> int:
+        """Index (0-based, 0..nb-1) of the moving body that carries link ``name``.
+
+        Links rigidly attached to a moving link (e.g. a tool flange) map to that link's body.
+        """
+        for f in self.model.frames:
+            if f.type == pin.FrameType.BODY and f.name == name:
+                if f.parentJoint == 0:
+                    raise UnknownNameError(
+                        f"link {name!r} of robot {self.name!r} is fixed to the world and carries "
+                        f"no parameters; moving links: {', '.join(self.link_names)}"
+                    )
+                return f.parentJoint - 1
+        raise UnknownNameError(known_names_message("body", name, self.link_names))
+
+    def joint_index(self, name: str) -> int:
+        if name not in self.joint_names:
+            raise UnknownNameError(known_names_message("joint", name, self.joint_names))
+        return self.joint_names.index(name)
+
+    # ------------------------------------------------------------------ parameters
+    def inertial_parameters(self) -> np.ndarray:
+        """Stacked ``toDynamicParameters()`` of every body: π of size 10·nb."""
+        return np.concatenate(
+            [self.model.inertias[j].toDynamicParameters() for j in range(1, self.model.njoints)]
+        )
+
+    def with_payload(self, payload: Payload, body: str | None = None) -> Robot:
+        """A new robot with ``payload`` rigidly attached to link ``body`` (default: end body).
+
+        The original robot is not touched.
+        """
+        if not isinstance(payload, Payload):
+            raise ParameterError(f"payload must be a pinadapt.Payload, got {type(payload)}")
+        body = self.end_body if body is None else body
+        jb = self.body_index(body) + 1
+        frame = self.model.frames[self.model.getFrameId(body, pin.FrameType.BODY)]
+        model = self.model.copy()
+        model.inertias[jb] = model.inertias[jb] + frame.placement.act(payload.to_inertia())
+        robot = Robot(
+            model,
+            name=self.name,
+            urdf_path=self.urdf_path,
+            package_dirs=self.package_dirs,
+            q_reference=self.q_reference,
+            locked_joints=self.locked_joints,
+            payloads=(*self.payloads, (body, payload)),
+            default_unknowns=self.default_unknowns,
+        )
+        robot._lock_q = self._lock_q
+        return robot
+
+    # ------------------------------------------------------------------ configuration space
+    def difference(self, q_d: object, q: object) -> np.ndarray:
+        """q ⊖ q_d, the tangent vector that takes q_d to q (size nv): the error q̃ = q − q_d."""
+        return pin.difference(
+            self.model, as_vector(q_d, self.nq, "q_d"), as_vector(q, self.nq, "q")
+        )
+
+    def integrate(self, q: object, dq: object) -> np.ndarray:
+        """q ⊕ dq (size nq)."""
+        return pin.integrate(self.model, as_vector(q, self.nq, "q"), as_vector(dq, self.nv, "dq"))
+
+    def random_configuration(self, rng: np.random.Generator, scale: float = np.pi) -> np.ndarray:
+        """A reproducible random configuration: the neutral one moved by U(−scale, scale)^nv."""
+        return pin.integrate(
+            self.model, pin.neutral(self.model), rng.uniform(-scale, scale, self.nv)
+        )
+
+    # ------------------------------------------------------------------ dynamics
+    def _q(self, q: object) -> np.ndarray:
+        return as_vector(q, self.nq, "q")
+
+    def _v(self, v: object, name: str = "dq") -> np.ndarray:
+        return as_vector(v, self.nv, name)
+
+    def D(self, q: object) -> np.ndarray:
+        """Inertia matrix D(q), symmetric positive definite (nv × nv)."""
+        M = pin.crba(self.model, self.data, self._q(q))
+        return np.triu(M) + np.triu(M, 1).T  # older Pinocchio fills only the upper triangle
+
+    def C(self, q: object, dq: object) -> np.ndarray:
+        """Christoffel Coriolis matrix C(q, q̇): Ḋ − 2C skew, C(q, x)y = C(q, y)x."""
+        return pin.computeCoriolisMatrix(self.model, self.data, self._q(q), self._v(dq)).copy()
+
+    def Ddot(self, q: object, dq: object) -> np.ndarray:
+        """Ḋ(q, q̇) = C + Cᵀ."""
+        C = self.C(q, dq)
+        return C + C.T
+
+    def G(self, q: object) -> np.ndarray:
+        """Gravity torque G(q)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, self._q(q)).copy()
+
+    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+        """D q̈ + C q̇ + G (RNEA)."""
+        return pin.rnea(self.model, self.data, self._q(q), self._v(dq), self._v(ddq, "ddq")).copy()
+
+    def forward_dynamics(self, q: object, dq: object, tau: object) -> np.ndarray:
+        """q̈ = D⁻¹ (τ − C q̇ − G) (ABA)."""
+        return pin.aba(self.model, self.data, self._q(q), self._v(dq), self._v(tau, "tau")).copy()
+
+    def kinetic_energy(self, q: object, dq: object) -> float:
+        """½ q̇ᵀ D q̇ [J]."""
+        return float(pin.computeKineticEnergy(self.model, self.data, self._q(q), self._v(dq)))
+
+    def potential_energy(self, q: object) -> float:
+        """Gravitational potential energy [J] (zero at the base frame's height)."""
+        return float(pin.computePotentialEnergy(self.model, self.data, self._q(q)))
+
+    def energy(self, q: object, dq: object) -> float:
+        """Total mechanical energy H = kinetic + potential [J]."""
+        return self.kinetic_energy(q, dq) + self.potential_energy(q)
+
+    # ------------------------------------------------------------------ geometry
+    def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:
+        """The URDF's visual (or collision) geometry for this robot, meshes resolved.
+
+        ``package://`` paths resolve against :attr:`package_dirs` (example-robot-data's share
+        folder for its arms). Locked joints are folded in as in the model.
+        """
+        kinds = {"visual": pin.GeometryType.VISUAL, "collision": pin.GeometryType.COLLISION}
+        if kind not in kinds:
+            raise UnknownNameError(known_names_message("geometry kind", kind, tuple(kinds)))
+        if self.urdf_path is None:
+            raise RobotLoadError(f"robot {self.name!r} was not loaded from a URDF: no geometry")
+        full = _build(self.urdf_path, self.name)
+        try:
+            geom = pin.buildGeomFromUrdf(
+                full, str(self.urdf_path), kinds[kind], package_dirs=list(self.package_dirs)
+            )
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise RobotLoadError(
+                f"could not load the {kind} geometry of {str(self.urdf_path)!r} "
+                f"(package dirs {list(self.package_dirs)}): {exc}"
+            ) from None
+        if self.locked_joints:
+            ids = [full.getJointId(n) for n in self.locked_joints]
+            q_full = pin.neutral(full) if self._lock_q is None else self._lock_q
+            _, geom = pin.buildReducedModel(full, geom, ids, q_full)
+        return geom
+
+    def __repr__(self) -> str:
+        extra = f", payloads={len(self.payloads)}" if self.payloads else ""
+        return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}{extra})"
+
+
+def _check_model(model: pin.Model, name: str) -> None:
+    if model.nv == 0:
+        raise RobotLoadError(f"robot {name!r} has no actuated joint (nv = 0)")
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        if kind in _FLOATING_JOINTS or model.joints[j].nv != 1:
+            what = "a floating base" if j == 1 or model.parents[j] == 0 else "a multi-DOF joint"
+            raise RobotLoadError(
+                f"robot {name!r} has {what}: joint {model.names[j]!r} is {kind} with "
+                f"nv = {model.joints[j].nv}; pinadapt controls fixed-base arms whose joints each "
+                "have one degree of freedom (revolute, continuous or prismatic)"
+            )
+
+
+def _build(path: Path, name: str) -> pin.Model:
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise RobotLoadError(f"could not load URDF {str(path)!r}: {exc}") from None
+
+
+def load_robot(
+    source: str | os.PathLike | Robot,
+    *,
+    lock_joints: tuple[str, ...] | list[str] = (),
+    package_dirs: tuple[str, ...] | list[str] = (),
+) -> Robot:
+    """Load an arm.
+
+    Parameters
+    ----------
+    source
+        A path to a ``.urdf`` file, the name of an example-robot-data arm (see
+        :data:`EXAMPLE_ROBOTS`), ``"two-link"`` for the paper's reference arm, or a Robot (returned
+        as it is).
+    lock_joints
+        Joint names to lock at the robot's reference configuration (e.g. Panda's fingers).
+    package_dirs
+        Extra folders where ``package://`` mesh paths resolve (only the visuals use meshes).
+    """
+    if isinstance(source, Robot):
+        if lock_joints:
+            raise ParameterError("lock_joints applies to a URDF, not to an already loaded Robot")
+        return source
+    if not isinstance(source, (str, os.PathLike)):
+        raise RobotLoadError(
+            f"robot source must be a URDF path or a robot name, got {type(source).__name__}"
+        )
+    text = os.fspath(source)
+    srdf: Path | None = None
+    reference: str | None = None
+    lock = tuple(lock_joints)
+    dirs = list(package_dirs)
+    default_unknowns = None
+    if text in REFERENCE_NAMES:
+        path = robots_dir() / "two_link.urdf"
+        name = "two-link"
+        # The paper's unknowns (§6): θ1 = m2, θ2 = m2 l_c2² + I2, θ3 = m2 l_c2 of link 2.
+        default_unknowns = {"link2": ("m", "I_yy", "mc_x")}
+        dirs.append(str(path.parent))
+    elif text in EXAMPLE_ROBOTS:
+        entry = EXAMPLE_ROBOTS[text]
+        erd = example_robot_data_dir()
+        path = erd / entry.urdf
+        srdf = erd / entry.srdf if entry.srdf else None
+        reference = entry.reference
+        lock = entry.lock + lock
+        name = text
+        dirs.append(str(erd.parent.parent))  # package://example-robot-data/robots/...
+    elif text.lower().endswith(".urdf") or Path(text).is_file():
+        path = Path(text).expanduser()
+        if not path.is_file():
+            raise RobotLoadError(f"URDF file not found: {str(path)!r}")
+        name = path.stem
+        dirs.extend([str(path.parent), str(path.parent.parent)])
+        try:
+            dirs.append(str(example_robot_data_dir().parent.parent))
+        except RobotLoadError:
+            pass
+    else:
+        known = [*REFERENCE_NAMES[:1], *EXAMPLE_ROBOTS]
+        raise UnknownNameError(
+            known_names_message("robot", text, known) + " (or give a path to a .urdf file)"
+        )
+
+    model = _build(path, name)
+    q_ref = pin.neutral(model)
+    if srdf is not None and srdf.is_file():
+        pin.loadReferenceConfigurations(model, str(srdf), False)
+        for entry_ in model.referenceConfigurations:
+            if entry_.key() == reference:
+                q_ref = np.array(entry_.data(), dtype=float)
+    q_full = q_ref
+    if lock:
+        names = [model.names[j] for j in range(1, model.njoints)]
+        ids = []
+        for jn in lock:
+            if jn not in names:
+                raise UnknownNameError(known_names_message("joint", jn, names))
+            ids.append(model.getJointId(jn))
+        kept = [j for j in range(1, model.njoints) if j not in ids]
+        q_ref = (
+            np.concatenate([q_full[model.idx_qs[j] : model.idx_qs[j] + model.nqs[j]] for j in kept])
+            if kept
+            else np.zeros(0)
+        )
+        model = pin.buildReducedModel(model, ids, q_full)
+    robot = Robot(
+        model,
+        name=name,
+        urdf_path=path,
+        package_dirs=tuple(dirs),
+        q_reference=q_ref if q_ref.size == model.nq else None,
+        locked_joints=lock,
+        default_unknowns=default_unknowns,
+    )
+    robot._lock_q = q_full if lock else None
+    return robot

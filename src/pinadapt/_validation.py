@@ -17,7 +17,7 @@ def as_vector(x: object, size: int, name: str) -> np.ndarray:
         raise ShapeError(f"{name} has the wrong shape: expected ({size},), got {a.shape}")
     if not np.isfinite(a).all():
         bad = int(np.flatnonzero(~np.isfinite(a))[0])
-        raise NonFiniteError(f"{name} contains a non-finite value at index {bad}: {a[bad]!r}")
+        raise NonFiniteError(f"{name} contains a non-finite value at index {bad}: {float(a[bad])}")
     return a
 
 

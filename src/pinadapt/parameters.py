@@ -211,12 +211,14 @@ class Parameters:
                 )
             )
         Y = np.vstack(rows)
-        scale = np.linalg.norm(Y, axis=0)
-        scale[scale == 0.0] = 1.0
-        _, R, piv = scipy.linalg.qr(Y / scale, mode="economic", pivoting=True)
+        # Columns that vanish (up to rounding) carry no parameter; scaling them to unit norm
+        # would turn rounding noise into a spurious direction, so they are dropped first.
+        norms = np.linalg.norm(Y, axis=0)
+        live = np.flatnonzero(norms > 1e-9 * norms.max())
+        _, R, piv = scipy.linalg.qr(Y[:, live] / norms[live], mode="economic", pivoting=True)
         diag = np.abs(np.diag(R))
         rank = int(np.sum(diag > 1e-9 * diag[0]))
-        ind = np.sort(piv[:rank])
+        ind = np.sort(live[piv[:rank]])
         dep = np.setdiff1d(np.arange(nfull), ind)
         beta, *_ = np.linalg.lstsq(Y[:, ind], Y[:, dep], rcond=None)
         beta[np.abs(beta) < 1e-10] = 0.0

@@ -266,16 +266,35 @@ class Robot:
 
     @cached_property
     def end_body(self) -> str:
-        """The body at the end of the chain, where a payload goes by default."""
-        parents = {self.model.parents[j] for j in range(1, self.model.njoints)}
-        leaves = [j for j in range(1, self.model.njoints) if j not in parents]
-        if len(leaves) != 1:
+        """The last body of the serial chain, where a payload goes by default.
+
+        For a chain that ends in a few branches (Panda's two fingers) it is the last body the
+        branches share (Panda's link 7, which carries the hand).
+        """
+        m = self.model
+        parents = {m.parents[j] for j in range(1, m.njoints)}
+        leaves = [j for j in range(1, m.njoints) if j not in parents]
+
+        def chain(j: int) -> list[int]:
+            out = []
+            while j > 0:
+                out.append(j)
+                j = m.parents[j]
+            return out[::-1]
+
+        chains = [chain(j) for j in leaves]
+        common = 0
+        for level in zip(*chains, strict=False):
+            if len(set(level)) != 1:
+                break
+            common = level[0]
+        if common == 0:
             names = [self.body_names[j - 1] for j in leaves]
             raise ParameterError(
-                f"robot {self.name!r} is a tree with {len(leaves)} end bodies {names}: "
-                "name the body explicitly"
+                f"robot {self.name!r} branches at its base into {len(leaves)} end bodies "
+                f"{names}: name the body explicitly"
             )
-        return self.body_names[leaves[0] - 1]
+        return self.body_names[common - 1]
 
     @property
     def effort_limit(self) -> np.ndarray:

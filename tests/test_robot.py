@@ -1,0 +1,227 @@
+"""Loading robots, the reference arm's numbers, payloads and error messages."""
+
+from __future__ import annotations
+
+import textwrap
+
+import analytic_two_link as ana
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pinadapt as pa
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return pa.load_robot("two-link")
+
+
+def test_reference_arm_matches_table_one(two_link):
+    assert (two_link.nq, two_link.nv) == (2, 2)
+    assert two_link.joint_names == ("joint1", "joint2")
+    assert two_link.body_names == ("link1", "link2")
+    assert two_link.end_body == "link2"
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q, dq = rng.uniform(-3, 3, 2), rng.standard_normal(2)
+        np.testing.assert_allclose(two_link.D(q), ana.D(q, ana.THETA_NOMINAL), atol=1e-12)
+        np.testing.assert_allclose(two_link.C(q, dq), ana.C(q, dq, ana.THETA_NOMINAL), atol=1e-12)
+        np.testing.assert_allclose(two_link.G(q), ana.G(q, ana.THETA_NOMINAL), atol=1e-12)
+        np.testing.assert_allclose(
+            two_link.potential_energy(q), ana.potential(q, ana.THETA_NOMINAL), atol=1e-12
+        )
+
+
+def test_reference_arm_hangs_down_at_the_papers_initial_state(two_link):
+    """q = (−π/2, 0) hangs straight down: no gravity torque, and the lowest potential energy."""
+    down = np.array([-np.pi / 2, 0.0])
+    np.testing.assert_allclose(two_link.G(down), 0.0, atol=1e-12)
+    assert two_link.potential_energy(down) < two_link.potential_energy([0.0, 0.0])
+    # a positive angle lifts the arm: G1 > 0 at q = 0 (torque needed to hold it horizontal)
+    assert two_link.G([0.0, 0.0])[0] > 0
+
+
+def test_payload_gives_the_texts_link_two(two_link):
+    loaded = two_link.with_payload(pa.reference_payload())
+    link2 = loaded.model.inertias[2]
+    assert link2.mass == pytest.approx(31.36, abs=1e-12)
+    assert link2.lever[0] == pytest.approx(0.4, abs=1e-12)
+    assert link2.inertia[1, 1] == pytest.approx(0.88, abs=1e-12)  # about the centre of mass
+    # the original robot is untouched
+    assert two_link.model.inertias[2].mass == pytest.approx(11.36)
+    assert loaded.payloads[0][0] == "link2"
+
+
+def test_payload_changes_exactly_the_parameters_of_its_body():
+    robot = pa.load_robot("ur5")
+    payload = pa.Payload(2.0, [0.01, 0.02, 0.05], np.diag([1e-3, 2e-3, 3e-3]))
+    loaded = robot.with_payload(payload, body="tool0")  # tool0 is fixed to wrist_3_link
+    b = robot.body_index("wrist_3_link")
+    diff = loaded.inertial_parameters() - robot.inertial_parameters()
+    mask = np.zeros(diff.size, bool)
+    mask[10 * b : 10 * b + 10] = True
+    np.testing.assert_array_equal(diff[~mask], 0.0)
+    frame = robot.model.frames[robot.model.getFrameId("tool0")]
+    expected = frame.placement.act(payload.to_inertia()).toDynamicParameters()
+    np.testing.assert_allclose(diff[mask], expected, atol=1e-14)
+    assert diff[10 * b] == pytest.approx(2.0)
+    # the torque the payload adds is its own weight and inertia: check by RNEA on both
+    q = robot.q_reference
+    assert np.linalg.norm(loaded.G(q) - robot.G(q)) > 1.0
+
+
+def test_payload_validation():
+    with pytest.raises(pa.ParameterError, match=r"payload mass must be positive, got -1.0 kg"):
+        pa.Payload(-1.0)
+    with pytest.raises(pa.ParameterError, match="symmetric"):
+        pa.Payload(1.0, inertia=[[1, 0.5, 0], [0, 1, 0], [0, 0, 1]])
+    with pytest.raises(pa.ShapeError, match=r"payload com has the wrong shape: expected \(3,\)"):
+        pa.Payload(1.0, com=[0, 0])
+    with pytest.raises(pa.UnknownNameError, match=r"unknown body 'gripper'"):
+        pa.load_robot("two-link").with_payload(pa.Payload.point(1.0), body="gripper")
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "panda_arm", "kinova", "xarm7", "z1"])
+def test_example_robot_data_arms_load(name):
+    robot = pa.load_robot(name)
+    assert robot.nv >= 6
+    assert robot.effort_limit.shape == (robot.nv,)
+    assert np.all(robot.effort_limit > 0)
+    D = robot.D(robot.q_reference)
+    np.testing.assert_allclose(D, D.T, atol=0)
+    assert np.linalg.eigvalsh(D).min() > 0
+    assert robot.end_body in robot.link_names
+
+
+def test_panda_arm_locks_the_fingers_and_keeps_the_hand_mass():
+    full, arm = pa.load_robot("panda"), pa.load_robot("panda_arm")
+    assert (full.nv, arm.nv) == (9, 7)
+    assert arm.end_body == "panda_link7"
+    total_full = sum(full.model.inertias[j].mass for j in range(1, full.model.njoints))
+    total_arm = sum(arm.model.inertias[j].mass for j in range(1, arm.model.njoints))
+    assert total_arm == pytest.approx(total_full, abs=1e-12)
+    # the arm's reference posture is the SRDF's "default"
+    np.testing.assert_allclose(arm.q_reference[[1, 3]], [-0.785, -2.356], atol=1e-2)
+
+
+def test_lock_joints_by_name():
+    robot = pa.load_robot("ur5", lock_joints=["wrist_3_joint"])
+    assert robot.nv == 5
+    with pytest.raises(pa.UnknownNameError, match=r"unknown joint 'wrist_9'.*'shoulder_pan_joint'"):
+        pa.load_robot("ur5", lock_joints=["wrist_9"])
+
+
+def test_continuous_joints_use_manifold_difference():
+    robot = pa.load_robot("kinova")
+    assert (robot.nq, robot.nv) == (9, 6)
+    q_d = robot.q_reference
+    delta = np.array([3.0, 0.1, -0.2, 3.1, 0.0, -3.1])
+    q = robot.integrate(q_d, delta)
+    np.testing.assert_allclose(robot.difference(q_d, q), delta, atol=1e-12)
+    # going past π on a continuous joint wraps: the error is the short way round
+    q_far = robot.integrate(q, np.array([0.5, 0, 0, 0, 0, 0]))
+    assert abs(robot.difference(q_d, q_far)[0] - (3.5 - 2 * np.pi)) < 1e-12
+
+
+def test_meshes_resolve_for_example_robot_data():
+    geom = pa.load_robot("panda_arm").geometry_model("visual")
+    assert geom.ngeoms > 5
+    paths = [g.meshPath for g in geom.geometryObjects if g.meshPath]
+    assert paths and all(p.endswith((".dae", ".stl", ".obj")) for p in paths)
+    import os
+
+    assert all(os.path.isfile(p) for p in paths)
+
+
+# --------------------------------------------------------------------------- errors
+def test_missing_urdf_file(tmp_path):
+    with pytest.raises(pa.RobotLoadError, match=r"URDF file not found: '.*nothing\.urdf'"):
+        pa.load_robot(tmp_path / "nothing.urdf")
+
+
+def test_malformed_urdf(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot")
+    with pytest.raises(pa.RobotLoadError, match=r"could not load URDF '.*bad\.urdf'"):
+        pa.load_robot(bad)
+
+
+def test_unknown_robot_name_lists_known_ones():
+    with pytest.raises(pa.UnknownNameError, match=r"unknown robot 'ur55'; known robots: .*'ur5'"):
+        pa.load_robot("ur55")
+
+
+def _write(tmp_path, name, body):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+def test_floating_base_is_rejected(tmp_path):
+    path = _write(
+        tmp_path,
+        "floating.urdf",
+        """\
+        <robot name="floaty">
+          <link name="world"/>
+          <link name="body"><inertial><mass value="1"/>
+            <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+          <joint name="root" type="floating"><parent link="world"/><child link="body"/></joint>
+        </robot>
+        """,
+    )
+    msg = r"floating base: joint 'root' is JointModelFreeFlyer"
+    with pytest.raises(pa.RobotLoadError, match=msg):
+        pa.load_robot(path)
+
+
+def test_model_with_no_actuated_joint_is_rejected(tmp_path):
+    path = _write(
+        tmp_path,
+        "statue.urdf",
+        """\
+        <robot name="statue">
+          <link name="a"/>
+          <link name="b"><inertial><mass value="1"/>
+            <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+          <joint name="weld" type="fixed"><parent link="a"/><child link="b"/></joint>
+        </robot>
+        """,
+    )
+    with pytest.raises(pa.RobotLoadError, match=r"robot 'statue' has no actuated joint \(nv = 0\)"):
+        pa.load_robot(path)
+
+
+def test_wrong_shapes_and_nan(two_link):
+    with pytest.raises(pa.ShapeError, match=r"q has the wrong shape: expected \(2,\), got \(3,\)"):
+        two_link.D(np.zeros(3))
+    msg = r"dq has the wrong shape: expected \(2,\), got \(2, 1\)"
+    with pytest.raises(pa.ShapeError, match=msg):
+        two_link.C(np.zeros(2), np.zeros((2, 1)))
+    with pytest.raises(pa.NonFiniteError, match="dq contains a non-finite value at index 0: nan"):
+        two_link.kinetic_energy(np.zeros(2), [np.nan, 0.0])
+    # the exceptions are also built-ins
+    with pytest.raises(ValueError):
+        two_link.G([np.inf, 0.0])
+
+
+def test_errors_are_raised_not_asserted():
+    """Input checks survive python -O: none of them is an assert statement."""
+    import inspect
+
+    from pinadapt import parameters, robot
+
+    for module in (robot, parameters):
+        assert "assert " not in inspect.getsource(module)
+
+
+def test_user_urdf_path_loads_and_resolves_package_dirs(tmp_path):
+    src = pa.load_robot("two-link").urdf_path
+    copy = tmp_path / "my_arm.urdf"
+    copy.write_text(src.read_text())
+    robot = pa.load_robot(str(copy))
+    assert robot.name == "my_arm"
+    assert str(tmp_path) in robot.package_dirs
+    assert robot.model.nv == 2
+    assert isinstance(robot.model, pin.Model)

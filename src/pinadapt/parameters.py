@@ -50,7 +50,7 @@ __all__ = ["FRICTION_KINDS", "Parameters"]
 #: Friction columns per joint (Property 4): viscous f_v q̇ and Coulomb f_c sgn(q̇).
 FRICTION_KINDS = ("viscous", "coulomb")
 
-_C1 = 1.0 / (2.0 * np.sqrt(2.0))
+_XSCALE = np.array([[1.0 / (2.0 * np.sqrt(2.0))], [0.5]])
 _Pair = tuple[np.ndarray, np.ndarray]
 
 
@@ -155,6 +155,10 @@ class Parameters:
         self._dpi_blocks = (self.pi_nominal - pi0)[block_full]
         self._pi0_blocks = pi0[block_full]
         self._has_pi0 = bool(np.any(pi0 != 0.0))
+        # hot-path helpers: a contiguous column range selects by a view, buffers avoid allocations
+        contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))
+        self._slice = slice(int(cols[0]), int(cols[0]) + cols.size) if contiguous else None
+        self._xbuf = np.empty((2, self.nv))
 
     # ------------------------------------------------------------------ construction
     def _selection(self, unknown: object) -> tuple[np.ndarray, list[str]]:
@@ -322,7 +326,8 @@ class Parameters:
 
     # ------------------------------------------------------------------ unchecked kernels
     def _finish(self, Yfull: np.ndarray, dq: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        W = Yfull[:, self.cols]
+        # Yfull is a fresh array from Pinocchio: a slice of it is safe to hand out.
+        W = Yfull[:, self._slice] if self._slice is not None else Yfull[:, self.cols]
         w0 = Yfull @ self.pi0 if self._has_pi0 else np.zeros(self.nv)
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])  # type: ignore[arg-type]
@@ -338,9 +343,13 @@ class Parameters:
         return blocks
 
     def _passive(self, q, dq, v, dv):
-        m, d = self.model, self.data
-        Y = 2.0 * pin.computeJointTorqueRegressor(m, d, q, _C1 * (dq + v), dv)
-        Y -= pin.computeJointTorqueRegressor(m, d, q, 0.5 * (dq - v), dv)
+        m, d, x = self.model, self.data, self._xbuf
+        np.add(dq, v, out=x[0])
+        np.subtract(dq, v, out=x[1])
+        x *= _XSCALE  # rows (q̇ + v)/(2√2) and (q̇ − v)/2
+        Y = pin.computeJointTorqueRegressor(m, d, q, x[0], dv)
+        Y *= 2.0
+        Y -= pin.computeJointTorqueRegressor(m, d, q, x[1], dv)
         return self._finish(Y, dq)
 
     def _plain(self, q, dq, ddq):

@@ -1,6 +1,7 @@
 """pinadapt: adaptive and robust adaptive control of robot manipulators, on Pinocchio."""
 
 from .errors import (
+    ControllerError,
     GainError,
     NonFiniteError,
     ParameterError,
@@ -9,6 +10,9 @@ from .errors import (
     ShapeError,
     UnknownNameError,
 )
+from .factory import LAWS, default_options, list_laws, make_controller
+from .gains import LinearGains
+from .laws import Controller
 from .parameters import FRICTION_KINDS, Parameters
 from .robot import (
     EXAMPLE_ROBOTS,
@@ -18,14 +22,19 @@ from .robot import (
     load_robot,
     reference_payload,
 )
+from .smoothing import Switching
 
 __version__ = "0.1.0"
 
 __all__ = [
     "EXAMPLE_ROBOTS",
     "FRICTION_KINDS",
+    "LAWS",
     "PARAMETER_COLUMNS",
+    "Controller",
+    "ControllerError",
     "GainError",
+    "LinearGains",
     "NonFiniteError",
     "ParameterError",
     "Parameters",
@@ -34,8 +43,12 @@ __all__ = [
     "Robot",
     "RobotLoadError",
     "ShapeError",
+    "Switching",
     "UnknownNameError",
     "__version__",
+    "default_options",
+    "list_laws",
     "load_robot",
+    "make_controller",
     "reference_payload",
 ]

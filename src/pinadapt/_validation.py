@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .errors import NonFiniteError, ShapeError
@@ -17,9 +15,7 @@ def as_vector(x: object, size: int, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=np.float64)
     if a.shape != (size,):
         raise ShapeError(f"{name} has the wrong shape: expected ({size},), got {a.shape}")
-    # one dot product is the cheap test (NaN and inf propagate); only a non-finite result, which
-    # may also be an overflow of finite values, pays for the element-wise check
-    if not math.isfinite(a @ a) and not np.isfinite(a).all():
+    if not np.isfinite(a).all():
         bad = int(np.flatnonzero(~np.isfinite(a))[0])
         raise NonFiniteError(f"{name} contains a non-finite value at index {bad}: {float(a[bad])}")
     return a

@@ -41,3 +41,8 @@ def known_names_message(kind: str, name: object, known: list[str] | tuple[str, .
     """The one message format for every unknown-name error."""
     shown = ", ".join(repr(k) for k in known)
     return f"unknown {kind} {name!r}; known {kind}s: {shown}"
+
+
+class ControllerError(PinadaptError, RuntimeError):
+    """A law cannot go on: a non-finite torque, or an estimated inertia that is not positive
+    definite where the law needs its inverse (indirect law, Theorem 3)."""

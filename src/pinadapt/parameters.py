@@ -159,6 +159,7 @@ class Parameters:
         contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))
         self._slice = slice(int(cols[0]), int(cols[0]) + cols.size) if contiguous else None
         self._xbuf = np.empty((2, self.nv))
+        self._zero_nv = np.zeros(self.nv)
 
     # ------------------------------------------------------------------ construction
     def _selection(self, unknown: object) -> tuple[np.ndarray, list[str]]:
@@ -319,6 +320,16 @@ class Parameters:
         """
         return self._momentum(*self._check(q, (dq, "dq")))
 
+    def inertia_times(self, q: object, x: object) -> _Pair:
+        """(Yd, yd0) with Yd Θ + yd0 = D(q) x."""
+        q, x = self._check(q, (x, "x"))
+        return self._inertia_times(q, x)
+
+    def inertia_matrix(self, q: object, theta: object) -> np.ndarray:
+        """D(q; Θ): the inertia matrix the parameters Θ (with the known part) give."""
+        q = as_vector(q, self.nq, "q")
+        return self._inertia_matrix(q, as_vector(theta, self.p, "theta"))
+
     def ddot(self, q: object, dq: object, x: object) -> tuple[np.ndarray, np.ndarray]:
         """(R, r0) with R Θ + r0 = Ḋ(q, q̇) x, the regressor of the inertia's time derivative."""
         q, dq, x = self._check(q, (dq, "dq"), (x, "x"))
@@ -396,9 +407,8 @@ class Parameters:
         return W, w0
 
     def _momentum(self, q, dq):
-        zero = np.zeros(self.nv)
-        Yp_full = pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, zero, dq)
-        Yp, yp0 = self._finish(Yp_full, None)
+        zero = self._zero_nv
+        Yp, yp0 = self._inertia_times(q, dq)
         blocks = self._ddot_blocks(q, dq, dq)
         r0 = self._ddot_known(q, dq, dq, blocks)
         Yz = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, zero)
@@ -406,6 +416,18 @@ class Parameters:
         Z[:, : self.n_inertial] -= blocks[:, self._cols_in_blocks]
         z0 -= r0
         return Yp, yp0, Z, z0
+
+    def _inertia_times(self, q, x):
+        Y = pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, self._zero_nv, x)
+        return self._finish(Y, None)
+
+    def _inertia_matrix(self, q, theta):
+        D = np.empty((self.nv, self.nv))
+        eye = np.eye(self.nv)
+        for i in range(self.nv):
+            Yd, yd0 = self._inertia_times(q, eye[i])
+            D[:, i] = Yd @ theta + yd0
+        return 0.5 * (D + D.T)
 
     def _energy(self, q, dq):
         m, d = self.model, self.data

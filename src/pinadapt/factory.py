@@ -1,0 +1,300 @@
+"""``make_controller(name, urdf=..., **options)``: the registry of laws and their defaults.
+
+Defaults
+--------
+On the reference two-link arm with the paper's three unknowns, every default is the paper's
+(§6): P_ll = P_cc = 10 I, Γ = 40 I (so Λ = P12 = 4 I), K_d = P_s = 4 I, δ = 0.001, Γ1 = 2 I
+(1 I for the combined law, Fig. 6 i), Θ̄ = (32, 6, 13) (Fig. 4 i).
+
+On any other arm the paper's numbers do not transfer (they act on a 6 kg m² shoulder), so the
+defaults are derived from the robot, keeping the paper's ratios:
+
+- linear part: Λ = 4 I as in the paper; K = P_ll + P_cc Γ⁻¹ P_cc = k_s · diag(D(q_ref)) with
+  k_s = 10 s⁻¹ (each joint's damping scaled by its own inertia at the reference posture, a
+  closed-loop rate far below the 2 ms sampling), P_cc = 0.2 Λ K, P_ll = 0.8 K, Γ = Λ P_cc —
+  on the paper's arm these ratios give back P_ll = P_cc = 10, Γ = 40 from K = 12.5;
+- adaptation gains: the parameter-error rate of Θ̃̇ = −K_d Wᵀ s with s ≈ K⁻¹ W Θ̃ is about
+  K_d E[Wᵀ K⁻¹ W]; K_d = γ_a / E[W_jᵀ K⁻¹ W_j] per column (γ_a = 2 s⁻¹), expectations over 64
+  random states near q_ref (unit-variance velocities and accelerations). P_s = K_d as in the
+  paper;
+- δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
+- Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
+  so parameters that are nominally zero still get a bound;
+- robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); indirect and computed torque:
+  K_p = Λ², K_v = 2Λ; λ_f = 10 rad/s, R = 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from .errors import UnknownNameError, known_names_message
+from .gains import LinearGains
+from .laws.base import Controller
+from .laws.baselines import PD, ComputedTorque
+from .laws.combined import Combined
+from .laws.composite import Composite
+from .laws.direct import Direct
+from .laws.indirect import Indirect
+from .laws.vsa import VSA
+from .laws.vsc import VSC
+from .parameters import Parameters
+from .robot import PARAMETER_COLUMNS, Robot, load_robot
+from .smoothing import Switching
+
+__all__ = ["LAWS", "default_options", "list_laws", "make_controller"]
+
+_SWITCH = ("switching", "delta", "alpha")
+_ROBUST = ("robust", "c", "c_0", "delta_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class LawEntry:
+    cls: type[Controller]
+    fixed: dict[str, Any]
+    options: tuple[str, ...]
+    section: str
+    summary: str
+
+
+LAWS: dict[str, LawEntry] = {
+    "direct": LawEntry(Direct, {}, ("K_d", "feedforward"), "§3.1", Direct.summary),
+    "indirect": LawEntry(
+        Indirect,
+        {},
+        ("K_d", "K_v", "K_p", "lambda_f", "estimator", "forgetting", "margin"),
+        "§3.2",
+        Indirect.summary,
+    ),
+    "composite": LawEntry(
+        Composite,
+        {},
+        ("K_d", "lambda_f", "R", "prediction", "feedforward"),
+        "§3.3",
+        Composite.summary,
+    ),
+    "vsc": LawEntry(VSC, {}, ("theta_bar", *_SWITCH, "feedforward"), "Thm 5", VSC.summary),
+    "vsa1": LawEntry(
+        VSA,
+        {"algorithm": 1},
+        ("P_s", *_SWITCH, *_ROBUST, "feedforward"),
+        "§4.2, Alg. 1",
+        "VSA Algorithm 1: theta_s' = -P_s F1 F, theta_v = F1 theta_s (55)-(57); "
+        "robust=True adds (62)-(63)",
+    ),
+    "vsa2": LawEntry(
+        VSA,
+        {"algorithm": 2},
+        ("P_s", "Gamma_1", "theta_bar", *_SWITCH, *_ROBUST, "feedforward"),
+        "§4.2, Alg. 2",
+        "VSA Algorithm 2: theta_s' = -Gamma_1 (theta_s + theta_bar) - P_s F1 F, needs bounds",
+    ),
+    "vsa3": LawEntry(
+        VSA,
+        {"algorithm": 3},
+        ("P_s", "Gamma_1", *_SWITCH, *_ROBUST, "feedforward"),
+        "§4.2, Alg. 3",
+        "VSA Algorithm 3: theta_s' = -Gamma_1 theta_s - P_s F1 F (leakage)",
+    ),
+    "combined": LawEntry(
+        Combined,
+        {},
+        (
+            "K_d",
+            "P_s",
+            "Gamma_1",
+            *_SWITCH,
+            "algorithm",
+            "theta_bar",
+            "theta_d_law",
+            "lambda_f",
+            "R",
+            *_ROBUST,
+        ),
+        "§5.1",
+        Combined.summary,
+    ),
+    "combined-robust": LawEntry(
+        Combined,
+        {"robust": True},
+        (
+            "K_d",
+            "P_s",
+            "Gamma_1",
+            *_SWITCH,
+            "algorithm",
+            "theta_bar",
+            "theta_d_law",
+            "lambda_f",
+            "R",
+            "c",
+            "c_0",
+            "delta_s",
+        ),
+        "§5.2",
+        "robust combined direct + VSA: (69)-(76) plus tau_c s + tau_0 sgn(s), (80)-(81)",
+    ),
+    "pd": LawEntry(PD, {}, (), "baseline", PD.summary),
+    "computed-torque": LawEntry(
+        ComputedTorque, {}, ("K_v", "K_p"), "baseline", ComputedTorque.summary
+    ),
+}
+
+_COMMON = ("P_ll", "P_cc", "Gamma", "mu", "dt", "theta0")
+
+
+def list_laws() -> list[tuple[str, str, str]]:
+    """(name, section of the paper, one-line description) of every law."""
+    return [(name, e.section, e.summary) for name, e in LAWS.items()]
+
+
+# ---------------------------------------------------------------------------- defaults
+def _is_paper_setup(params: Parameters) -> bool:
+    return params.robot.name == "two-link" and params.names == (
+        "link2.m",
+        "link2.I_yy",
+        "link2.mc_x",
+    )
+
+
+def _kind(col: str) -> str:
+    return "m" if col == "m" else ("mc" if col.startswith("mc") else "I")
+
+
+def default_options(params: Parameters, law: str | None = None) -> dict[str, Any]:
+    """The default options of every law for ``params`` (see the module docstring)."""
+    p = params.p
+    if _is_paper_setup(params):
+        lam = 4.0
+        out: dict[str, Any] = {
+            "P_ll": 10.0,
+            "P_cc": 10.0,
+            "Gamma": 40.0,
+            "K_d": 4.0,
+            "P_s": 4.0,
+            "Gamma_1": 1.0 if law in ("combined", "combined-robust") else 2.0,
+            "delta": 1e-3,
+            "theta_bar": np.array([32.0, 6.0, 13.0]),
+            "c": 1.25,
+            "c_0": 1.25,
+        }
+    else:
+        lam = 4.0
+        robot = params.robot
+        theta = params.theta()
+        D = params._inertia_matrix(robot.q_reference, theta)
+        K = 10.0 * np.diag(D)
+        P_cc = 0.2 * lam * K
+        out = {"P_ll": 0.8 * K, "P_cc": P_cc, "Gamma": lam * P_cc}
+        c_w, r_w = _regressor_scales(params, K)
+        floor = 1e-9 * max(c_w.max(), 1e-300)
+        K_d = 2.0 / np.maximum(c_w, floor)
+        out.update(
+            K_d=K_d,
+            P_s=K_d.copy(),
+            Gamma_1=1.0,
+            delta=np.maximum(1e-3 * np.sqrt(r_w), 1e-9),
+            theta_bar=_default_bounds(params, theta),
+            c=0.1 * K.mean(),
+            c_0=0.1 * K.mean(),
+        )
+    out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
+    if law == "indirect":  # least squares: P(0) = 2.5 K_d, forgetting 0.5 /s (see Indirect)
+        out.update(estimator="least-squares", forgetting=0.5, K_d=2.5 * np.asarray(out["K_d"]))
+    del p
+    return out
+
+
+def _regressor_scales(params: Parameters, K: np.ndarray, n: int = 64, seed: int = 0):
+    robot = params.robot
+    rng = np.random.default_rng(seed)
+    c = np.zeros(params.p)
+    r = np.zeros(params.p)
+    for _ in range(n):
+        q = robot.integrate(robot.q_reference, rng.uniform(-0.3, 0.3, robot.nv))
+        dq, v, dv = (rng.standard_normal(robot.nv) for _ in range(3))
+        W, _ = params._passive(q, dq, v, dv)
+        c += np.einsum("ij,i,ij->j", W, 1.0 / K, W)
+        r += np.einsum("ij,ij->j", W, W)
+    return c / n, r / n
+
+
+def _default_bounds(params: Parameters, theta: np.ndarray) -> np.ndarray:
+    bar = 2.0 * np.abs(theta)
+    groups: dict[tuple[str, str], list[int]] = {}
+    for k, name in enumerate(params.names[: params.n_inertial]):
+        body, _, col = name.rstrip("+").rpartition(".")
+        groups.setdefault((body, _kind(col) if col in PARAMETER_COLUMNS else col), []).append(k)
+    for idx in groups.values():
+        bar[idx] += 0.25 * np.abs(theta[idx]).max()
+    for k in range(params.n_inertial, params.p):  # friction: nominally zero, allow 1 unit
+        bar[k] = max(bar[k], 1.0)
+    return bar
+
+
+# ---------------------------------------------------------------------------- factory
+def make_controller(
+    name: str,
+    urdf: str | Robot | None = None,
+    *,
+    unknown: object = None,
+    friction: bool | list[str] = False,
+    params: Parameters | None = None,
+    **options: Any,
+) -> Controller:
+    """Make the controller ``name`` for a robot.
+
+    Parameters
+    ----------
+    name
+        A law of :func:`list_laws` (``pinadapt list``).
+    urdf
+        A URDF path, an example-robot-data name, or a loaded :class:`Robot`; default the
+        reference two-link arm.
+    unknown, friction
+        The unknown parameters (see :class:`~pinadapt.parameters.Parameters`); default the
+        paper's three on the reference arm, else the ten of the end body.
+    params
+        A ready :class:`Parameters` instead of ``urdf``/``unknown``/``friction``; it must not be
+        shared with another controller.
+    **options
+        ``dt`` (default 0.002 s), ``theta0`` (Θ̂(0), default the nominal Θ), the gains by the
+        paper's symbols (``P_ll``, ``P_cc``, ``Gamma``, ``mu``, ``K_d``, ``P_s``, ``Gamma_1``,
+        ``delta``, ``theta_bar``, ``lambda_f``, ``R``, ``c``, ``c_0``; a scalar is that multiple
+        of the identity, an array is taken as given) and the law's own switches
+        (``feedforward``, ``switching``, ``robust``, ``prediction``, ``estimator`` …).
+    """
+    if name not in LAWS:
+        raise UnknownNameError(known_names_message("law", name, tuple(LAWS)))
+    entry = LAWS[name]
+    allowed = set(_COMMON) | set(entry.options)
+    bad = sorted(set(options) - allowed)
+    if bad:
+        raise UnknownNameError(
+            f"unknown option {bad[0]!r} for law {name!r}; its options are: "
+            + ", ".join(sorted(allowed))
+        )
+    if params is None:
+        robot = load_robot("two-link" if urdf is None else urdf)
+        params = Parameters(robot, unknown, friction=friction)
+    defaults = default_options(params, name)
+    opts = {k: options.get(k, defaults.get(k)) for k in allowed if k in options or k in defaults}
+    gains = LinearGains.create(
+        params.nv, opts.pop("P_ll"), opts.pop("P_cc"), opts.pop("Gamma"), options.get("mu", 0.0)
+    )
+    opts.pop("mu", None)
+    kwargs: dict[str, Any] = {"dt": options.get("dt", 0.002), "theta0": options.get("theta0")}
+    opts.pop("dt", None)
+    opts.pop("theta0", None)
+    if "switching" in allowed:
+        default_kind = "sgn" if name == "vsc" else "frac"
+        kind = opts.pop("switching", None) or default_kind
+        delta = opts.pop("delta", 1e-3)
+        alpha = opts.pop("alpha", None) or 1.0
+        kwargs["switching"] = Switching(kind, delta, alpha)
+    kwargs.update({k: v for k, v in opts.items() if k in entry.options})
+    kwargs.update(entry.fixed)
+    return entry.cls(params, gains, **kwargs)

@@ -1,0 +1,53 @@
+"""Pieces shared by the variable-structure laws: bounds, diagonal gains, robust terms (62)–(63)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import GainError
+from ..gains import gain_matrix
+from ..smoothing import Switching
+
+
+def diag_gain(value: object, n: int, name: str, *, allow_zero: bool = False) -> np.ndarray:
+    """A positive (semi-)definite diagonal gain, returned as its diagonal."""
+    return np.diag(gain_matrix(value, n, name, diagonal=True, allow_zero=allow_zero)).copy()
+
+
+def bounds(theta_bar: object, p: int) -> np.ndarray:
+    tb = np.asarray(theta_bar, dtype=float)
+    tb = np.full(p, float(tb)) if tb.ndim == 0 else tb
+    if tb.shape != (p,) or not np.all(np.isfinite(tb)) or np.any(tb < 0):
+        raise GainError(
+            f"theta_bar must be {p} finite bounds >= 0, got {np.asarray(theta_bar).tolist()}"
+        )
+    return tb
+
+
+class RobustTerms:
+    """τ_c s + τ_0 sgn(s) of (62) with τ̇_c = −c‖s‖², τ̇_0 = −c_0‖s‖ (63), both from 0.
+
+    (81) prints ‖ṡ‖²; it is read as ‖s‖² like (63). The sgn(s) uses the law's switching kind
+    with boundary layer ``delta_s`` [rad/s].
+    """
+
+    def __init__(self, c: float, c_0: float, switching: Switching) -> None:
+        self.c, self.c_0 = float(c), float(c_0)
+        for name, val in (("c", self.c), ("c_0", self.c_0)):
+            if not np.isfinite(val) or val <= 0:
+                raise GainError(f"{name} must be positive, got {val}")
+        self.switching = switching
+        self.tau_c = np.zeros(1)
+        self.tau_0 = np.zeros(1)
+
+    def reset(self) -> None:
+        self.tau_c[:] = 0.0
+        self.tau_0[:] = 0.0
+
+    def arrays(self) -> list[np.ndarray]:
+        return [self.tau_c, self.tau_0]
+
+    def torque(self, s: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        ss = s @ s
+        tau = self.tau_c[0] * s + self.tau_0[0] * self.switching(s)
+        return tau, [np.array([-self.c * ss]), np.array([-self.c_0 * np.sqrt(ss)])]

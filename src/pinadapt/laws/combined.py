@@ -1,0 +1,152 @@
+"""§5 Combined direct + variable structure adaptive control, (69)–(76), and its robust form
+§5.2, (80)–(81).
+
+τ = W_c Θ̂_c + W_c0 + τ_l (69) with the non-passive regressor, Θ̂_c = Θ_d + Θ_v (70),
+Θ_v = F2 Θ_s (72), F = W_cᵀ s (74), F2 = diag(f/(|f|+δ)) (75),
+Θ̇_d = −K_d W_cᵀ s (71) — or the composite law of §3.3 — and
+Θ̇_s = −Γ1 Θ_s − P_s F2 F (73), Algorithm 3; Fig. 6 iii) uses Algorithm 2 instead.
+``robust=True`` adds τ_c s + τ_0 sgn(s), (80)–(81).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import GainError, UnknownNameError, known_names_message
+from ..gains import LinearGains, gain_matrix
+from ..parameters import Parameters
+from ..smoothing import Switching
+from ._predictors import EnergyPredictor, implicit_rate
+from ._vs import RobustTerms, bounds, diag_gain
+from .base import Controller
+
+THETA_D_LAWS = ("direct", "composite")
+
+
+class Combined(Controller):
+    """Combined direct + VSA control (Theorem 8; Theorem 9 with ``robust=True``)."""
+
+    name = "combined"
+    section = "§5.1"
+    summary = (
+        "combined direct + VSA: theta_c = theta_d + F2 theta_s, non-passive regressor (69)-(76)"
+    )
+    signal_names = ("e", "de", "s", "tau", "theta_hat", "theta_d", "theta_v", "theta_s")
+
+    def __init__(
+        self,
+        params: Parameters,
+        gains: LinearGains,
+        *,
+        K_d: object,
+        P_s: object,
+        Gamma_1: object,
+        delta: object = 1e-3,
+        switching: Switching | None = None,
+        algorithm: int = 3,
+        theta_bar: object | None = None,
+        theta_d_law: str = "direct",
+        lambda_f: float = 10.0,
+        R: float = 1.0,
+        robust: bool = False,
+        c: float = 1.0,
+        c_0: float = 0.1,
+        delta_s: float = 0.01,
+        dt: float = 0.002,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        p = params.p
+        if algorithm not in (2, 3):
+            raise GainError(f"the combined law uses VSA Algorithm 3 (or 2), got {algorithm!r}")
+        if theta_d_law not in THETA_D_LAWS:
+            raise UnknownNameError(known_names_message("theta_d law", theta_d_law, THETA_D_LAWS))
+        self.algorithm = int(algorithm)
+        self.theta_d_law = theta_d_law
+        self.K_d = gain_matrix(K_d, p, "K_d")
+        self.P_s = diag_gain(P_s, p, "P_s")
+        self.Gamma_1 = diag_gain(Gamma_1, p, "Gamma_1", allow_zero=True)
+        if algorithm == 2 and theta_bar is None:
+            raise GainError("the combined law with VSA Algorithm 2 needs the bounds theta_bar")
+        self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
+        self.switching = Switching("frac", delta) if switching is None else switching  # (75)
+        self.predictor = (
+            EnergyPredictor(params, lambda_f, dt) if theta_d_law == "composite" else None
+        )
+        self.R = float(R)
+        self.robust = (
+            RobustTerms(c, c_0, Switching(self.switching.kind, delta_s, self.switching.alpha))
+            if robust
+            else None
+        )
+        if robust:
+            self.name = "combined-robust"
+            self.section = "§5.2"
+        super().__init__(params, gains, dt=dt, theta0=theta0)
+
+    def _reset_state(self, theta_hat: np.ndarray) -> None:
+        self.theta_d_ = theta_hat
+        self.theta_s_ = np.zeros(self.p)
+        self.theta_v = np.zeros(self.p)
+        self.theta_hat = theta_hat.copy()
+        self._states = [self.theta_d_, self.theta_s_]
+        if self.predictor is not None:
+            self.predictor.reset()
+            self._states += self.predictor.arrays()
+        if self.robust is not None:
+            self.robust.reset()
+            self._states += self.robust.arrays()
+
+    @property
+    def theta_d(self) -> np.ndarray:
+        return self.theta_d_
+
+    @property
+    def theta_s(self) -> np.ndarray:
+        return self.theta_s_
+
+    def _compute(self, q, dq, q_d, dq_d, ddq_d):
+        s = self.s
+        W, w0 = self._regressor(q, dq, "nonpassive")  # W_c, W_c0 of (69)
+        F = W.T @ s  # (74), (76)
+        F2 = self.switching(F)  # (75)
+        ts = self.theta_s_
+        self.theta_v = F2 * ts  # (72)
+        self.theta_hat = self.theta_d_ + self.theta_v  # (70)
+        tau = W @ self.theta_hat + w0 + self.linear_feedback()  # (69)
+        if self.predictor is None:
+            rate_d = -self.K_d @ F  # (71)
+        else:
+            w_f, e_fa = self.predictor.error(q, dq, self.theta_d_)
+            rate_d = implicit_rate(self.theta_d_, self.dt, self.K_d, F, w_f, self.R, e_fa)  # (45)
+        rate_s = -self.Gamma_1 * ts - self.P_s * F2 * F  # (73)
+        if self.algorithm == 2:
+            rate_s -= self.Gamma_1 * self.theta_bar
+        rates = [rate_d, rate_s]
+        if self.robust is not None:
+            tau_r, r_rates = self.robust.torque(s)  # (80)-(81)
+            tau = tau + tau_r
+        if self.predictor is not None:
+            rates += self.predictor.rates(tau, dq)
+        if self.robust is not None:
+            rates += r_rates
+        return tau, tuple(rates)
+
+    def options(self) -> dict:
+        sw = self.switching
+        out = {
+            **super().options(),
+            "K_d": self.K_d.tolist(),
+            "P_s": self.P_s.tolist(),
+            "Gamma_1": self.Gamma_1.tolist(),
+            "delta": np.asarray(sw.delta).tolist(),
+            "switching": sw.kind,
+            "algorithm": self.algorithm,
+            "theta_bar": None if self.theta_bar is None else self.theta_bar.tolist(),
+            "theta_d_law": self.theta_d_law,
+            "robust": self.robust is not None,
+        }
+        if self.robust is not None:
+            out.update(
+                c=self.robust.c, c_0=self.robust.c_0, delta_s=float(self.robust.switching.delta)
+            )
+        return out

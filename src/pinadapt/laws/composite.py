@@ -1,0 +1,98 @@
+"""§3.3 Combined direct + indirect (composite) adaptive control, (37)–(45).
+
+τ = W Θ̂ + W0 + τ_l (37); Θ̂̇ = −K_d [Wᵀ s + w_fᵀ R e_fa] (45) with the energy-based scalar
+prediction error e_fa of (41)–(44) or, as an option, the vector one e_f of (23)–(24).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UnknownNameError, known_names_message
+from ..gains import LinearGains, gain_matrix
+from ..parameters import Parameters
+from ._predictors import EnergyPredictor, TorquePredictor, implicit_rate
+from .base import Controller
+from .direct import check_feedforward
+
+PREDICTIONS = ("energy", "vector")
+
+
+class Composite(Controller):
+    """Composite adaptive control, Theorem 4 (gradient form P = K_d)."""
+
+    name = "composite"
+    section = "§3.3"
+    summary = (
+        "combined direct + indirect: theta_hat' = -K_d [W^T s + w_f^T R e_fa], energy-based "
+        "prediction error (37)-(45)"
+    )
+    signal_names = ("e", "de", "s", "tau", "theta_hat", "e_fa")
+
+    def __init__(
+        self,
+        params: Parameters,
+        gains: LinearGains,
+        *,
+        K_d: object,
+        lambda_f: float = 10.0,
+        R: object = 1.0,
+        prediction: str = "energy",
+        feedforward: str = "passive",
+        dt: float = 0.002,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        if prediction not in PREDICTIONS:
+            raise UnknownNameError(known_names_message("prediction", prediction, PREDICTIONS))
+        self.prediction = prediction
+        self.K_d = gain_matrix(K_d, params.p, "K_d")
+        self.feedforward = check_feedforward(feedforward)
+        if prediction == "energy":
+            self.R = gain_matrix(R, 1, "R")[0, 0]
+            self.predictor: EnergyPredictor | TorquePredictor = EnergyPredictor(
+                params, lambda_f, dt
+            )
+        else:
+            self.R = gain_matrix(R, params.nv, "R")
+            self.predictor = TorquePredictor(params, lambda_f, dt)
+        self.lambda_f = self.predictor.lam
+        super().__init__(params, gains, dt=dt, theta0=theta0)
+
+    def _reset_state(self, theta_hat: np.ndarray) -> None:
+        self.theta_hat_ = theta_hat
+        self.predictor.reset()
+        self._states = [self.theta_hat_, *self.predictor.arrays()]
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        return self.theta_hat_
+
+    @property
+    def e_fa(self) -> np.ndarray:
+        """The prediction error: scalar e_fa (energy) or vector e_f."""
+        pr = self.predictor
+        return np.atleast_1d(pr.e_fa if isinstance(pr, EnergyPredictor) else pr.e_f)
+
+    def _compute(self, q, dq, q_d, dq_d, ddq_d):
+        th = self.theta_hat_
+        W, w0 = self._regressor(q, dq, self.feedforward)
+        tau = W @ th + w0 + self.linear_feedback()  # (37)
+        g = W.T @ self.s
+        if isinstance(self.predictor, EnergyPredictor):
+            w_f, e_fa = self.predictor.error(q, dq, th)  # (42)-(43)
+            rate = implicit_rate(th, self.dt, self.K_d, g, w_f, self.R, e_fa)  # (45)
+            return tau, (rate, *self.predictor.rates(tau, dq))
+        W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
+        rate = implicit_rate(th, self.dt, self.K_d, g, W_f, self.R, e_f)  # (45) with (24)
+        return tau, (rate, *self.predictor.rates(tau))
+
+    def options(self) -> dict:
+        R = self.R.tolist() if isinstance(self.R, np.ndarray) else self.R
+        return {
+            **super().options(),
+            "K_d": self.K_d.tolist(),
+            "lambda_f": self.lambda_f,
+            "R": R,
+            "prediction": self.prediction,
+            "feedforward": self.feedforward,
+        }

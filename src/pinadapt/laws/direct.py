@@ -1,0 +1,63 @@
+"""§3.1 Direct adaptive control: τ = W Θ̂ + W0 + τ_l (14), (10); Θ̂̇ = −K_d Wᵀ s (17)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..gains import LinearGains, gain_matrix
+from ..parameters import Parameters
+from .base import Controller
+
+FEEDFORWARDS = ("passive", "nonpassive")
+
+
+def check_feedforward(form: str) -> str:
+    from ..errors import UnknownNameError, known_names_message
+
+    if form not in FEEDFORWARDS:
+        raise UnknownNameError(known_names_message("feedforward", form, FEEDFORWARDS))
+    return form
+
+
+class Direct(Controller):
+    """Direct adaptive control, Theorem 2.
+
+    ``feedforward="passive"`` uses (9)/(14), W Θ = D(v̇ − μs) + C v + G; ``"nonpassive"`` uses
+    (8), W Θ = D(v̇ − μs) − ½ Ḋ s + C q̇ + G, the form of the §6 study (82).
+    """
+
+    name = "direct"
+    section = "§3.1"
+    summary = "direct adaptive: tau = W theta_hat + W0 + tau_l, theta_hat' = -K_d W^T s (14), (17)"
+    signal_names = ("e", "de", "s", "tau", "theta_hat")
+
+    def __init__(
+        self,
+        params: Parameters,
+        gains: LinearGains,
+        *,
+        K_d: object,
+        feedforward: str = "passive",
+        dt: float = 0.002,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        self.K_d = gain_matrix(K_d, params.p, "K_d")
+        self.feedforward = check_feedforward(feedforward)
+        super().__init__(params, gains, dt=dt, theta0=theta0)
+
+    def _reset_state(self, theta_hat: np.ndarray) -> None:
+        self.theta_hat_ = theta_hat
+        self._states = [self.theta_hat_]
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        return self.theta_hat_
+
+    def _compute(self, q, dq, q_d, dq_d, ddq_d):
+        W, w0 = self._regressor(q, dq, self.feedforward)
+        tau = W @ self.theta_hat_ + w0 + self.linear_feedback()  # (4), (14), (10)
+        rate = -self.K_d @ (W.T @ self.s)  # (17)
+        return tau, (rate,)
+
+    def options(self) -> dict:
+        return {**super().options(), "K_d": self.K_d.tolist(), "feedforward": self.feedforward}

@@ -1,0 +1,162 @@
+"""§3.2 Indirect adaptive control: a modified computed torque driven by the filtered-torque
+prediction error, (20)–(35).
+
+τ = τ_m + τ_a + τ_b (29), τ_m = D̂ (q̈_d − K_v q̃̇ − K_p q̃) + Ĉ q̇ + Ĝ (30), τ_a = W_f Θ̂̇ / λ_f
+(34), τ_b = (dD̂/dt) D̂⁻¹ e_f / λ_f (35, reading the undefined J as I), with
+dD̂/dt = Ḋ(q, q̇; Θ̂) + D(q; Θ̂̇). Θ̂̇ = −P W_fᵀ e_f (24): gradient P = K_d (25) or least squares
+with forgetting Ṗ = μ_f P − P W_fᵀ W_f P (26), P(0) = K_d. The prediction term is integrated
+implicitly over a sample (see ``implicit_rate``) and (26) in its information form.
+
+Theorem 3 needs D̂⁻¹ bounded: every step checks the smallest eigenvalue of D̂ and, when it falls
+below ``margin`` × that of the nominal D(q_ref), moves Θ̂ back towards Θ̂(0) just enough
+(counted in ``projections_``, reported in the signals); if even Θ̂(0) fails it raises
+:class:`~pinadapt.errors.ControllerError` (never a silent pseudo-inverse).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ControllerError, GainError, UnknownNameError, known_names_message
+from ..gains import LinearGains, gain_matrix
+from ..parameters import Parameters
+from ._predictors import TorquePredictor, implicit_rate
+from .base import Controller
+
+ESTIMATORS = ("gradient", "least-squares")
+
+
+class Indirect(Controller):
+    """Indirect adaptive control, Theorem 3."""
+
+    name = "indirect"
+    section = "§3.2"
+    summary = (
+        "indirect: computed torque with D^-1-compensated filtered-torque prediction error, "
+        "gradient or least-squares estimator (20)-(35)"
+    )
+    signal_names = ("e", "de", "s", "tau", "theta_hat", "e_f", "projections")
+
+    def __init__(
+        self,
+        params: Parameters,
+        gains: LinearGains,
+        *,
+        K_d: object,
+        K_v: object,
+        K_p: object,
+        lambda_f: float = 10.0,
+        estimator: str = "gradient",
+        forgetting: float = 0.0,
+        margin: float = 0.1,
+        dt: float = 0.002,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        if estimator not in ESTIMATORS:
+            raise UnknownNameError(known_names_message("estimator", estimator, ESTIMATORS))
+        self.estimator = estimator
+        self.K_d = gain_matrix(K_d, params.p, "K_d")
+        self.K_v = gain_matrix(K_v, params.nv, "K_v")
+        self.K_p = gain_matrix(K_p, params.nv, "K_p")
+        self.margin = float(margin)
+        if not 0.0 <= self.margin < 1.0:
+            raise GainError(f"margin must be in [0, 1), got {margin}")
+        self.forgetting = float(forgetting)
+        if not np.isfinite(self.forgetting) or self.forgetting < 0:
+            raise GainError(f"forgetting must be >= 0, got {forgetting}")
+        self.predictor = TorquePredictor(params, lambda_f, dt)
+        self.lambda_f = self.predictor.lam
+        super().__init__(params, gains, dt=dt, theta0=theta0)
+
+    def _reset_state(self, theta_hat: np.ndarray) -> None:
+        self.theta_hat_ = theta_hat
+        self.projections_ = 0
+        D_ref = self.params._inertia_matrix(self.robot.q_reference, self.theta0)
+        self._floor = self.margin * float(np.linalg.eigvalsh(D_ref)[0])
+        self.S_ = np.linalg.inv(self.K_d)  # information matrix P⁻¹ of the least-squares form
+        self._eye_n = np.eye(self.nv)
+        self.predictor.reset()
+        self._states = [self.theta_hat_, *self.predictor.arrays()]
+        if self.estimator == "least-squares":
+            self._states.append(self.S_)
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        return self.theta_hat_
+
+    @property
+    def projections(self) -> np.ndarray:
+        return np.array([self.projections_], dtype=float)
+
+    @property
+    def e_f(self) -> np.ndarray:
+        return self.predictor.e_f
+
+    def _compute(self, q, dq, q_d, dq_d, ddq_d):
+        params, th, lam = self.params, self.theta_hat_, self.lambda_f
+        D_hat = self._project(q)  # keeps D̂ positive definite (Theorem 3)
+        W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
+        if self.estimator == "least-squares":
+            P = np.linalg.inv(self.S_)  # P = S⁻¹, S the information matrix
+        else:
+            P = self.K_d
+        rate = implicit_rate(th, self.dt, P, np.zeros(self.p), W_f, self._eye_n, e_f)  # (24)
+        a_m = ddq_d - self.K_v @ self.de - self.K_p @ self.e
+        Y, y0 = params._plain(q, dq, a_m)
+        tau_m = Y @ th + y0  # (30)
+        tau_a = (W_f @ rate) / lam  # (34)
+        chol = np.linalg.cholesky(D_hat)
+        y = np.linalg.solve(chol.T, np.linalg.solve(chol, e_f))  # D̂⁻¹ e_f
+        R, r0 = params._ddot(q, dq, y)
+        Yd, _ = params._inertia_times(q, y)
+        tau_b = (R @ th + r0 + Yd @ rate) / lam  # (35) with J = I
+        tau = tau_m + tau_a + tau_b  # (29)
+        rates = [rate, *self.predictor.rates(tau)]
+        if self.estimator == "least-squares":
+            # (26) in information form: d/dt P⁻¹ = −μ_f P⁻¹ + W_fᵀ W_f, which Euler keeps
+            # symmetric positive definite (Ṗ = μ_f P − P W_fᵀ W_f P itself is stiff)
+            rates.append(W_f.T @ W_f - self.forgetting * self.S_)
+        return tau, tuple(rates)
+
+    def _project(self, q: np.ndarray) -> np.ndarray:
+        """D̂ = D(q; Θ̂), after moving Θ̂ towards Θ̂(0) just enough (bisection on the segment) that
+        its smallest eigenvalue stays above ``margin`` × that of the nominal D(q_ref): the
+        projection that Theorem 3's bounded D̂⁻¹ assumes. Counted in ``projections_``."""
+        params, th = self.params, self.theta_hat_
+        D = params._inertia_matrix(q, th)
+        if np.linalg.eigvalsh(D)[0] > self._floor:
+            return D
+        D0 = params._inertia_matrix(q, self.theta0)
+        if np.linalg.eigvalsh(D0)[0] <= self._floor:
+            raise ControllerError(
+                f"indirect law: even the initial estimate gives an inertia D(q; theta0) with "
+                f"smallest eigenvalue {np.linalg.eigvalsh(D0)[0]:.4g} <= {self._floor:.4g} at "
+                f"q = {q.tolist()}; Theorem 3 needs D_hat^-1 bounded. Lower margin or give a "
+                "theta0 that is physically consistent"
+            )
+        lo, hi = 0.0, 1.0  # lo passes, hi fails
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            if (
+                np.linalg.eigvalsh(
+                    params._inertia_matrix(q, self.theta0 + mid * (th - self.theta0))
+                )[0]
+                > self._floor
+            ):
+                lo = mid
+            else:
+                hi = mid
+        th[:] = self.theta0 + lo * (th - self.theta0)
+        self.projections_ += 1
+        return params._inertia_matrix(q, th)
+
+    def options(self) -> dict:
+        return {
+            **super().options(),
+            "K_d": self.K_d.tolist(),
+            "K_v": self.K_v.tolist(),
+            "K_p": self.K_p.tolist(),
+            "lambda_f": self.lambda_f,
+            "estimator": self.estimator,
+            "forgetting": self.forgetting,
+        }

@@ -1,0 +1,124 @@
+"""§4.2 Variable structure adaptive control, Algorithms 1–3, with the robust terms of §4.3.
+
+τ = W_v Θ_v + W_v0 + τ_l (55); f = W_vᵀ s; Θ_v = F1 Θ_s, F1 = diag(φ(f)) (56)–(57), φ the
+switching function (sgn or a §4.4 approximation; F1 F becomes φ(f) ⊙ f). The bounds adapt:
+
+- Algorithm 1: Θ̇_s = −P_s F1 F;
+- Algorithm 2: Θ̇_s = −Γ1 (Θ_s + Θ̄) − P_s F1 F (pulls Θ_s towards −Θ̄; needs the bounds Θ̄);
+- Algorithm 3: Θ̇_s = −Γ1 Θ_s − P_s F1 F (σ-modification: leaks towards 0).
+
+Θ_s starts at 0 and stays ≤ 0 under Algorithm 1, so Θ_v = −|Θ_s| φ(f), a switching gain that
+grows with the tracking error. With ``robust=True`` τ gains τ_c s + τ_0 sgn(s) of (62)–(63).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import GainError
+from ..gains import LinearGains
+from ..parameters import Parameters
+from ..smoothing import Switching
+from ._vs import RobustTerms, bounds, diag_gain
+from .base import Controller
+from .direct import check_feedforward
+
+
+class VSA(Controller):
+    """Variable structure adaptive control (Theorem 6; Theorem 7 with ``robust=True``)."""
+
+    name = "vsa"
+    section = "§4.2"
+    summary = "variable structure adaptive"
+    signal_names = ("e", "de", "s", "tau", "theta_v", "theta_s")
+
+    def __init__(
+        self,
+        params: Parameters,
+        gains: LinearGains,
+        *,
+        algorithm: int,
+        P_s: object,
+        Gamma_1: object = 0.0,
+        theta_bar: object | None = None,
+        switching: Switching | None = None,
+        robust: bool = False,
+        c: float = 1.0,
+        c_0: float = 0.1,
+        delta_s: float = 0.01,
+        feedforward: str = "passive",
+        dt: float = 0.002,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        if algorithm not in (1, 2, 3):
+            raise GainError(f"algorithm must be 1, 2 or 3, got {algorithm!r}")
+        self.algorithm = int(algorithm)
+        self.name = f"vsa{self.algorithm}"
+        self.section = "§4.2" + (" + §4.3" if robust else "")
+        p = params.p
+        self.P_s = diag_gain(P_s, p, "P_s")
+        self.Gamma_1 = (
+            np.zeros(p) if algorithm == 1 else diag_gain(Gamma_1, p, "Gamma_1", allow_zero=True)
+        )
+        if algorithm == 2 and theta_bar is None:
+            raise GainError("VSA Algorithm 2 needs the parameter bounds theta_bar")
+        self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
+        self.switching = Switching("frac") if switching is None else switching
+        self.feedforward = check_feedforward(feedforward)
+        self.robust = (
+            RobustTerms(c, c_0, Switching(self.switching.kind, delta_s, self.switching.alpha))
+            if robust
+            else None
+        )
+        super().__init__(params, gains, dt=dt, theta0=theta0)
+
+    def _reset_state(self, theta_hat: np.ndarray) -> None:
+        self.theta_s_ = np.zeros(self.p)
+        self.theta_v = np.zeros(self.p)
+        self._states = [self.theta_s_]
+        if self.robust is not None:
+            self.robust.reset()
+            self._states += self.robust.arrays()
+
+    @property
+    def theta_s(self) -> np.ndarray:
+        return self.theta_s_
+
+    def _compute(self, q, dq, q_d, dq_d, ddq_d):
+        W, w0 = self._regressor(q, dq, self.feedforward)
+        s = self.s
+        f = W.T @ s  # F = W_vᵀ s
+        phi = self.switching(f)  # F1 = diag(φ(f))
+        ts = self.theta_s_
+        self.theta_v = phi * ts  # (56)-(57)
+        tau = W @ self.theta_v + w0 + self.linear_feedback()  # (55)
+        rate = -self.P_s * phi * f  # −P_s F1 F
+        if self.algorithm == 2:
+            rate -= self.Gamma_1 * (ts + self.theta_bar)
+        elif self.algorithm == 3:
+            rate -= self.Gamma_1 * ts
+        rates = [rate]
+        if self.robust is not None:
+            tau_r, r_rates = self.robust.torque(s)  # (62)-(63)
+            tau = tau + tau_r
+            rates += r_rates
+        return tau, tuple(rates)
+
+    def options(self) -> dict:
+        sw = self.switching
+        out = {
+            **super().options(),
+            "algorithm": self.algorithm,
+            "P_s": self.P_s.tolist(),
+            "Gamma_1": self.Gamma_1.tolist(),
+            "theta_bar": None if self.theta_bar is None else self.theta_bar.tolist(),
+            "switching": sw.kind,
+            "delta": np.asarray(sw.delta).tolist(),
+            "robust": self.robust is not None,
+            "feedforward": self.feedforward,
+        }
+        if self.robust is not None:
+            out.update(
+                c=self.robust.c, c_0=self.robust.c_0, delta_s=float(self.robust.switching.delta)
+            )
+        return out

@@ -1,0 +1,63 @@
+"""Theorem 5: variable structure control with known bounds, (50)–(54).
+
+f = Wᵀ s (50)–(51), Θ_v = −F1 Θ̄ with F1 = diag(sgn f) (52)–(53), τ = W Θ_v + W0 + τ_l (54), (4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..gains import LinearGains
+from ..parameters import Parameters
+from ..smoothing import Switching
+from ._vs import bounds
+from .base import Controller
+from .direct import check_feedforward
+
+
+class VSC(Controller):
+    """Variable structure control (Theorem 5): no adaptation, switching on known bounds."""
+
+    name = "vsc"
+    section = "Thm 5"
+    summary = (
+        "variable structure control: theta_v = -sgn(W^T s) theta_bar with known bounds (50)-(54)"
+    )
+    signal_names = ("e", "de", "s", "tau", "theta_v")
+
+    def __init__(
+        self,
+        params: Parameters,
+        gains: LinearGains,
+        *,
+        theta_bar: object,
+        switching: Switching | None = None,
+        feedforward: str = "passive",
+        dt: float = 0.002,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        self.theta_bar = bounds(theta_bar, params.p)
+        self.switching = Switching("sgn") if switching is None else switching
+        self.feedforward = check_feedforward(feedforward)
+        super().__init__(params, gains, dt=dt, theta0=theta0)
+
+    def _reset_state(self, theta_hat: np.ndarray) -> None:
+        self.theta_v = np.zeros(self.p)
+        self._states = []
+
+    def _compute(self, q, dq, q_d, dq_d, ddq_d):
+        W, w0 = self._regressor(q, dq, self.feedforward)
+        f = W.T @ self.s  # (50)-(51)
+        self.theta_v = -self.switching(f) * self.theta_bar  # (52)-(53)
+        tau = W @ self.theta_v + w0 + self.linear_feedback()  # (54), (4)
+        return tau, ()
+
+    def options(self) -> dict:
+        sw = self.switching
+        return {
+            **super().options(),
+            "theta_bar": self.theta_bar.tolist(),
+            "switching": sw.kind,
+            "delta": np.asarray(sw.delta).tolist(),
+            "feedforward": self.feedforward,
+        }

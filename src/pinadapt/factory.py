@@ -21,7 +21,9 @@ defaults are derived from the robot, keeping the paper's ratios:
 - Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
   so parameters that are nominally zero still get a bound;
 - robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); indirect and computed torque:
-  K_p = Λ², K_v = 2Λ; λ_f = 10 rad/s, R = 1.
+  K_p = Λ², K_v = 2Λ; λ_f = 10 rad/s, R = 1;
+- indirect (no gains in the paper, on any arm): least squares, P(0) = 10³ / E[‖W_j‖²] per column,
+  forgetting 1 s⁻¹.
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ LAWS: dict[str, LawEntry] = {
     "indirect": LawEntry(
         Indirect,
         {},
-        ("K_d", "K_v", "K_p", "lambda_f", "estimator", "forgetting", "margin"),
+        ("K_d", "K_v", "K_p", "lambda_f", "estimator", "forgetting", "margin", "normalization"),
         "§3.2",
         Indirect.summary,
     ),
@@ -202,8 +204,16 @@ def default_options(params: Parameters, law: str | None = None) -> dict[str, Any
             c_0=0.1 * K.mean(),
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
-    if law == "indirect":  # least squares: P(0) = 2.5 K_d, forgetting 0.5 /s (see Indirect)
-        out.update(estimator="least-squares", forgetting=0.5, K_d=2.5 * np.asarray(out["K_d"]))
+    if law == "indirect":
+        # the paper gives no gains for §3.2: least squares with P(0) = 10³ / E[‖W_j‖²] per column
+        # and forgetting 1 /s (P(0) scaled by the regressor, as K_d above)
+        K = np.diag(LinearGains.create(params.nv, out["P_ll"], out["P_cc"], out["Gamma"]).K)
+        _, r_w = _regressor_scales(params, K)
+        out.update(
+            estimator="least-squares",
+            forgetting=1.0,
+            K_d=1e3 / np.maximum(r_w, 1e-9 * r_w.max()),
+        )
     del p
     return out
 

@@ -1,8 +1,15 @@
 """Filtered prediction errors shared by the indirect (§3.2) and composite (§3.3) laws.
 
-f = λ_f / (p + λ_f). Filters advance exactly for a sample-held input (see laws.base). The filter
-of a quantity whose time derivative enters (W_H, Yp) starts at its value at the first step, so
+f = λ_f / (p + λ_f). The filters are advanced exactly over each sample at the start of the next
+one: the torque, held by the sampler, enters with its zero-order hold, and the continuous
+signals (energy and momentum regressors, q̇) with a first-order hold between their two samples.
+With exact parameters the prediction error is then zero up to O(dt²) interpolation, where a
+zero-order hold of the continuous signals would leave an O(dt) bias for the estimator to fit.
+The filter of a quantity whose time derivative enters (W_H, Yp) starts at its first sample, so
 that f(ẋ) = λ_f (x − f(x)) holds from t = 0 with no initial transient.
+
+A predictor computes its new filter values in :meth:`error` and keeps them only when the law's
+step succeeds (:meth:`commit`).
 """
 
 from __future__ import annotations
@@ -15,16 +22,27 @@ from ..errors import GainError
 from ..parameters import Parameters
 
 
-def zoh_rate(lam: float, dt: float) -> float:
-    """The factor α with f(k+1) = f(k) + dt·α (x(k) − f(k)) exact for a held input."""
-    return -math.expm1(-lam * dt) / dt
-
-
 def _check_lambda(lam: float) -> float:
     lam = float(lam)
     if not math.isfinite(lam) or lam <= 0:
         raise GainError(f"lambda_f must be positive, got {lam}")
     return lam
+
+
+class _Filter:
+    """Exact sampled first-order filter f' = λ (x − f) for zero- and first-order holds."""
+
+    def __init__(self, lam: float, dt: float) -> None:
+        self.lam = _check_lambda(lam)
+        self.a = math.exp(-self.lam * dt)
+        self.b = 1.0 - self.a  # ZOH weight of x0
+        self.c = 1.0 - self.b / (self.lam * dt)  # FOH weight of (x1 − x0)
+
+    def zoh(self, f, x0):
+        return self.a * f + self.b * x0
+
+    def foh(self, f, x0, x1):
+        return self.a * f + self.b * x0 + self.c * (x1 - x0)
 
 
 class EnergyPredictor:
@@ -35,50 +53,45 @@ class EnergyPredictor:
 
     def __init__(self, params: Parameters, lambda_f: float, dt: float) -> None:
         self.params = params
-        self.lam = _check_lambda(lambda_f)
-        self.alpha = zoh_rate(self.lam, dt)
-        p = params.p
-        self.fWH = np.zeros(p + 1)
-        self.fpow = np.zeros(1)
-        self.floss = np.zeros(p)
+        self.filter = _Filter(lambda_f, dt)
+        self.lam = self.filter.lam
         self._friction = bool(params.friction)
         self.reset()
 
     def reset(self) -> None:
-        self.fWH[:] = 0.0
-        self.fpow[:] = 0.0
-        self.floss[:] = 0.0
-        self._started = False
-        self.w_f = np.zeros(self.params.p)
+        p = self.params.p
+        self.fWH = np.zeros(p + 1)
+        self.fpow = 0.0
+        self.floss = np.zeros(p)
+        self._prev: tuple | None = None
+        self.w_f = np.zeros(p)
         self.e_fa = 0.0
 
-    def arrays(self) -> list[np.ndarray]:
-        return [self.fWH, self.fpow, self.floss]
-
     def error(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, float]:
-        p = self.params.p
+        p, flt = self.params.p, self.filter
         w, w0 = self.params._energy(q, dq)
-        x = self._x = np.append(w, w0)
-        if not self._started:
-            self.fWH[:] = x
-            self._started = True
-        self._rloss = self.params._power_loss(dq) if self._friction else None
-        wf = self.lam * (x[:p] - self.fWH[:p])
+        x = np.append(w, w0)
+        rl = self.params._power_loss(dq) if self._friction else self.floss
+        if self._prev is None:
+            fWH, fpow, floss = x, 0.0, np.zeros(p)
+        else:
+            x0, dq0, tau0, rl0 = self._prev
+            fWH = flt.foh(self.fWH, x0, x)
+            fpow = flt.foh(self.fpow, tau0 @ dq0, tau0 @ dq)
+            floss = flt.foh(self.floss, rl0, rl) if self._friction else self.floss
+        self._pending = (fWH, fpow, floss, x, dq, rl)
+        wf = self.lam * (x[:p] - fWH[:p])
         if self._friction:
-            wf += self.floss
-        w0f = self.lam * (x[p] - self.fWH[p])
+            wf = wf + floss
+        w0f = self.lam * (x[p] - fWH[p])
         self.w_f = wf
-        self.e_fa = float(wf @ theta + w0f - self.fpow[0])
+        self.e_fa = float(wf @ theta + w0f - fpow)
         return wf, self.e_fa
 
-    def rates(self, tau: np.ndarray, dq: np.ndarray) -> list[np.ndarray]:
-        a = self.alpha
-        rloss = self._rloss if self._rloss is not None else self.floss
-        return [
-            a * (self._x - self.fWH),
-            a * (np.array([tau @ dq]) - self.fpow),
-            a * (rloss - self.floss),
-        ]
+    def commit(self, tau: np.ndarray) -> None:
+        fWH, fpow, floss, x, dq, rl = self._pending
+        self.fWH, self.fpow, self.floss = fWH, fpow, floss
+        self._prev = (x, dq, tau, rl)
 
 
 class TorquePredictor:
@@ -89,43 +102,43 @@ class TorquePredictor:
 
     def __init__(self, params: Parameters, lambda_f: float, dt: float) -> None:
         self.params = params
-        self.lam = _check_lambda(lambda_f)
-        self.alpha = zoh_rate(self.lam, dt)
-        n, p = params.nv, params.p
-        self.fYp = np.zeros((n, p + 1))
-        self.fZ = np.zeros((n, p + 1))
-        self.ftau = np.zeros(n)
+        self.filter = _Filter(lambda_f, dt)
+        self.lam = self.filter.lam
         self.reset()
 
     def reset(self) -> None:
-        self.fYp[:] = 0.0
-        self.fZ[:] = 0.0
-        self.ftau[:] = 0.0
-        self._started = False
-        self.W_f = np.zeros((self.params.nv, self.params.p))
-        self.e_f = np.zeros(self.params.nv)
-
-    def arrays(self) -> list[np.ndarray]:
-        return [self.fYp, self.fZ, self.ftau]
+        n, p = self.params.nv, self.params.p
+        self.fYp = np.zeros((n, p + 1))
+        self.fZ = np.zeros((n, p + 1))
+        self.ftau = np.zeros(n)
+        self._prev: tuple | None = None
+        self.W_f = np.zeros((n, p))
+        self.e_f = np.zeros(n)
 
     def error(
         self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params.p
+        p, flt = self.params.p, self.filter
         Yp, yp0, Z, z0 = self.params._momentum(q, dq)
-        self._xp = np.column_stack([Yp, yp0])
-        self._xz = np.column_stack([Z, z0])
-        if not self._started:
-            self.fYp[:] = self._xp
-            self._started = True
-        Wf = self.lam * (self._xp - self.fYp) + self.fZ
+        xp = np.column_stack([Yp, yp0])
+        xz = np.column_stack([Z, z0])
+        if self._prev is None:
+            fYp, fZ, ftau = xp, np.zeros_like(xz), np.zeros(self.params.nv)
+        else:
+            xp0, xz0, tau0 = self._prev
+            fYp = flt.foh(self.fYp, xp0, xp)
+            fZ = flt.foh(self.fZ, xz0, xz)
+            ftau = flt.zoh(self.ftau, tau0)
+        self._pending = (fYp, fZ, ftau, xp, xz)
+        Wf = self.lam * (xp - fYp) + fZ
         self.W_f = Wf[:, :p]
-        self.e_f = self.W_f @ theta + Wf[:, p] - self.ftau
+        self.e_f = self.W_f @ theta + Wf[:, p] - ftau
         return self.W_f, self.e_f
 
-    def rates(self, tau: np.ndarray) -> list[np.ndarray]:
-        a = self.alpha
-        return [a * (self._xp - self.fYp), a * (self._xz - self.fZ), a * (tau - self.ftau)]
+    def commit(self, tau: np.ndarray) -> None:
+        fYp, fZ, ftau, xp, xz = self._pending
+        self.fYp, self.fZ, self.ftau = fYp, fZ, ftau
+        self._prev = (xp, xz, tau)
 
 
 def implicit_rate(

@@ -2,9 +2,9 @@
 
 Discretisation (documented once for every law): the controller is called every ``dt``; it
 computes the torque from the state at the sample and advances its adaptive state over the
-sample by forward Euler, x(k+1) = x(k) + dt·ẋ(k). First-order filters λ/(p+λ) are advanced
-exactly for an input held over the sample, f(k+1) = e^{−λ dt} f(k) + (1 − e^{−λ dt}) x(k),
-written as the equivalent rate so the same update serves both.
+sample by forward Euler, x(k+1) = x(k) + dt·ẋ(k) (the laws with a prediction error take that
+stiff term implicitly, see ``laws._predictors.implicit_rate``). First-order filters λ/(p+λ)
+are advanced exactly over each sample (``laws._predictors``).
 """
 
 from __future__ import annotations
@@ -99,6 +99,9 @@ class Controller(abc.ABC):
         """Set the law's adaptive state, and ``self._states``: the arrays that the rates
         returned by :meth:`_compute` advance, in the same order."""
 
+    def _commit(self, tau: np.ndarray) -> None:  # noqa: B027 (an optional hook)
+        """Keep what the step computed beyond the Euler rates (e.g. filter values)."""
+
     def signals(self) -> dict[str, np.ndarray]:
         """Copies of the signals of the last step (names in :attr:`signal_names`)."""
         return {k: np.array(getattr(self, k), dtype=float, copy=True) for k in self.signal_names}
@@ -149,6 +152,7 @@ class Controller(abc.ABC):
         dt = self.dt
         for x, r in zip(self._states, rates, strict=True):
             x += dt * r
+        self._commit(tau)
         self.t = float(t)
         self.steps_ += 1
         self.tau = tau

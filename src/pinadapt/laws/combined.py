@@ -91,7 +91,6 @@ class Combined(Controller):
         self._states = [self.theta_d_, self.theta_s_]
         if self.predictor is not None:
             self.predictor.reset()
-            self._states += self.predictor.arrays()
         if self.robust is not None:
             self.robust.reset()
             self._states += self.robust.arrays()
@@ -125,11 +124,13 @@ class Combined(Controller):
         if self.robust is not None:
             tau_r, r_rates = self.robust.torque(s)  # (80)-(81)
             tau = tau + tau_r
-        if self.predictor is not None:
-            rates += self.predictor.rates(tau, dq)
         if self.robust is not None:
             rates += r_rates
         return tau, tuple(rates)
+
+    def _commit(self, tau: np.ndarray) -> None:
+        if self.predictor is not None:
+            self.predictor.commit(tau)
 
     def options(self) -> dict:
         sw = self.switching

@@ -61,7 +61,7 @@ class Composite(Controller):
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat_ = theta_hat
         self.predictor.reset()
-        self._states = [self.theta_hat_, *self.predictor.arrays()]
+        self._states = [self.theta_hat_]
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -81,10 +81,13 @@ class Composite(Controller):
         if isinstance(self.predictor, EnergyPredictor):
             w_f, e_fa = self.predictor.error(q, dq, th)  # (42)-(43)
             rate = implicit_rate(th, self.dt, self.K_d, g, w_f, self.R, e_fa)  # (45)
-            return tau, (rate, *self.predictor.rates(tau, dq))
+            return tau, (rate,)
         W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
         rate = implicit_rate(th, self.dt, self.K_d, g, W_f, self.R, e_f)  # (45) with (24)
-        return tau, (rate, *self.predictor.rates(tau))
+        return tau, (rate,)
+
+    def _commit(self, tau: np.ndarray) -> None:
+        self.predictor.commit(tau)
 
     def options(self) -> dict:
         R = self.R.tolist() if isinstance(self.R, np.ndarray) else self.R

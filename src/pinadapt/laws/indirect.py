@@ -2,7 +2,8 @@
 prediction error, (20)–(35).
 
 τ = τ_m + τ_a + τ_b (29), τ_m = D̂ (q̈_d − K_v q̃̇ − K_p q̃) + Ĉ q̇ + Ĝ (30), τ_a = W_f Θ̂̇ / λ_f
-(34), τ_b = (dD̂/dt) D̂⁻¹ e_f / λ_f (35, reading the undefined J as I), with
+(34), τ_b = D̂ (d/dt D̂⁻¹) e_f / λ_f = −(dD̂/dt) D̂⁻¹ e_f / λ_f (35, reading the undefined J
+as I), with
 dD̂/dt = Ḋ(q, q̇; Θ̂) + D(q; Θ̂̇). Θ̂̇ = −P W_fᵀ e_f (24): gradient P = K_d (25) or least squares
 with forgetting Ṗ = μ_f P − P W_fᵀ W_f P (26), P(0) = K_d. The prediction term is integrated
 implicitly over a sample (see ``implicit_rate``) and (26) in its information form.
@@ -49,6 +50,7 @@ class Indirect(Controller):
         estimator: str = "gradient",
         forgetting: float = 0.0,
         margin: float = 0.1,
+        normalization: float = 0.0,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
@@ -58,6 +60,7 @@ class Indirect(Controller):
         self.K_d = gain_matrix(K_d, params.p, "K_d")
         self.K_v = gain_matrix(K_v, params.nv, "K_v")
         self.K_p = gain_matrix(K_p, params.nv, "K_p")
+        self.normalization = float(normalization)
         self.margin = float(margin)
         if not 0.0 <= self.margin < 1.0:
             raise GainError(f"margin must be in [0, 1), got {margin}")
@@ -76,7 +79,7 @@ class Indirect(Controller):
         self.S_ = np.linalg.inv(self.K_d)  # information matrix P⁻¹ of the least-squares form
         self._eye_n = np.eye(self.nv)
         self.predictor.reset()
-        self._states = [self.theta_hat_, *self.predictor.arrays()]
+        self._states = [self.theta_hat_]
         if self.estimator == "least-squares":
             self._states.append(self.S_)
 
@@ -100,6 +103,8 @@ class Indirect(Controller):
             P = np.linalg.inv(self.S_)  # P = S⁻¹, S the information matrix
         else:
             P = self.K_d
+        if self.normalization > 0:  # P(t) = P / (1 + ν tr(W_f P W_fᵀ)), bounds Θ̂̇ and so τ_a
+            P = P / (1.0 + self.normalization * np.einsum("ij,jk,ik->", W_f, P, W_f))
         rate = implicit_rate(th, self.dt, P, np.zeros(self.p), W_f, self._eye_n, e_f)  # (24)
         a_m = ddq_d - self.K_v @ self.de - self.K_p @ self.e
         Y, y0 = params._plain(q, dq, a_m)
@@ -109,14 +114,18 @@ class Indirect(Controller):
         y = np.linalg.solve(chol.T, np.linalg.solve(chol, e_f))  # D̂⁻¹ e_f
         R, r0 = params._ddot(q, dq, y)
         Yd, _ = params._inertia_times(q, y)
-        tau_b = (R @ th + r0 + Yd @ rate) / lam  # (35) with J = I
+        # (35) with J = I: D̂ d/dt(D̂⁻¹) e_f / λ_f = −(dD̂/dt) D̂⁻¹ e_f / λ_f
+        tau_b = -(R @ th + r0 + Yd @ rate) / lam
         tau = tau_m + tau_a + tau_b  # (29)
-        rates = [rate, *self.predictor.rates(tau)]
+        rates = [rate]
         if self.estimator == "least-squares":
             # (26) in information form: d/dt P⁻¹ = −μ_f P⁻¹ + W_fᵀ W_f, which Euler keeps
             # symmetric positive definite (Ṗ = μ_f P − P W_fᵀ W_f P itself is stiff)
             rates.append(W_f.T @ W_f - self.forgetting * self.S_)
         return tau, tuple(rates)
+
+    def _commit(self, tau: np.ndarray) -> None:
+        self.predictor.commit(tau)
 
     def _project(self, q: np.ndarray) -> np.ndarray:
         """D̂ = D(q; Θ̂), after moving Θ̂ towards Θ̂(0) just enough (bisection on the segment) that

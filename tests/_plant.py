@@ -50,7 +50,7 @@ def simulate(
     dt = controller.dt if dt is None else dt
     model = plant.model
     q, dq = np.array(q0, dtype=float), np.zeros(plant.nv)
-    n = int(round(T / dt))
+    n = round(T / dt)
     out = {k: [] for k in ("t", "q", "dq", "q_d", "e", "tau", "theta_hat", "V")}
     for k in range(n):
         t = k * dt
@@ -74,7 +74,7 @@ def simulate(
         h = dt / substeps
         m, d = P.model, P.data
 
-        def f(q, dq, m=m, d=d):
+        def f(q, dq, m=m, d=d, tau=tau):
             return dq, pin.aba(m, d, q, dq, tau)
 
         for _ in range(substeps):

@@ -22,8 +22,8 @@ defaults are derived from the robot, keeping the paper's ratios:
   so parameters that are nominally zero still get a bound;
 - robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); indirect and computed torque:
   K_p = Λ², K_v = 2Λ; λ_f = 10 rad/s, R = 1;
-- indirect (no gains in the paper, on any arm): least squares, P(0) = 10³ / E[‖W_j‖²] per column,
-  forgetting 1 s⁻¹.
+- indirect (no gains in the paper, on any arm): least squares, P(0) = 30 / E[‖W_j‖²] per column,
+  bounded-gain forgetting 1 s⁻¹, D̂ kept above 0.5 × the nominal smallest eigenvalue.
 """
 
 from __future__ import annotations
@@ -205,14 +205,16 @@ def default_options(params: Parameters, law: str | None = None) -> dict[str, Any
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
     if law == "indirect":
-        # the paper gives no gains for §3.2: least squares with P(0) = 10³ / E[‖W_j‖²] per column
-        # and forgetting 1 /s (P(0) scaled by the regressor, as K_d above)
+        # the paper gives no gains for §3.2: least squares with P(0) = 30 / E[‖W_j‖²] per column
+        # (one sample moves Θ̂ by dt·30 = 6 % of the least-squares correction) and bounded-gain
+        # forgetting 1 /s; D̂ kept above half the nominal inertia's smallest eigenvalue
         K = np.diag(LinearGains.create(params.nv, out["P_ll"], out["P_cc"], out["Gamma"]).K)
         _, r_w = _regressor_scales(params, K)
         out.update(
             estimator="least-squares",
             forgetting=1.0,
-            K_d=1e3 / np.maximum(r_w, 1e-9 * r_w.max()),
+            K_d=30.0 / np.maximum(r_w, 1e-9 * r_w.max()),
+            margin=0.5,
         )
     del p
     return out

@@ -6,7 +6,8 @@ prediction error, (20)–(35).
 as I), with
 dD̂/dt = Ḋ(q, q̇; Θ̂) + D(q; Θ̂̇). Θ̂̇ = −P W_fᵀ e_f (24): gradient P = K_d (25) or least squares
 with forgetting Ṗ = μ_f P − P W_fᵀ W_f P (26), P(0) = K_d. The prediction term is integrated
-implicitly over a sample (see ``implicit_rate``) and (26) in its information form.
+implicitly over a sample (see ``implicit_rate``) and (26) in its information form, forgetting
+towards P(0)⁻¹ so that P never exceeds P(0).
 
 Theorem 3 needs D̂⁻¹ bounded: every step checks the smallest eigenvalue of D̂ and, when it falls
 below ``margin`` × that of the nominal D(q_ref), moves Θ̂ back towards Θ̂(0) just enough
@@ -76,7 +77,8 @@ class Indirect(Controller):
         self.projections_ = 0
         D_ref = self.params._inertia_matrix(self.robot.q_reference, self.theta0)
         self._floor = self.margin * float(np.linalg.eigvalsh(D_ref)[0])
-        self.S_ = np.linalg.inv(self.K_d)  # information matrix P⁻¹ of the least-squares form
+        self._S0 = np.linalg.inv(self.K_d)
+        self.S_ = self._S0.copy()  # information matrix P⁻¹ of the least-squares form
         self._eye_n = np.eye(self.nv)
         self.predictor.reset()
         self._states = [self.theta_hat_]
@@ -119,9 +121,11 @@ class Indirect(Controller):
         tau = tau_m + tau_a + tau_b  # (29)
         rates = [rate]
         if self.estimator == "least-squares":
-            # (26) in information form: d/dt P⁻¹ = −μ_f P⁻¹ + W_fᵀ W_f, which Euler keeps
-            # symmetric positive definite (Ṗ = μ_f P − P W_fᵀ W_f P itself is stiff)
-            rates.append(W_f.T @ W_f - self.forgetting * self.S_)
+            # (26) in information form, d/dt P⁻¹ = −μ_f (P⁻¹ − P(0)⁻¹) + W_fᵀ W_f: Euler keeps it
+            # symmetric positive definite (Ṗ itself is stiff), and forgetting towards P(0)⁻¹
+            # rather than 0 bounds P by P(0) in directions the motion does not excite (no
+            # covariance wind-up; a bounded-gain member of the class of Remark 4)
+            rates.append(W_f.T @ W_f - self.forgetting * (self.S_ - self._S0))
         return tau, tuple(rates)
 
     def _commit(self, tau: np.ndarray) -> None:

@@ -55,6 +55,16 @@ def cmd_robots(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_list(args: argparse.Namespace) -> int:
+    from .factory import list_laws
+
+    laws = list_laws()
+    width = max(len(n) for n, _, _ in laws)
+    for name, section, summary in laws:
+        print(f"{name:{width}s}  {section:13s} {summary}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pinadapt",
@@ -73,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--friction", action="store_true", help="add viscous and Coulomb unknowns")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("list", help="list every law with its section of the paper")
+    p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("robots", help="list the robots known by name")
     p.set_defaults(func=cmd_robots)

@@ -155,6 +155,34 @@ class Parameters:
         self._dpi_blocks = (self.pi_nominal - pi0)[block_full]
         self._pi0_blocks = pi0[block_full]
         self._has_pi0 = bool(np.any(pi0 != 0.0))
+        # Φ(a) = bodyRegressor(0, a) is linear in a: Φ(a).ravel() = E60 @ a (one small matvec)
+        zero = pin.Motion.Zero()
+        E60 = np.stack(
+            [pin.bodyRegressor(zero, pin.Motion(np.eye(6)[k])) for k in range(6)], axis=-1
+        ).reshape(60, 6)
+        # [J; J̇] x = [u; w]  ↦  [Φ(w); Φ(u)], so that Ḋ-block = [J; J̇]ᵀ [Φ(J̇x); Φ(Jx)]
+        self._E_swap = np.zeros((120, 12))
+        self._E_swap[:60, 6:] = E60
+        self._E_swap[60:, :6] = E60
+        self._JJ = np.empty((12, self.nv))
+        self._blocks_identity = np.array_equal(
+            self._cols_in_blocks, np.arange(10 * self._bodies.size)
+        )
+        # When every body's known part is either its nominal inertia or nothing (whole bodies
+        # unknown), a copy of the model with those bodies emptied gives Ḋ(π0) = C + Cᵀ directly.
+        self._model_known = None
+        if self._pi0_outside:
+            blocks_ok = all(
+                np.array_equal(pi0[10 * b : 10 * b + 10], self.pi_nominal[10 * b : 10 * b + 10])
+                or not np.any(pi0[10 * b : 10 * b + 10])
+                for b in range(robot.nb)
+            )
+            if blocks_ok:
+                mk = self.model.copy()
+                for b in range(robot.nb):
+                    if not np.any(pi0[10 * b : 10 * b + 10]):
+                        mk.inertias[b + 1] = pin.Inertia.Zero()
+                self._model_known, self._data_known = mk, mk.createData()
         # hot-path helpers: a contiguous column range selects by a view, buffers avoid allocations
         contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))
         self._slice = slice(int(cols[0]), int(cols[0]) + cols.size) if contiguous else None
@@ -368,18 +396,22 @@ class Parameters:
         return self._finish(Y, dq)
 
     def _ddot_blocks(self, q, dq, x) -> np.ndarray:
-        """Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u)."""
-        m, d = self.model, self.data
+        """Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u).
+
+        Per body j: J̇_jᵀ Φ(J_j x) + J_jᵀ Φ(J̇_j x), Jacobians in the joint frame.
+        """
+        m, d, E, JJ = self.model, self.data, self._E_swap, self._JJ
         pin.computeJointJacobiansTimeVariation(m, d, q, dq)
-        blocks = np.empty((self.nv, 10 * self._bodies.size))
-        zero = pin.Motion.Zero()
+        nb = self._bodies.size
+        blocks = None if nb == 1 else np.empty((self.nv, 10 * nb))
         for k, j in enumerate(self._bodies):
-            J = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
-            dJ = pin.getJointJacobianTimeVariation(m, d, int(j), pin.LOCAL)
-            phi_a = pin.bodyRegressor(zero, pin.Motion(J @ x))
-            phi_b = pin.bodyRegressor(zero, pin.Motion(dJ @ x))
-            blocks[:, 10 * k : 10 * k + 10] = dJ.T @ phi_a + J.T @ phi_b
-        return blocks
+            JJ[:6] = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
+            JJ[6:] = pin.getJointJacobianTimeVariation(m, d, int(j), pin.LOCAL)
+            R = JJ.T @ (E @ (JJ @ x)).reshape(12, 10)
+            if blocks is None:
+                return R
+            blocks[:, 10 * k : 10 * k + 10] = R
+        return np.empty((self.nv, 0)) if blocks is None else blocks
 
     def _ddot_known(self, q, dq, x, blocks) -> np.ndarray:
         """Ḋ(π0) x, the known part of Ḋ x."""
@@ -387,12 +419,18 @@ class Parameters:
             return np.zeros(self.nv)
         if not self._pi0_outside:
             return blocks @ self._pi0_blocks
+        if self._model_known is not None:
+            C = pin.computeCoriolisMatrix(self._model_known, self._data_known, q, dq)
+            return (C + C.T) @ x
         C = pin.computeCoriolisMatrix(self.model, self.data, q, dq)
-        return C @ x + C.T @ x - blocks @ self._dpi_blocks
+        return (C + C.T) @ x - blocks @ self._dpi_blocks
+
+    def _unknown_of(self, blocks: np.ndarray) -> np.ndarray:
+        return blocks if self._blocks_identity else blocks[:, self._cols_in_blocks]
 
     def _ddot(self, q, dq, x):
         blocks = self._ddot_blocks(q, dq, x)
-        R = blocks[:, self._cols_in_blocks]
+        R = self._unknown_of(blocks)
         if self.friction:
             R = np.hstack([R, *self._friction_blocks(None)])
         return R, self._ddot_known(q, dq, x, blocks)
@@ -402,7 +440,7 @@ class Parameters:
         r0 = self._ddot_known(q, dq, s, blocks)
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, dv)
         W, w0 = self._finish(Y, dq)
-        W[:, : self.n_inertial] -= 0.5 * blocks[:, self._cols_in_blocks]
+        W[:, : self.n_inertial] -= 0.5 * self._unknown_of(blocks)
         w0 -= 0.5 * r0
         return W, w0
 
@@ -413,7 +451,7 @@ class Parameters:
         r0 = self._ddot_known(q, dq, dq, blocks)
         Yz = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, zero)
         Z, z0 = self._finish(Yz, dq)
-        Z[:, : self.n_inertial] -= blocks[:, self._cols_in_blocks]
+        Z[:, : self.n_inertial] -= self._unknown_of(blocks)
         z0 -= r0
         return Yp, yp0, Z, z0
 

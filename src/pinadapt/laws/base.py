@@ -144,10 +144,11 @@ class Controller(abc.ABC):
         s = dq - v
         self.e, self.de, self.v, self.dv, self.s = e, de, v, dv, s
         tau, rates = self._compute(q, dq, q_d, dq_d, ddq_d)
-        check = tau @ tau
-        for r in rates:
-            check += r.ravel() @ r.ravel()
-        if not math.isfinite(check):
+        # a non-finite input or state reaches τ, so one dot product checks it; the rates are
+        # checked too every 64 steps (a rate can overflow while τ is still finite)
+        if not math.isfinite(tau @ tau) or (
+            self.steps_ % 64 == 0 and not self._rates_finite(rates)
+        ):
             self._diagnose(t, q, dq, q_d, dq_d, ddq_d, tau)
         dt = self.dt
         for x, r in zip(self._states, rates, strict=True):
@@ -157,6 +158,10 @@ class Controller(abc.ABC):
         self.steps_ += 1
         self.tau = tau
         return tau
+
+    @staticmethod
+    def _rates_finite(rates) -> bool:
+        return all(np.isfinite(r).all() for r in rates)
 
     def _diagnose(self, t, q, dq, q_d, dq_d, ddq_d, tau) -> None:
         as_finite_scalar(t, "t")

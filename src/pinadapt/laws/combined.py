@@ -81,6 +81,11 @@ class Combined(Controller):
         if robust:
             self.name = "combined-robust"
             self.section = "§5.2"
+        self._neg_K_d = -self.K_d
+        self._neg_G1 = -self.Gamma_1
+        self._neg_Ps = -self.P_s
+        if self.theta_bar is not None:
+            self._neg_G1_bar = -self.Gamma_1 * self.theta_bar
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
@@ -105,7 +110,9 @@ class Combined(Controller):
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         s = self.s
-        W, w0 = self._regressor(q, dq, "nonpassive")  # W_c, W_c0 of (69)
+        mu = self.gains.mu
+        a = self.dv if mu == 0.0 else self.dv - mu * s
+        W, w0 = self.params._nonpassive(q, dq, s, a)  # W_c, W_c0 of (69)
         F = W.T @ s  # (74), (76)
         F2 = self.switching(F)  # (75)
         ts = self.theta_s_
@@ -113,13 +120,14 @@ class Combined(Controller):
         self.theta_hat = self.theta_d_ + self.theta_v  # (70)
         tau = W @ self.theta_hat + w0 + self.linear_feedback()  # (69)
         if self.predictor is None:
-            rate_d = -self.K_d @ F  # (71)
+            rate_d = self._neg_K_d @ F  # (71)
         else:
             w_f, e_fa = self.predictor.error(q, dq, self.theta_d_)
             rate_d = implicit_rate(self.theta_d_, self.dt, self.K_d, F, w_f, self.R, e_fa)  # (45)
-        rate_s = -self.Gamma_1 * ts - self.P_s * F2 * F  # (73)
+        rate_s = self._neg_G1 * ts  # (73): −Γ1 Θ_s − P_s F2 F
+        rate_s += self._neg_Ps * (F2 * F)
         if self.algorithm == 2:
-            rate_s -= self.Gamma_1 * self.theta_bar
+            rate_s += self._neg_G1_bar
         rates = [rate_d, rate_s]
         if self.robust is not None:
             tau_r, r_rates = self.robust.torque(s)  # (80)-(81)

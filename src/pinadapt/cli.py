@@ -65,6 +65,108 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_gain(text: str) -> tuple[str, object]:
+    import json
+
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    name, value = text.split("=", 1)
+    try:
+        val = json.loads(value)
+    except json.JSONDecodeError:
+        val = value  # a word, e.g. switching=sat
+    return name.strip(), val
+
+
+def _parse_payload(text: str):
+    from .robot import Payload
+
+    parts = [float(x) for x in text.replace(" ", "").split(",") if x]
+    if len(parts) not in (1, 4):
+        raise argparse.ArgumentTypeError(
+            f"--payload takes MASS or MASS,X,Y,Z (kg, m in the link frame), got {text!r}"
+        )
+    return Payload.point(parts[0], parts[1:4] if len(parts) == 4 else (0.0, 0.0, 0.0))
+
+
+def _metrics_table(result) -> str:
+    m = result.metrics
+    rows = [
+        ("status", result.status + (f" ({result.message})" if result.message else "")),
+        ("RMS error [rad]", f"{m.get('rms_error', float('nan')):.5g}"),
+        ("max error [rad]", f"{m.get('max_error', float('nan')):.5g}"),
+        ("RMS error after payload [rad]", f"{m.get('rms_after_payload', float('nan')):.5g}"),
+        ("RMS error, last 20 % [rad]", f"{m.get('rms_steady', float('nan')):.5g}"),
+        ("settling time (0.02 rad) [s]", f"{m.get('settling_time', float('nan')):.4g}"),
+        ("RMS torque [N·m]", f"{m.get('effort_rms', float('nan')):.5g}"),
+        ("peak torque [N·m]", f"{m.get('effort_peak', float('nan')):.5g}"),
+        ("chattering [N·m/s]", f"{m.get('chattering', float('nan')):.5g}"),
+    ]
+    if "param_error" in m:
+        rows.append(("parameter error (relative)", f"{m['param_error']:.4g}"))
+    rows.append(("wall time [s]", f"{result.wall_time:.3f}"))
+    w = max(len(a) for a, _ in rows)
+    return "\n".join(f"  {a:{w}s}  {b}" for a, b in rows)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import math
+    from pathlib import Path
+
+    from .factory import make_controller
+    from .plots import plot_run
+    from .reference import MultiSine, ReferenceModel
+    from .sim import PayloadEvent, paper_scenario, simulate
+
+    robot = load_robot(args.robot, lock_joints=args.lock or ())
+    gains = dict(args.gain or [])
+    ctrl = make_controller(
+        args.law, robot, unknown=args.unknown, friction=args.friction, dt=args.dt, **gains
+    )
+    paper_arm = robot.name == "two-link"
+    if args.payload is not None:
+        event = PayloadEvent(args.payload_time, args.payload, args.payload_body)
+    elif paper_arm:
+        event = PayloadEvent(args.payload_time, reference_payload())
+    else:
+        from .robot import Payload
+
+        event = PayloadEvent(args.payload_time, Payload.point(1.0), args.payload_body)
+    scenario = paper_scenario(args.scenario, args.eta, payload=event, nv=robot.nv)
+    if paper_arm:
+        reference, q0 = ReferenceModel(), (-math.pi / 2, 0.57)
+    else:
+        reference, q0 = MultiSine(), None
+    result = simulate(
+        ctrl, reference, scenario=scenario, T=args.T, q0=q0, label=f"{args.law} on {robot.name}"
+    )
+    out = result.save(args.out)
+    plot_run(result, Path(out) / "run.png")
+    print(f"{args.law} on {robot.name}, scenario {scenario.name}, {args.T:g} s:")
+    print(_metrics_table(result))
+    print(f"saved to {out}/ (arrays.npz, result.json, run.png)")
+    return 0 if result.ok else 1
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments import reproduce
+
+    study = reproduce(
+        args.out, T=args.T, figures=args.figures, jobs=args.jobs, plots=not args.no_plots
+    )
+    held = sum(c.holds is True for c in study.claims)
+    print(
+        f"{len(study.results)} runs, {len(study.failures)} raised; {held} of {len(study.claims)} claims hold"
+    )
+    for c in study.claims:
+        mark = {True: "holds", False: "does not hold", None: "not checked"}[c.holds]
+        print(f"  [{mark:13s}] {c.statement}")
+    print(
+        f"report: {args.out}/report.md, claims: {args.out}/claims.json, figures: {args.out}/figures/"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pinadapt",
@@ -83,6 +185,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--friction", action="store_true", help="add viscous and Coulomb unknowns")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser(
+        "simulate",
+        help="one run on any arm: prints a metrics table, saves the Result",
+        description="Simulate one law on one arm. With no --robot: the reference arm, the §6 "
+        "reference model, q(0) = (-pi/2, 0.57) and the §6 payload at t = 1 s.",
+    )
+    p.add_argument("--robot", default="two-link", help="URDF path or robot name (default two-link)")
+    p.add_argument("--law", default="combined", help="law name (pinadapt list); default combined")
+    p.add_argument("--scenario", default="ideal", choices=["ideal", "disturbance", "unmodelled"])
+    p.add_argument("--eta", type=float, default=0.1, help="actuator time constant for 'unmodelled'")
+    p.add_argument("--payload", type=_parse_payload, help="MASS or MASS,X,Y,Z: a point payload")
+    p.add_argument("--payload-body", default=None, help="link that picks it up (default end body)")
+    p.add_argument("--payload-time", type=float, default=1.0, help="pickup time [s] (default 1)")
+    p.add_argument("--T", type=float, default=20.0, help="duration [s] (default 20)")
+    p.add_argument("--dt", type=float, default=0.002, help="sample time [s] (default 0.002)")
+    p.add_argument("--unknown", default=None, help="unknown parameters: a link name or 'base'")
+    p.add_argument("--friction", action="store_true", help="adapt viscous and Coulomb friction")
+    p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
+    p.add_argument(
+        "--gain",
+        action="append",
+        type=_parse_gain,
+        metavar="NAME=VALUE",
+        help="a gain or option, e.g. --gain K_d=4 --gain 'theta_bar=[32,6,13]'",
+    )
+    p.add_argument("--out", required=True, help="folder for the Result")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's study (Figs. 2-16): results, figures, report.md, claims.json",
+    )
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--T", type=float, default=20.0, help="seconds per run (default 20, the paper)")
+    p.add_argument("--figures", type=int, nargs="*", help="only these figures, e.g. 3 5 6")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default all cores)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")
     p.set_defaults(func=cmd_list)

@@ -1,0 +1,15 @@
+"""The paper's study (§6) as data, and its reproduction."""
+
+from .paper import FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
+from .reproduce import StudyResult, reproduce
+
+__all__ = [
+    "FIGURES",
+    "STUDY",
+    "Claim",
+    "RunSpec",
+    "StudyResult",
+    "evaluate_claims",
+    "reproduce",
+    "run_spec",
+]

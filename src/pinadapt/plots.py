@@ -1,0 +1,103 @@
+"""Figures from Results (matplotlib, no display needed): paper-style panels and per-run plots."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .results import Result  # noqa: E402
+
+__all__ = ["plot_figure", "plot_run"]
+
+
+def _every(r: Result, every: int) -> slice:
+    return slice(None, None, max(1, every))
+
+
+def plot_figure(
+    results: Sequence[Result], labels: Sequence[str], title: str, path: str | Path, every: int = 10
+) -> Path:
+    """The paper's panel layout: one row per variant, tracking errors (left) and control inputs
+    (right) for each joint, every ``every``-th sample as in §6."""
+    n = len(results)
+    fig, axes = plt.subplots(n, 2, figsize=(11, 2.4 * n + 0.8), squeeze=False, sharex=True)
+    for row, (r, lab) in enumerate(zip(results, labels, strict=True)):
+        sl = _every(r, every)
+        ax_e, ax_u = axes[row]
+        for j in range(r.e.shape[1]):
+            ax_e.plot(r.t[sl], r.e[sl, j], lw=0.9, label=f"q̃{j + 1}")
+            ax_u.plot(r.t[sl], r.tau[sl, j], lw=0.7, label=f"τ{j + 1}")
+        status = "" if r.status == "ok" else f"  [{r.status} at t = {r.t[-1]:.2f} s]"
+        ax_e.set_ylabel(f"{lab}\nerror [rad]", fontsize=8)
+        ax_u.set_ylabel("input [N·m]", fontsize=8)
+        ax_e.set_title(f"{lab}: tracking errors{status}", fontsize=9)
+        ax_u.set_title(f"{lab}: control inputs", fontsize=9)
+        for ax in (ax_e, ax_u):
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+        lim = np.percentile(np.abs(r.tau), 99.5) if r.tau.size else 1.0
+        ax_u.set_ylim(-1.2 * lim - 1e-9, 1.2 * lim + 1e-9)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_run(r: Result, path: str | Path, every: int = 5) -> Path:
+    """One run: joint errors, torques, Θ̂ against the true Θ, and the adaptive gains Θ_s."""
+    sl = _every(r, every)
+    panels = ["errors", "torques"]
+    th = r.signals.get("theta_hat")
+    if th is not None and th.size:
+        panels.append("theta")
+    ts = r.signals.get("theta_s")
+    if ts is not None and ts.size:
+        panels.append("theta_s")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.3 * len(panels) + 0.6), sharex=True)
+    axes = np.atleast_1d(axes)
+    names = r.names.get("parameters", [])
+    for ax, kind in zip(axes, panels, strict=True):
+        if kind == "errors":
+            for j in range(r.e.shape[1]):
+                ax.plot(r.t[sl], r.e[sl, j], lw=0.9, label=f"q̃{j + 1}")
+            ax.set_ylabel("error [rad]")
+        elif kind == "torques":
+            for j in range(r.tau.shape[1]):
+                ax.plot(r.t[sl], r.tau[sl, j], lw=0.7, label=f"τ{j + 1}")
+            ax.set_ylabel("torque [N·m]")
+        elif kind == "theta":
+            for k in range(th.shape[1]):
+                (line,) = ax.plot(
+                    r.t[sl], th[sl, k], lw=0.9, label=names[k] if k < len(names) else f"θ{k + 1}"
+                )
+                if r.theta_true is not None:
+                    ax.plot(r.t[sl], r.theta_true[sl, k], ls="--", lw=0.8, color=line.get_color())
+            ax.set_ylabel("Θ̂ (dashed: true)")
+        else:
+            for k in range(ts.shape[1]):
+                ax.plot(
+                    r.t[sl], ts[sl, k], lw=0.9, label=names[k] if k < len(names) else f"θs{k + 1}"
+                )
+            ax.set_ylabel("Θ_s")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right", ncol=2)
+    axes[-1].set_xlabel("t [s]")
+    title = r.options.get("label") or r.law
+    fig.suptitle(f"{title} ({r.status})", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -1,0 +1,190 @@
+"""Desired trajectories: the §6 reference model, a persistently exciting multi-sine, a function.
+
+Every reference is sampled once, before a simulation, at the controller's sample times:
+``sample(robot, times) -> (q_d, dq_d, ddq_d)`` with shapes (N, nq), (N, nv), (N, nv). Positions
+are q_base ⊕ x_d(t), so the same reference serves arms with continuous joints. ``to_dict()``
+gives the JSON a Result stores to remake it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from ._validation import as_vector
+from .errors import ParameterError, ShapeError, UnknownNameError, known_names_message
+from .robot import Robot
+
+__all__ = ["FunctionReference", "MultiSine", "ReferenceModel", "reference_from_dict"]
+
+
+def _base(robot: Robot, base: object | None) -> np.ndarray:
+    return robot.q_reference.copy() if base is None else as_vector(base, robot.nq, "base")
+
+
+@dataclass
+class ReferenceModel:
+    """q̈_d + 2ξω q̇_d + ω² x_d = ω² r(t) per joint, r piecewise constant (§6).
+
+    ``steps`` is a list of (start time [s], r) with r of size nv (or a scalar for all joints).
+    The model starts at rest at ``x0`` (default 0) and is propagated exactly over each sample
+    (matrix exponential for a held r), so its samples carry no integration error.
+    The §6 default: ξ = 0.707, ω = 4, r = (1, 1.5) for t < 10 s, (−1, −1.5) after.
+    """
+
+    steps: list[tuple[float, object]] = field(
+        default_factory=lambda: [(0.0, [1.0, 1.5]), (10.0, [-1.0, -1.5])]
+    )
+    xi: float = 0.707
+    omega: float = 4.0
+    x0: object | None = None
+    base: object | None = None
+
+    kind = "reference-model"
+
+    def _r(self, nv: int) -> tuple[np.ndarray, np.ndarray]:
+        starts = np.array([s for s, _ in self.steps], dtype=float)
+        if np.any(np.diff(starts) <= 0):
+            raise ParameterError(f"reference steps must start at increasing times, got {starts}")
+        rs = []
+        for _, r in self.steps:
+            a = np.asarray(r, dtype=float)
+            a = np.full(nv, float(a)) if a.ndim == 0 else a
+            if a.shape != (nv,):
+                raise ShapeError(
+                    f"reference step r has the wrong shape: expected ({nv},), got {a.shape}"
+                )
+            rs.append(a)
+        return starts, np.array(rs)
+
+    def sample(self, robot: Robot, times: np.ndarray):
+        nv = robot.nv
+        starts, rs = self._r(nv)
+        w, z = float(self.omega), float(self.xi)
+        dt = float(times[1] - times[0]) if times.size > 1 else 0.0
+        A = np.array([[0.0, 1.0], [-(w**2), -2 * z * w]])
+        # exact discretisation of ẋ = A x + [0, ω² r] for a held r: x⁺ = Φ x + Γ r
+        M = scipy.linalg.expm(np.block([[A, np.array([[0.0], [w**2]])], [np.zeros((1, 3))]]) * dt)
+        Phi, Gam = M[:2, :2], M[:2, 2]
+        x = np.zeros((2, nv))
+        if self.x0 is not None:
+            x[0] = as_vector(self.x0, nv, "x0")
+        X = np.empty((times.size, nv))
+        dX = np.empty((times.size, nv))
+        ddX = np.empty((times.size, nv))
+        seg = np.searchsorted(starts, times, side="right") - 1
+        for k in range(times.size):
+            r = rs[max(seg[k], 0)] if seg[k] >= 0 else np.zeros(nv)
+            X[k], dX[k] = x[0], x[1]
+            ddX[k] = w**2 * (r - x[0]) - 2 * z * w * x[1]
+            x = Phi @ x + np.outer(Gam, r)
+        return _positions(robot, self.base, X), dX, ddX
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "steps": [[float(s), np.asarray(r, dtype=float).tolist()] for s, r in self.steps],
+            "xi": self.xi,
+            "omega": self.omega,
+            "x0": None if self.x0 is None else np.asarray(self.x0, dtype=float).tolist(),
+            "base": None if self.base is None else np.asarray(self.base, dtype=float).tolist(),
+        }
+
+
+@dataclass
+class MultiSine:
+    """x_d(t) = Σ_k a_k ⊙ sin(2π f_k t + φ_k): smooth and persistently exciting.
+
+    ``amplitudes`` (rad) and ``phases`` have shape (K, nv) or broadcast to it; ``frequencies``
+    (Hz) shape (K,). With ``seed`` set and phases None, phases are drawn reproducibly.
+    """
+
+    amplitudes: object = 0.3
+    frequencies: object = (0.2, 0.45, 0.7)
+    phases: object | None = None
+    seed: int = 0
+    base: object | None = None
+
+    kind = "multisine"
+
+    def _arrays(self, nv: int):
+        f = np.asarray(self.frequencies, dtype=float).reshape(-1)
+        a = np.broadcast_to(np.asarray(self.amplitudes, dtype=float), (f.size, nv))
+        if self.phases is None:
+            ph = np.random.default_rng(self.seed).uniform(0, 2 * np.pi, (f.size, nv))
+        else:
+            ph = np.broadcast_to(np.asarray(self.phases, dtype=float), (f.size, nv))
+        return a, 2 * np.pi * f[:, None], ph
+
+    def sample(self, robot: Robot, times: np.ndarray):
+        a, w, ph = self._arrays(robot.nv)
+        arg = w[None] * times[:, None, None] + ph[None]
+        X = (a * np.sin(arg)).sum(1)
+        dX = (a * w * np.cos(arg)).sum(1)
+        ddX = (-a * w**2 * np.sin(arg)).sum(1)
+        return _positions(robot, self.base, X), dX, ddX
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "amplitudes": np.asarray(self.amplitudes, dtype=float).tolist(),
+            "frequencies": np.asarray(self.frequencies, dtype=float).tolist(),
+            "phases": None if self.phases is None else np.asarray(self.phases, float).tolist(),
+            "seed": self.seed,
+            "base": None if self.base is None else np.asarray(self.base, dtype=float).tolist(),
+        }
+
+
+@dataclass
+class FunctionReference:
+    """A user function ``fn(t) -> (q_d, dq_d, ddq_d)`` (sizes nq, nv, nv)."""
+
+    fn: Callable[[float], tuple[object, object, object]]
+    name: str = "function"
+
+    kind = "function"
+
+    def sample(self, robot: Robot, times: np.ndarray):
+        Q = np.empty((times.size, robot.nq))
+        dQ = np.empty((times.size, robot.nv))
+        ddQ = np.empty((times.size, robot.nv))
+        for k, t in enumerate(times):
+            q, dq, ddq = self.fn(float(t))
+            Q[k] = as_vector(q, robot.nq, "q_d")
+            dQ[k] = as_vector(dq, robot.nv, "dq_d")
+            ddQ[k] = as_vector(ddq, robot.nv, "ddq_d")
+        return Q, dQ, ddQ
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "name": self.name}
+
+
+def _positions(robot: Robot, base: object | None, X: np.ndarray) -> np.ndarray:
+    q0 = _base(robot, base)
+    if robot.nq == robot.nv:
+        return q0 + X
+    return np.array([pin.integrate(robot.model, q0, x) for x in X])
+
+
+def reference_from_dict(d: dict):
+    """Remake a reference from its ``to_dict()`` (not for a FunctionReference)."""
+    kind = d.get("kind")
+    if kind == "reference-model":
+        return ReferenceModel(
+            steps=[(s, r) for s, r in d["steps"]],
+            xi=d["xi"],
+            omega=d["omega"],
+            x0=d.get("x0"),
+            base=d.get("base"),
+        )
+    if kind == "multisine":
+        return MultiSine(
+            d["amplitudes"], d["frequencies"], d.get("phases"), d.get("seed", 0), d.get("base")
+        )
+    raise UnknownNameError(
+        known_names_message("reference kind", kind, ("reference-model", "multisine"))
+    )

@@ -1,0 +1,470 @@
+"""Sampled-data simulation: a controller called every dt, its torque held, the plant integrated.
+
+The plant is its own model — the truth: a :class:`~pinadapt.robot.Robot` plus events, never the
+controller's model. Between samples the plant's state (q, q̇) is integrated by classical RK4
+with ``substeps`` steps per sample (default 2, h = 1 ms at dt = 2 ms); the actuator state of
+(84), η Ż = −Z + U with U held, is integrated exactly inside each RK4 stage. The integration
+error is tested in ``tests/test_sim.py`` (energy drift of a free swing, τ = 0: below 1e-7 of
+the swing's energy over 20 s at the default step).
+
+Effects, all as data in a :class:`Scenario`:
+
+- payload pickup at a time (:class:`PayloadEvent`): the plant becomes the robot with the payload;
+- disturbances (83), ``τ_d = k_v ⊙ q̇ + k_c ⊙ sgn(q̇) + d(t)`` on a schedule of
+  :class:`DisturbancePhase` (see :func:`paper_disturbances` for how the printed schedule was read),
+  entering (1) as D q̈ + C q̇ + G + τ_d = τ;
+- unmodelled actuator dynamics (84), η Ż = −Z + U, U the controller's torque, Z the joint torque;
+- optional torque saturation at the URDF's effort limits, and Gaussian measurement noise on
+  q and q̇ (seeded).
+
+A run that diverges (non-finite state, |q̇| above ``max_velocity``, or a ControllerError) stops
+with ``status`` "diverged" or "failed" and keeps everything computed up to there.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_finite_scalar, as_vector
+from .errors import (
+    ControllerError,
+    ParameterError,
+    PinadaptError,
+    UnknownNameError,
+    known_names_message,
+)
+from .reference import MultiSine, ReferenceModel
+from .results import Result, compute_metrics
+from .robot import Payload, Robot, reference_payload
+
+__all__ = [
+    "DisturbancePhase",
+    "PayloadEvent",
+    "Scenario",
+    "paper_disturbances",
+    "paper_scenario",
+    "simulate",
+]
+
+
+@dataclass(frozen=True)
+class PayloadEvent:
+    """At ``time`` [s] the plant picks up ``payload`` on link ``body`` (default the end body)."""
+
+    time: float
+    payload: Payload
+    body: str | None = None
+
+    def to_dict(self) -> dict:
+        return {"time": self.time, "payload": self.payload.to_dict(), "body": self.body}
+
+
+@dataclass(frozen=True)
+class DisturbancePhase:
+    """τ_d = viscous ⊙ q̇ + coulomb ⊙ sgn(q̇) + bias + sin_amp ⊙ sin(t) + cos_amp ⊙ cos(t) on
+    [start, end) s. Each coefficient is a scalar or one value per joint [N·m·s/rad, N·m]."""
+
+    start: float
+    end: float
+    viscous: object = 0.0
+    coulomb: object = 0.0
+    bias: object = 0.0
+    sin_amp: object = 0.0
+    cos_amp: object = 0.0
+
+    def arrays(self, nv: int) -> tuple[np.ndarray, ...]:
+        out = []
+        for name in ("viscous", "coulomb", "bias", "sin_amp", "cos_amp"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            a = np.full(nv, float(a)) if a.ndim == 0 else a
+            if a.shape != (nv,):
+                raise ParameterError(
+                    f"disturbance {name} must be a scalar or {nv} values, got {a.shape}"
+                )
+            out.append(a)
+        return tuple(out)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        return {
+            k: (np.asarray(v).tolist() if not isinstance(v, (int, float)) else v)
+            for k, v in d.items()
+        }
+
+
+def paper_disturbances(nv: int = 2) -> tuple[DisturbancePhase, ...]:
+    """The input disturbances (83) of §6, as read from the printed schedule.
+
+    τ_di = k_i1 q̇_i + k_i2 sgn(q̇_i) + d_i(t): k_i1 is joint i's viscous and k_i2 its Coulomb
+    coefficient. The text repeats indices (k21 twice in the first and third phases, "10 ≤ t" for
+    the last phase); the reading that makes every phase well defined:
+
+    ====================  ============  ============  =============================
+    t [s]                 viscous       Coulomb       d(t)
+    ====================  ============  ============  =============================
+    [0, 1)                0             0.5           0
+    [1, 5)                0             0             1
+    [5, 10)               0.5           0.5           0.5
+    [10, 15)              0.5           0             −1
+    [15, 20]              (1, 0.5)      0             (1 + sin t, 1 + 0.5 cos t)
+    ====================  ============  ============  =============================
+
+    On an arm with ``nv`` ≠ 2 joints the last phase gives joint 1 the first joint's values and
+    every other joint the second's.
+    """
+    first = np.zeros(nv)
+    first[0] = 1.0
+    rest = 1.0 - first
+    return (
+        DisturbancePhase(0.0, 1.0, coulomb=0.5),
+        DisturbancePhase(1.0, 5.0, bias=1.0),
+        DisturbancePhase(5.0, 10.0, viscous=0.5, coulomb=0.5, bias=0.5),
+        DisturbancePhase(10.0, 15.0, viscous=0.5, bias=-1.0),
+        DisturbancePhase(
+            15.0,
+            math.inf,
+            viscous=(first + 0.5 * rest).tolist(),
+            bias=1.0,
+            sin_amp=first.tolist(),
+            cos_amp=(0.5 * rest).tolist(),
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that happens to the plant besides the controller's torque."""
+
+    payloads: tuple[PayloadEvent, ...] = ()
+    disturbances: tuple[DisturbancePhase, ...] = ()
+    actuator_eta: object = 0.0  # η of (84) [s], scalar or per joint; 0: no actuator dynamics
+    saturate: bool = False  # clip the torque at the URDF effort limits
+    noise_q: float = 0.0  # std of the measurement noise on q [rad]
+    noise_dq: float = 0.0  # std of the measurement noise on q̇ [rad/s]
+    seed: int = 0
+    name: str = "custom"
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "payloads": [p.to_dict() for p in self.payloads],
+            "disturbances": [d.to_dict() for d in self.disturbances],
+            "actuator_eta": np.asarray(self.actuator_eta, dtype=float).tolist(),
+            "saturate": self.saturate,
+            "noise_q": self.noise_q,
+            "noise_dq": self.noise_dq,
+            "seed": self.seed,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Scenario:
+        pay = tuple(
+            PayloadEvent(
+                p["time"],
+                Payload(
+                    p["payload"]["mass"],
+                    np.array(p["payload"]["com"]),
+                    np.array(p["payload"]["inertia"]),
+                ),
+                p.get("body"),
+            )
+            for p in d.get("payloads", [])
+        )
+        dist = tuple(DisturbancePhase(**x) for x in d.get("disturbances", []))
+        return cls(
+            pay,
+            dist,
+            d.get("actuator_eta", 0.0),
+            d.get("saturate", False),
+            d.get("noise_q", 0.0),
+            d.get("noise_dq", 0.0),
+            d.get("seed", 0),
+            d.get("name", "custom"),
+        )
+
+
+SCENARIOS = ("ideal", "disturbance", "unmodelled")
+
+
+def paper_scenario(
+    name: str = "ideal",
+    eta: float = 0.1,
+    *,
+    payload: PayloadEvent | None = None,
+    nv: int = 2,
+) -> Scenario:
+    """The §6 scenarios: a payload pickup (default the §6 payload at t = 1 s on the reference
+    arm), plus the disturbances (83) or the actuator dynamics (84) with ``eta``."""
+    if name not in SCENARIOS:
+        raise UnknownNameError(known_names_message("scenario", name, SCENARIOS))
+    pickup = (PayloadEvent(1.0, reference_payload()) if payload is None else payload,)
+    if name == "ideal":
+        return Scenario(pickup, name="ideal")
+    if name == "disturbance":
+        return Scenario(pickup, paper_disturbances(nv), name="disturbance")
+    return Scenario(pickup, actuator_eta=eta, name=f"unmodelled (eta={eta:g})")
+
+
+class _Plant:
+    """The truth: robot models before/after each payload event, disturbances, actuator."""
+
+    def __init__(self, robot: Robot, scenario: Scenario) -> None:
+        nv = robot.nv
+        self.robot = robot
+        events = sorted(scenario.payloads, key=lambda e: e.time)
+        self.switch_times = [e.time for e in events]
+        models = [robot]
+        for e in events:
+            models.append(models[-1].with_payload(e.payload, e.body))
+        self.models = [(m.model, m.model.createData()) for m in models]
+        self.robots = models
+        self.phases = sorted(scenario.disturbances, key=lambda p: p.start)
+        self.phase_arrays = [p.arrays(nv) for p in self.phases]
+        eta = np.asarray(scenario.actuator_eta, dtype=float)
+        eta = np.full(nv, float(eta)) if eta.ndim == 0 else eta
+        if eta.shape != (nv,) or np.any(eta < 0) or not np.all(np.isfinite(eta)):
+            raise ParameterError(
+                f"actuator_eta must be >= 0, scalar or {nv} values, got {eta.tolist()}"
+            )
+        self.eta = eta
+        self.has_actuator = bool(np.any(eta > 0))
+        self.limit = robot.effort_limit if scenario.saturate else None
+        self.euclidean = robot.nq == robot.nv
+
+    def index(self, t: float) -> int:
+        k = 0
+        for ts in self.switch_times:
+            if t >= ts - 1e-12:
+                k += 1
+        return k
+
+    def phase(self, t: float):
+        for p, arr in zip(self.phases, self.phase_arrays, strict=True):
+            if p.start - 1e-12 <= t < p.end - 1e-12:
+                return arr
+        return None
+
+
+def simulate(
+    controller,
+    reference=None,
+    *,
+    plant: Robot | None = None,
+    scenario: Scenario | None = None,
+    T: float = 20.0,
+    q0: object | None = None,
+    dq0: object | None = None,
+    substeps: int = 2,
+    max_velocity: float = 1e3,
+    record_signals: bool = True,
+    label: str = "",
+) -> Result:
+    """Run ``controller`` against ``plant`` for ``T`` seconds and return a :class:`Result`.
+
+    Parameters
+    ----------
+    controller
+        Anything with ``dt`` and ``step(t, q, dq, q_d, dq_d, ddq_d) -> tau``; its ``signals()``
+        (if any) are recorded each sample.
+    reference
+        A reference (:mod:`pinadapt.reference`); default the §6 reference model on a two-joint arm,
+        a multi-sine elsewhere.
+    plant
+        The truth before any event; default the controller's nominal robot.
+    scenario
+        Payload events, disturbances, actuator dynamics, saturation, noise.
+    q0, dq0
+        Initial state; default q_d(0) and 0 (the §6 study passes q(0) = (−π/2, 0.57)).
+    """
+    dt = as_finite_scalar(getattr(controller, "dt", None), "controller.dt")
+    robot = plant if plant is not None else getattr(controller, "robot", None)
+    if not isinstance(robot, Robot):
+        raise ParameterError("simulate needs a plant Robot (or a controller that has .robot)")
+    ctrl_robot = getattr(controller, "robot", None)
+    if ctrl_robot is not None and ctrl_robot.joint_names != robot.joint_names:
+        raise ParameterError(
+            f"the controller was made for joints {ctrl_robot.joint_names}, the plant has {robot.joint_names}"
+        )
+    scenario = Scenario() if scenario is None else scenario
+    T = as_finite_scalar(T, "T")
+    n = round(T / dt)
+    if n <= 0:
+        raise ParameterError(f"T = {T} s is shorter than one sample of {dt} s")
+    if reference is None:
+        reference = ReferenceModel() if robot.nv == 2 else MultiSine()
+    times = np.arange(n) * dt
+    Qd, dQd, ddQd = reference.sample(robot, times)
+    nq, nv = robot.nq, robot.nv
+    q = Qd[0].copy() if q0 is None else as_vector(q0, nq, "q0").copy()
+    dq = np.zeros(nv) if dq0 is None else as_vector(dq0, nv, "dq0").copy()
+    pl = _Plant(robot, scenario)
+    rng = np.random.default_rng(scenario.seed)
+    Z = np.zeros(nv)  # actuator state (84)
+
+    rec = {
+        "q": np.full((n, nq), np.nan),
+        "dq": np.full((n, nv), np.nan),
+        "tau": np.full((n, nv), np.nan),
+        "tau_joint": np.full((n, nv), np.nan),
+        "tau_dist": np.full((n, nv), np.nan),
+    }
+    sig_rec: dict[str, np.ndarray] = {}
+    status, message = "ok", ""
+    h = dt / int(substeps)
+    wall0 = time.perf_counter()
+    k_done = 0
+    for k in range(n):
+        t = times[k]
+        # measurement
+        qm, dqm = q, dq
+        if scenario.noise_q > 0:
+            qm = pin.integrate(robot.model, q, rng.normal(0, scenario.noise_q, nv))
+        if scenario.noise_dq > 0:
+            dqm = dq + rng.normal(0, scenario.noise_dq, nv)
+        try:
+            U = controller.step(t, qm, dqm, Qd[k], dQd[k], ddQd[k])
+        except ControllerError as exc:
+            status, message = "failed", f"controller error at t = {t:.4f} s: {exc}"
+            break
+        except PinadaptError as exc:
+            status, message = "failed", f"at t = {t:.4f} s: {exc}"
+            break
+        U = np.asarray(U, dtype=float)
+        if pl.limit is not None:
+            U = np.clip(U, -pl.limit, pl.limit)
+        model, data = pl.models[pl.index(t)]
+        phase = pl.phase(t)
+        rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
+        rec["tau_joint"][k] = Z if pl.has_actuator else U
+        rec["tau_dist"][k] = _disturbance(phase, t, dq)
+        if record_signals and hasattr(controller, "signals"):
+            for name, val in controller.signals().items():
+                if name not in sig_rec:
+                    sig_rec[name] = np.full((n, *np.shape(val)), np.nan)
+                sig_rec[name][k] = val
+        k_done = k + 1
+        # integrate the plant over [t, t + dt] with U held
+        for j in range(int(substeps)):
+            ts = t + j * h
+            q, dq, Z = _rk4(model, data, pl, phase, q, dq, Z, U, ts, h)
+        if (
+            not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq)))
+            or np.abs(dq).max() > max_velocity
+        ):
+            status = "diverged"
+            message = (
+                f"the plant diverged between t = {t:.4f} and {t + dt:.4f} s "
+                f"(|dq| > {max_velocity:g} rad/s or non-finite)"
+            )
+            break
+    wall = time.perf_counter() - wall0
+    m = k_done
+    truth = None
+    params = getattr(controller, "params", None)
+    if params is not None:
+        thetas = [params.theta(r) for r in pl.robots]
+        truth = np.array([thetas[pl.index(t)] for t in times[:m]])
+    options = {
+        "controller": controller.options()
+        if hasattr(controller, "options")
+        else {"law": type(controller).__name__},
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path) if robot.urdf_path else None,
+        "locked_joints": list(robot.locked_joints),
+        "reference": reference.to_dict(),
+        "scenario": scenario.to_dict(),
+        "T": T,
+        "dt": dt,
+        "substeps": int(substeps),
+        "q0": (Qd[0] if q0 is None else np.asarray(q0, float)).tolist(),
+        "dq0": (np.zeros(nv) if dq0 is None else np.asarray(dq0, float)).tolist(),
+        "label": label,
+    }
+    e = (
+        np.array([robot.difference(Qd[k], rec["q"][k]) for k in range(m)])
+        if nq != nv
+        else rec["q"][:m] - Qd[:m]
+    )
+    result = Result(
+        t=times[:m],
+        q=rec["q"][:m],
+        dq=rec["dq"][:m],
+        q_d=Qd[:m],
+        dq_d=dQd[:m],
+        ddq_d=ddQd[:m],
+        e=e,
+        tau=rec["tau"][:m],
+        tau_joint=rec["tau_joint"][:m],
+        tau_dist=rec["tau_dist"][:m],
+        signals={k: v[:m] for k, v in sig_rec.items()},
+        theta_true=truth,
+        status=status,
+        message=message,
+        options=options,
+        wall_time=wall,
+        names={
+            "joints": list(robot.joint_names),
+            "parameters": list(params.names) if params is not None else [],
+        },
+    )
+    result.metrics = compute_metrics(
+        result, payload_time=pl.switch_times[0] if pl.switch_times else None
+    )
+    return result
+
+
+def _disturbance(phase, t: float, dq: np.ndarray) -> np.ndarray:
+    if phase is None:
+        return np.zeros_like(dq)
+    kv, kc, b, sa, ca = phase
+    return kv * dq + kc * np.sign(dq) + b + sa * math.sin(t) + ca * math.cos(t)
+
+
+def _rk4(model, data, pl: _Plant, phase, q, dq, Z0, U, t0, h):
+    """One RK4 step of D q̈ + C q̇ + G + τ_d = Z, Z from (84) exact for a held U."""
+    act = pl.has_actuator
+    if act:
+        eta = pl.eta
+        lag = eta > 0
+
+        def Zt(tau_s):  # actuator torque at time t0 + tau_s
+            z = U.copy()
+            z[lag] = U[lag] + (Z0[lag] - U[lag]) * np.exp(-tau_s / eta[lag])
+            return z
+    else:
+
+        def Zt(tau_s):
+            return U
+
+    def acc(qx, vx, s):
+        tau = Zt(s)
+        if phase is not None:
+            tau = tau - _disturbance(phase, t0 + s, vx)
+        return pin.aba(model, data, qx, vx, tau)
+
+    if pl.euclidean:
+        a1 = acc(q, dq, 0.0)
+        v2 = dq + 0.5 * h * a1
+        a2 = acc(q + 0.5 * h * dq, v2, 0.5 * h)
+        v3 = dq + 0.5 * h * a2
+        a3 = acc(q + 0.5 * h * v2, v3, 0.5 * h)
+        v4 = dq + h * a3
+        a4 = acc(q + h * v3, v4, h)
+        q_new = q + (h / 6.0) * (dq + 2.0 * (v2 + v3) + v4)
+    else:
+        a1 = acc(q, dq, 0.0)
+        v2 = dq + 0.5 * h * a1
+        a2 = acc(pin.integrate(model, q, 0.5 * h * dq), v2, 0.5 * h)
+        v3 = dq + 0.5 * h * a2
+        a3 = acc(pin.integrate(model, q, 0.5 * h * v2), v3, 0.5 * h)
+        v4 = dq + h * a3
+        a4 = acc(pin.integrate(model, q, h * v3), v4, h)
+        q_new = pin.integrate(model, q, (h / 6.0) * (dq + 2.0 * (v2 + v3) + v4))
+    dq_new = dq + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+    Z_new = Zt(h) if act else Z0
+    return q_new, dq_new, Z_new

@@ -4,8 +4,9 @@ The plant is its own model — the truth: a :class:`~pinadapt.robot.Robot` plus 
 controller's model. Between samples the plant's state (q, q̇) is integrated by classical RK4
 with ``substeps`` steps per sample (default 2, h = 1 ms at dt = 2 ms); the actuator state of
 (84), η Ż = −Z + U with U held, is integrated exactly inside each RK4 stage. The integration
-error is tested in ``tests/test_sim.py`` (energy drift of a free swing, τ = 0: below 1e-7 of
-the swing's energy over 20 s at the default step).
+error is tested in ``tests/test_sim.py``: over a 20 s free swing of the reference arm (τ = 0)
+the energy drifts by 3·10⁻¹⁰ of the swing's energy at the default step (9·10⁻⁹ with one
+substep), asserted below 10⁻⁸.
 
 Effects, all as data in a :class:`Scenario`:
 

@@ -1,7 +1,7 @@
 """The paper's study (§6) as data, and its reproduction."""
 
 from .paper import FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
-from .reproduce import StudyResult, reproduce
+from .runner import StudyResult, reproduce
 
 __all__ = [
     "FIGURES",

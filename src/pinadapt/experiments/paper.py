@@ -19,6 +19,7 @@ Readings where the text is silent or ambiguous (also in the report):
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -245,7 +246,7 @@ def _f(x: float) -> float | str:
 
 
 def _monotone(xs: list[float], increasing: bool) -> bool:
-    return all((b > a) if increasing else (b < a) for a, b in zip(xs, xs[1:], strict=False))
+    return all((b > a) if increasing else (b < a) for a, b in itertools.pairwise(xs))
 
 
 def evaluate_claims(results: dict[str, Result]) -> list[Claim]:
@@ -314,13 +315,15 @@ def evaluate_claims(results: dict[str, Result]) -> list[Claim]:
         larger = r["iii"] <= 1.25 * r["i"] and h["iii"] > h["i"]
         smaller = r["ii"] > r["i"] and h["ii"] < h["i"]
         c.holds = larger and smaller
-        c.detail = f"larger bounds part {'holds' if larger else 'fails'}, smaller bounds part {'holds' if smaller else 'fails'}"
+        parts = ("holds" if larger else "fails", "holds" if smaller else "fails")
+        c.detail = f"larger bounds part {parts[0]}, smaller bounds part {parts[1]}"
 
     add(
         Claim(
             "vsa2-bounds",
             "6.2-3",
-            "VSA Algorithm 2: larger bounds keep the tracking and chatter more; smaller bounds chatter less and track worse",
+            "VSA Algorithm 2: larger bounds keep the tracking and chatter more; "
+            "smaller bounds chatter less and track worse",
             (4,),
         ),
         ["fig04_i", "fig04_ii", "fig04_iii"],
@@ -442,7 +445,8 @@ def evaluate_claims(results: dict[str, Result]) -> list[Claim]:
         t_ok = min(trans, key=trans.get) == 11
         s_ok = min(steady, key=steady.get) == 11
         c.holds = t_ok and s_ok
-        c.detail = f"transient best: Fig. {min(trans, key=trans.get)}, steady best: Fig. {min(steady, key=steady.get)}"
+        best_t, best_s = min(trans, key=trans.get), min(steady, key=steady.get)
+        c.detail = f"transient best: Fig. {best_t}, steady best: Fig. {best_s}"
 
     add(
         Claim(
@@ -479,13 +483,15 @@ def evaluate_claims(results: dict[str, Result]) -> list[Claim]:
             if e >= 0.15
         )
         c.holds = threshold and larger
-        c.detail = f"acceptability threshold {'as stated' if threshold else 'differs'}; larger inputs than combined: {larger}"
+        stated = "as stated" if threshold else "differs"
+        c.detail = f"acceptability threshold {stated}; larger inputs than combined: {larger}"
 
     add(
         Claim(
             "unmod-direct",
             "6.3-1",
-            "Direct adaptive control becomes unacceptable for η ≥ 0.15 and uses larger inputs than the combined law",
+            "Direct adaptive control becomes unacceptable for η ≥ 0.15 and uses larger inputs "
+            "than the combined law",
             (12, 16),
         ),
         [f"fig12_{v}" for v in ROMAN[:3]] + [f"fig16_{v}" for v in ROMAN[:3]],

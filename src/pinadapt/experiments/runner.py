@@ -104,7 +104,7 @@ def write_outputs(
     study: StudyResult, T: float, *, plots: bool = True, playback: bool = True
 ) -> None:
     out = study.out
-    assert out is not None  # noqa: S101 (internal)
+    assert out is not None
     out.mkdir(parents=True, exist_ok=True)
     if study.failures:
         (out / "failures.json").write_text(json.dumps(study.failures, indent=2))

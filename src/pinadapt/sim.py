@@ -345,6 +345,8 @@ def simulate(
         rec["tau_dist"][k] = _disturbance(phase, t, dq)
         if record_signals and hasattr(controller, "signals"):
             for name, val in controller.signals().items():
+                if name in _IN_RESULT:
+                    continue
                 if name not in sig_rec:
                     sig_rec[name] = np.full((n, *np.shape(val)), np.nan)
                 sig_rec[name][k] = val
@@ -417,6 +419,9 @@ def simulate(
         result, payload_time=pl.switch_times[0] if pl.switch_times else None
     )
     return result
+
+
+_IN_RESULT = frozenset({"e", "de", "tau"})  # signals the Result already holds as arrays
 
 
 def _disturbance(phase, t: float, dq: np.ndarray) -> np.ndarray:

@@ -1,0 +1,48 @@
+"""Every example runs, in under a minute, from a clean folder."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _run(script: str, *args: str, cwd: Path) -> str:
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    return tmp_path_factory.mktemp("examples")
+
+
+def test_paper_arm_example(workdir):
+    out = _run("paper_arm.py", "out", cwd=workdir)
+    assert "combined" in out and "direct" in out
+    assert (workdir / "out" / "combined" / "arrays.npz").is_file()
+    assert (workdir / "out" / "direct.png").stat().st_size > 10_000
+
+
+def test_own_urdf_example(workdir):
+    out = _run("own_urdf.py", "ur5_out", cwd=workdir)
+    assert out.count(" ok: RMS error after the pickup") == 3
+
+
+def test_read_result_example(workdir):
+    if not (workdir / "out" / "combined").is_dir():
+        _run("paper_arm.py", "out", cwd=workdir)
+    out = _run("read_result.py", "out/combined", cwd=workdir)
+    assert "law: combined | status: ok" in out
+    assert "final estimate:" in out

@@ -549,7 +549,7 @@ REASONS: dict[str, str] = {
     ),
     "combined-alg2": (
         "With Algorithm 2 the bounds Θ_s settle near −Θ̄ = −(48, 9, 19.5) instead of decaying to 0, a "
-        "permanent switching gain: tracking improves, but the inputs chatter about 100 times more "
+        "permanent switching gain: tracking improves, but the inputs chatter over 100 times more "
         '(see the runs table). The paper\'s "no benefit" is best read as that trade, and its '
         "argument (Θ_s does not converge to 0) is confirmed; in tracking terms alone it does not hold."
     ),
@@ -561,7 +561,7 @@ REASONS: dict[str, str] = {
         "when chattering is weighed in."
     ),
     "dist-alg3-robust": (
-        "The disturbances of (83) are at most 2 N·m against about 100 N·m of payload torque, so every "
+        "The disturbances of (83) are a few N·m against about 100 N·m of payload torque, so every "
         "law's tracking changes by a few percent at most and the ranking by degradation is decided "
         "by noise-level differences; VSA Algorithm 3 also tracks poorly already in the ideal case "
         '(its leakage leaves a steady error), which the paper\'s "robust" may have meant as '
@@ -573,8 +573,8 @@ REASONS: dict[str, str] = {
         "error and the direct law (Fig. 7) the smaller steady error here."
     ),
     "unmod-direct": (
-        "The direct law diverges for η ≥ 0.15 as the paper says, but at η = 0.1 its error through "
-        "the reference step at t = 10 s already exceeds the 0.25 rad taken as acceptable; the input "
+        "The direct law diverges for η ≥ 0.15 as the paper says, but at η = 0.1 its error after "
+        "t = 2 s already goes well above the 0.25 rad taken as acceptable here; the input "
         "comparison cannot be made because the combined law diverges too."
     ),
     "unmod-alg1-worst": (

@@ -178,7 +178,8 @@ def render_report(study: StudyResult, T: float) -> str:
         lines += ["", "## Where the paper's claims do not hold here", ""]
         for c in failing:
             lines.append(
-                f"- **{c.statement}** ({c.detail}). {c.reason or 'No explanation was found.'}"
+                f"- **{c.statement}**{f' ({c.detail})' if c.detail else ''}. "
+                f"{c.reason or 'No explanation was found.'}"
             )
     lines += [
         "",

@@ -167,6 +167,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_play(args: argparse.Namespace) -> int:
+    from .playback import export_html, play
+
+    if args.html:
+        path = export_html(args.dir, args.html, fps=args.fps)
+        print(f"wrote {path} (open it in any browser, offline)")
+        return 0
+    play(
+        args.dir,
+        speed=args.speed,
+        fps=args.fps,
+        port=args.port,
+        zmq_url=args.zmq_url,
+        wait=not args.no_wait,
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pinadapt",
@@ -224,6 +242,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default all cores)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "play",
+        help="play a saved Result in meshcat (live on localhost, or --html FILE)",
+        description="Play a saved run: the arm as it moved, the desired motion as a translucent "
+        "ghost, the end-effector paths, the payload from its pickup time.",
+    )
+    p.add_argument("dir", help="a folder written by Result.save / pinadapt simulate")
+    p.add_argument("--html", metavar="FILE", help="write one self-contained HTML file instead")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per simulated second")
+    p.add_argument("--port", type=int, default=None, help="ZMQ port of the meshcat server to start")
+    p.add_argument("--zmq-url", default=None, help="connect to a running meshcat server")
+    p.add_argument("--no-wait", action="store_true", help="do not wait for a browser to connect")
+    p.set_defaults(func=cmd_play)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")
     p.set_defaults(func=cmd_list)

@@ -27,11 +27,21 @@ class StudyResult:
     out: Path | None
 
 
-def _run(spec: RunSpec, T: float) -> tuple[str, Result | None, str]:
+def _run(
+    spec: RunSpec, T: float, out: Path | None = None, plots: bool = True
+) -> tuple[str, Result | None, str]:
+    """One run in a worker: simulate, and with ``out`` save the Result and its run.png there."""
     try:
-        return spec.key, run_spec(spec, T), ""
+        res = run_spec(spec, T)
     except Exception:  # one failing run must not lose the others
         return spec.key, None, traceback.format_exc()
+    if out is not None:
+        folder = res.save(out / "runs" / spec.key)
+        if plots:
+            from ..plots import plot_run
+
+            plot_run(res, folder / "run.png")
+    return spec.key, res, ""
 
 
 def select(figures: Iterable[int] | None = None) -> list[RunSpec]:
@@ -62,9 +72,11 @@ def reproduce(
     """Run the study (all figures, or ``figures``) for ``T`` seconds per run.
 
     Runs go to a process pool of ``jobs`` workers (default: all cores), or to ``executor`` (any
-    ``concurrent.futures.Executor``). With ``out`` set, writes ``runs/<key>/`` (each Result),
-    ``figures/figNN.png``, ``report.md`` and ``claims.json``; a run that raises is recorded in
-    ``failures.json`` and the study goes on.
+    ``concurrent.futures.Executor``). With ``out`` set, writes ``runs/<key>/`` (each Result and
+    its ``run.png``: errors, torques, Θ̂ against Θ, Θ_s), ``figures/figNN.png`` (the paper's
+    panels), ``report.md``, ``claims.json`` and the playback ``fig06_combined.html`` of the
+    combined law of Fig. 6; a run that raises is recorded in ``failures.json`` and the study
+    goes on.
     """
     specs = select(figures)
     results: dict[str, Result] = {}
@@ -75,7 +87,7 @@ def reproduce(
         workers = jobs or os.cpu_count() or 1
         executor = ProcessPoolExecutor(max_workers=min(workers, len(specs)) or 1)
     try:
-        futures = [executor.submit(_run, s, T) for s in specs]
+        futures = [executor.submit(_run, s, T, out_path, plots) for s in specs]
         bar = tqdm(total=len(futures), desc="reproduce §6", unit="run", disable=not progress)
         for fut in as_completed(futures):
             key, res, err = fut.result()
@@ -83,8 +95,6 @@ def reproduce(
                 failures[key] = err
             else:
                 results[key] = res
-                if out_path is not None:
-                    res.save(out_path / "runs" / key)
             bar.update(1)
             bar.set_postfix(
                 failed=len(failures), diverged=sum(r.status != "ok" for r in results.values())

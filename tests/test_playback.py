@@ -1,0 +1,140 @@
+"""Playback: frames and placements from a Result, errors, and a real browser render."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import socket
+import subprocess
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pinadapt as pa
+from pinadapt.playback import Playback, PlaybackError, _visualizer, export_html
+from pinadapt.sim import paper_scenario, simulate
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def result():
+    c = pa.make_controller("combined", "two-link")
+    return simulate(c, scenario=paper_scenario("ideal"), T=3.0, q0=(-math.pi / 2, 0.57))
+
+
+class Recorder:
+    """Stands in for a meshcat Visualizer: records what the playback sends to each node."""
+
+    def __init__(self, log=None, path=""):
+        self.log = {} if log is None else log
+        self.path = path
+
+    def __getitem__(self, key):
+        return Recorder(self.log, f"{self.path}/{key}".strip("/"))
+
+    def set_transform(self, T):
+        self.log[self.path] = np.array(T)
+
+    def set_property(self, *args):
+        self.log[f"{self.path}:{args[0]}"] = args[-1]
+
+
+def test_frames_are_at_the_playback_rate(result):
+    pb = Playback(result, fps=30)
+    frames = pb.frames()
+    assert len(frames) == 90  # 3 s at 30 frames per second
+    times = np.array([f.t for f in frames])
+    np.testing.assert_allclose(times, np.arange(90) / 30, atol=result.options["dt"])
+    assert [f.payload_visible for f in frames] == [t >= 1.0 for t in times]
+
+
+def test_ghost_follows_q_d_and_arm_follows_q(result):
+    pb = Playback(result)
+    rec = Recorder()
+    robot = pb.robot
+    model, data = robot.model, robot.model.createData()
+    for k in (0, 40, 89):
+        pb.show(rec, k)
+        fr = pb.frames()[k]
+        for root, q in (("arm", fr.q), ("ghost", fr.q_d)):
+            pin.framesForwardKinematics(model, data, q)
+            link2 = data.oMf[model.getFrameId("link2")]
+            T = rec.log[f"{root}/visuals/link2_0"]
+            # the link's visual is its cylinder, 0.216 m along the link's x axis
+            np.testing.assert_allclose(T[:3, 3], link2.act(np.array([0.216, 0.0, 0.0])), atol=1e-9)
+        assert rec.log["payload:visible"] == fr.payload_visible
+    assert not np.allclose(pb.frames()[0].q, pb.frames()[0].q_d)  # arm and ghost differ at t = 0
+
+
+def test_end_effector_paths_are_at_the_tool(result):
+    pb = Playback(result)
+    desired, actual = pb.end_effector_paths()
+    assert desired.shape == actual.shape == (90, 3)
+    # the tool is 0.864 m from the shoulder when the arm is straight; never further
+    assert np.linalg.norm(actual, axis=1).max() <= 0.864 + 1e-9
+    np.testing.assert_allclose(actual[:, 1], 0.0, atol=1e-12)  # a planar arm in the x-z plane
+
+
+def test_folder_without_a_result(tmp_path):
+    with pytest.raises(PlaybackError, match="no pinadapt Result in"):
+        export_html(tmp_path, tmp_path / "x.html")
+
+
+def test_result_from_another_robot(result):
+    with pytest.raises(PlaybackError, match="this Result comes from another robot"):
+        Playback(result, robot=pa.load_robot("ur5"))
+
+
+def test_port_in_use_is_a_clear_error():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(PlaybackError, match=f"port {port} on localhost is in use"):
+            _visualizer(port=port)
+
+
+def test_saved_result_plays_from_its_folder(tmp_path, result):
+    result.save(tmp_path / "run")
+    pb = Playback(pa.results.Result.load(tmp_path / "run"))
+    assert pb.robot.name == "two-link" and len(pb.frames()) == 90
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium: .ci/run installs Debian's package")
+def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
+    html = export_html(result, tmp_path / "play.html")
+    assert html.stat().st_size > 100_000  # the viewer's JavaScript is inlined: works offline
+    shot = tmp_path / "shot.png"
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--window-size=900,700",
+            "--virtual-time-budget=4000",
+            f"--screenshot={shot}",
+            html.as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(shot)[..., :3]
+    assert img.shape[:2] == (700, 900)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    # the background is a blue gradient; link 2 is orange and the payload red
+    warm = (r > 0.55) & (b < 0.35) & (r > g)
+    centre = warm[150:550, 200:700]
+    assert centre.sum() > 150, f"only {centre.sum()} arm-coloured pixels where the arm is drawn"
+    assert warm.sum() - centre.sum() < 0.2 * warm.sum()  # and they are where the arm is

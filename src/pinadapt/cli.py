@@ -185,6 +185,71 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
+def _executor_for(address: str | None):
+    if address is None:
+        return None, None
+    try:
+        from distributed import Client
+    except ImportError:
+        raise PinadaptError(
+            "--scheduler needs Dask's distributed: pip install 'pinadapt[dask]'"
+        ) from None
+    client = Client(address)
+    return client, client.get_executor()
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    import tomllib
+    from pathlib import Path
+
+    from .plots import plot_sweep
+    from .sweep import sweep
+
+    path = Path(args.config)
+    if not path.is_file():
+        raise PinadaptError(f"sweep config not found: {str(path)!r}")
+    with open(path, "rb") as f:
+        cfg = tomllib.load(f)
+    unknown = set(cfg) - {"base", "grid", "samples", "plot"}
+    if unknown:
+        raise PinadaptError(
+            f"unknown section(s) {sorted(unknown)} in {path}; known: base, grid, samples, plot"
+        )
+    samples = {
+        k: (tuple(v) if isinstance(v, list) else v) for k, v in cfg.get("samples", {}).items()
+    }
+    client, executor = _executor_for(args.scheduler)
+    try:
+        result = sweep(
+            cfg.get("base", {}),
+            grid=cfg.get("grid"),
+            samples=samples or None,
+            out=args.out,
+            executor=executor,
+            workers=args.jobs,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    rows = result.rows()
+    failed = [r for r in rows if r["status"] != "ok"]
+    print(
+        f"{len(rows)} of {len(result.runs)} runs in {args.out}/table "
+        f"({len(result.new_rows)} new, {len(failed)} not ok)"
+    )
+    plot = cfg.get("plot")
+    if plot:
+        out = plot_sweep(
+            rows,
+            plot["x"],
+            plot.get("y"),
+            plot.get("metrics", ["rms_after_payload"]),
+            Path(args.out) / "sweep.png",
+        )
+        print(f"plot: {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pinadapt",
@@ -257,6 +322,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zmq-url", default=None, help="connect to a running meshcat server")
     p.add_argument("--no-wait", action="store_true", help="do not wait for a browser to connect")
     p.set_defaults(func=cmd_play)
+
+    p = sub.add_parser(
+        "sweep",
+        help="a grid or Monte Carlo sweep from a TOML config; resumes where it stopped",
+        description="Run a sweep: [base] options, [grid] lists, [samples] distributions, [plot] "
+        "x/y/metrics. Rows go to OUT/table/ as runs finish; rerunning skips finished runs.",
+    )
+    p.add_argument("config", help="the sweep's TOML file (see examples/sweep_combined.toml)")
+    p.add_argument("--out", required=True, help="output folder (the table and each run)")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default all cores)")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")
     p.set_defaults(func=cmd_list)

@@ -101,3 +101,53 @@ def plot_run(r: Result, path: str | Path, every: int = 5) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def plot_sweep(
+    rows: Sequence[dict], x: str, y: str | None, metrics: Sequence[str], path: str | Path
+) -> Path:
+    """Metrics of a sweep against one or two swept options: lines for one, heat maps for two.
+    Runs that did not end "ok" are left blank."""
+    import math
+
+    def val(r, k):
+        v = r.get(k)
+        return float(v) if isinstance(v, (int, float)) and r.get("status") == "ok" else math.nan
+
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4.2), squeeze=False)
+    xs = sorted({r[x] for r in rows})
+    if y is None:
+        for ax, m in zip(axes[0], metrics, strict=True):
+            ax.plot(
+                xs,
+                [np.nanmean([val(r, m) for r in rows if r[x] == v] or [math.nan]) for v in xs],
+                "o-",
+            )
+            ax.set_xlabel(x)
+            ax.set_ylabel(m)
+            ax.grid(alpha=0.3)
+    else:
+        ys = sorted({r[y] for r in rows})
+        for ax, m in zip(axes[0], metrics, strict=True):
+            Z = np.full((len(ys), len(xs)), np.nan)
+            for r in rows:
+                Z[ys.index(r[y]), xs.index(r[x])] = val(r, m)
+            im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+            ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+            ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+            ax.set_xlabel(x)
+            ax.set_ylabel(y)
+            ax.set_title(m)
+            for i in range(len(ys)):
+                for j in range(len(xs)):
+                    if np.isfinite(Z[i, j]):
+                        ax.text(
+                            j, i, f"{Z[i, j]:.3g}", ha="center", va="center", fontsize=7, color="w"
+                        )
+            fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import traceback
 from collections.abc import Iterable
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 
-from tqdm import tqdm
-
+from ..parallel import run_all
 from ..results import Result
 from .paper import FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
 
@@ -82,27 +80,24 @@ def reproduce(
     results: dict[str, Result] = {}
     failures: dict[str, str] = {}
     out_path = Path(out) if out is not None else None
-    own = executor is None
-    if own:
-        workers = jobs or os.cpu_count() or 1
-        executor = ProcessPoolExecutor(max_workers=min(workers, len(specs)) or 1)
-    try:
-        futures = [executor.submit(_run, s, T, out_path, plots) for s in specs]
-        bar = tqdm(total=len(futures), desc="reproduce §6", unit="run", disable=not progress)
-        for fut in as_completed(futures):
-            key, res, err = fut.result()
-            if res is None:
-                failures[key] = err
-            else:
-                results[key] = res
-            bar.update(1)
-            bar.set_postfix(
-                failed=len(failures), diverged=sum(r.status != "ok" for r in results.values())
-            )
-        bar.close()
-    finally:
-        if own:
-            executor.shutdown()
+
+    def on_result(value) -> str:
+        key, res, err = value
+        if res is None:
+            failures[key] = err
+            return "error"
+        results[key] = res
+        return res.status
+
+    run_all(
+        _run,
+        [(s, T, out_path, plots) for s in specs],
+        on_result,
+        executor=executor,
+        workers=jobs,
+        desc="reproduce §6",
+        progress=progress,
+    )
     claims = evaluate_claims(results)
     study = StudyResult(results, failures, claims, out_path)
     if out_path is not None:

@@ -1,0 +1,399 @@
+"""Sweeps and Monte Carlo studies: many ``simulate`` runs from one base, on any Executor.
+
+```python
+from pinadapt.sweep import sweep
+s = sweep({"law": "combined", "T": 5.0},
+          grid={"gains.Gamma_1": [0.5, 1, 2], "payload_mass": [10, 20, 30]},
+          out="sweep1")
+s.rows()          # one dict per run: options, status, metrics
+```
+
+Options of a run (the base, then the grid point, then the random sample):
+
+=====================  =============================================================
+``robot``              URDF path or robot name (default ``"two-link"``)
+``law``                a law of :func:`pinadapt.list_laws` (default ``"combined"``)
+``gains``              a mapping of gains/options for ``make_controller``; single gains
+                       are swept as ``"gains.NAME"``
+``unknown``,           unknown parameters (see Parameters)
+``friction``
+``scenario``           ``"ideal"``, ``"disturbance"`` or ``"unmodelled"`` (§6)
+``eta``                actuator time constant for ``"unmodelled"`` [s]
+``disturbance_scale``  factor on every coefficient of the (83) schedule
+``payload_mass``       [kg]: on the reference arm the §6 payload scaled to this mass,
+                       elsewhere a point mass at ``payload_com`` on ``payload_body``
+``payload_time``       pickup time [s] (default 1)
+``T``, ``dt``          duration and sample time [s]
+``seed``               seed of the reference (multi-sine off the reference arm)
+=====================  =============================================================
+
+``samples`` draws N runs from distributions — ``("uniform", lo, hi)``, ``("loguniform", lo,
+hi)``, ``("normal", mean, std)``, ``("choice", [..])``, ``("randint", lo, hi)`` — run i with
+``numpy.random.default_rng([seed, i])``, so every run is reproducible alone; with a grid, every
+grid point gets the N samples.
+
+On disk (``out``): ``table/`` holds one Parquet file per finished run (read them together with
+:func:`read_table`; ``table.parquet`` is written merged at the end) and ``runs/<run_id>/`` each
+run's Result. A run's id is a hash of its options: an interrupted sweep restarted on the same
+folder skips every run whose row is there, so it never runs one twice nor loses one. A run that
+raises is a row with status ``"error"`` and its message; one that diverges, a row with status
+``"diverged"``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ParameterError, UnknownNameError, known_names_message
+from .parallel import run_all
+
+__all__ = ["SweepResult", "expand", "read_table", "run_one", "sweep"]
+
+KEYS = (
+    "robot",
+    "law",
+    "gains",
+    "unknown",
+    "friction",
+    "scenario",
+    "eta",
+    "disturbance_scale",
+    "payload_mass",
+    "payload_com",
+    "payload_body",
+    "payload_time",
+    "T",
+    "dt",
+    "seed",
+)
+DEFAULTS: dict[str, Any] = {
+    "robot": "two-link",
+    "law": "combined",
+    "gains": {},
+    "unknown": None,
+    "friction": False,
+    "scenario": "ideal",
+    "eta": 0.1,
+    "disturbance_scale": 1.0,
+    "payload_mass": None,
+    "payload_com": [0.0, 0.0, 0.0],
+    "payload_body": None,
+    "payload_time": 1.0,
+    "T": 20.0,
+    "dt": 0.002,
+    "seed": 0,
+}
+METRICS = (
+    "rms_error",
+    "max_error",
+    "rms_after_payload",
+    "max_after_payload",
+    "rms_steady",
+    "settling_time",
+    "effort_rms",
+    "effort_peak",
+    "chattering",
+    "param_error",
+)
+DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice", "randint")
+
+
+def _check_key(key: str) -> None:
+    if key.startswith("gains.") and len(key) > 6:
+        return
+    if key not in KEYS:
+        raise UnknownNameError(known_names_message("sweep option", key, (*KEYS, "gains.NAME")))
+
+
+def _set(opts: dict, key: str, value: Any) -> None:
+    _check_key(key)
+    if key.startswith("gains."):
+        opts["gains"] = {**opts.get("gains", {}), key[6:]: value}
+    else:
+        opts[key] = value
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    return v
+
+
+def _draw(spec: Any, rng: np.random.Generator, key: str) -> Any:
+    if not isinstance(spec, (list, tuple)) or not spec or spec[0] not in DISTRIBUTIONS:
+        raise ParameterError(
+            f"sample {key!r} must be (distribution, ...) with a distribution of {DISTRIBUTIONS}, got {spec!r}"
+        )
+    kind, args = spec[0], spec[1:]
+    if kind == "uniform":
+        return float(rng.uniform(args[0], args[1]))
+    if kind == "loguniform":
+        return float(np.exp(rng.uniform(np.log(args[0]), np.log(args[1]))))
+    if kind == "normal":
+        return float(rng.normal(args[0], args[1]))
+    if kind == "randint":
+        return int(rng.integers(args[0], args[1]))
+    choices = list(args[0])
+    return _jsonable(choices[int(rng.integers(len(choices)))])
+
+
+def run_id(opts: Mapping) -> str:
+    text = json.dumps(_jsonable(dict(opts)), sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def expand(
+    base: Mapping | None = None,
+    grid: Mapping[str, Sequence] | None = None,
+    samples: Mapping | None = None,
+) -> list[dict]:
+    """Every run's full options (with ``index`` and the swept ``varied`` keys), in order."""
+    opts0 = {k: _jsonable(v) for k, v in DEFAULTS.items()}
+    for k, v in (base or {}).items():
+        _set(opts0, k, _jsonable(v))
+    grid = dict(grid or {})
+    for k in grid:
+        _check_key(k)
+    points = [
+        dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())
+    ] or [{}]
+    samples = dict(samples or {})
+    n = int(samples.pop("n", 0))
+    seed = int(samples.pop("seed", 0))
+    for k in samples:
+        _check_key(k)
+    runs = []
+    for point in points:
+        draws = range(n) if n > 0 else [None]
+        for i in draws:
+            opts = json.loads(json.dumps(opts0))
+            varied = {}
+            for k, v in point.items():
+                _set(opts, k, _jsonable(v))
+                varied[k] = _jsonable(v)
+            if i is not None:
+                rng = np.random.default_rng([seed, i])
+                for k, spec in samples.items():
+                    val = _draw(spec, rng, k)
+                    _set(opts, k, val)
+                    varied[k] = val
+                varied["sample"] = i
+            runs.append({"options": opts, "varied": varied})
+    for idx, r in enumerate(runs):
+        r["index"] = idx
+        r["run_id"] = run_id(r["options"])
+    ids = [r["run_id"] for r in runs]
+    if len(set(ids)) != len(ids):
+        raise ParameterError("the sweep has two identical runs: give distinct grid values or seeds")
+    return runs
+
+
+def _scenario(opts: dict, robot):
+    from .robot import Payload, reference_payload
+    from .sim import DisturbancePhase, PayloadEvent, Scenario, paper_scenario
+
+    mass = opts["payload_mass"]
+    if robot.name == "two-link" and opts["payload_body"] in (None, "link2"):
+        ref = reference_payload()
+        payload = ref if mass is None else Payload(mass, ref.com, ref.inertia * (mass / ref.mass))
+    else:
+        payload = Payload.point(1.0 if mass is None else mass, opts["payload_com"])
+    event = PayloadEvent(opts["payload_time"], payload, opts["payload_body"])
+    sc = paper_scenario(opts["scenario"], opts["eta"], payload=event, nv=robot.nv)
+    k = float(opts["disturbance_scale"])
+    if sc.disturbances and k != 1.0:
+        phases = tuple(
+            DisturbancePhase(
+                p.start,
+                p.end,
+                *(
+                    np.asarray(getattr(p, f), dtype=float) * k
+                    for f in ("viscous", "coulomb", "bias", "sin_amp", "cos_amp")
+                ),
+            )
+            for p in sc.disturbances
+        )
+        sc = Scenario(
+            sc.payloads,
+            phases,
+            sc.actuator_eta,
+            sc.saturate,
+            sc.noise_q,
+            sc.noise_dq,
+            sc.seed,
+            sc.name,
+        )
+    return sc
+
+
+def run_one(run: Mapping) -> tuple[dict, Any]:
+    """Simulate one run of a sweep; returns (row, Result or None). Never raises."""
+    opts = run["options"]
+    row: dict[str, Any] = {"index": run["index"], "run_id": run["run_id"]}
+    row.update(
+        {k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in run["varied"].items()}
+    )
+    row["options"] = json.dumps(opts, sort_keys=True)
+    t0 = time.perf_counter()
+    try:
+        from .factory import make_controller
+        from .reference import MultiSine, ReferenceModel
+        from .robot import load_robot
+        from .sim import simulate
+
+        robot = load_robot(opts["robot"])
+        ctrl = make_controller(
+            opts["law"],
+            robot,
+            unknown=opts["unknown"],
+            friction=opts["friction"],
+            dt=opts["dt"],
+            **opts["gains"],
+        )
+        if robot.name == "two-link":
+            ref, q0 = ReferenceModel(), (-math.pi / 2, 0.57)
+        else:
+            ref, q0 = MultiSine(seed=int(opts["seed"])), None
+        res = simulate(
+            ctrl, ref, scenario=_scenario(opts, robot), T=opts["T"], q0=q0, label=run["run_id"]
+        )
+        row.update(status=res.status, message=res.message)
+        for m in METRICS:
+            v = res.metrics.get(m)
+            row[m] = float(v) if v is not None else math.nan
+    except Exception as exc:  # a failing run is a row, not the end of the sweep
+        res = None
+        row.update(
+            status="error", message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+        )
+        for m in METRICS:
+            row[m] = math.nan
+    row["wall_time"] = time.perf_counter() - t0
+    return row, res
+
+
+@dataclass
+class SweepResult:
+    out: Path | None
+    runs: list[dict]
+    new_rows: list[dict]
+
+    def rows(self) -> list[dict]:
+        """Every finished row (this session's and earlier ones), by index."""
+        if self.out is None:
+            return sorted(self.new_rows, key=lambda r: r["index"])
+        return read_table(self.out)
+
+
+def _write_row(out: Path, row: dict) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folder = out / "table"
+    folder.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pylist([row])
+    tmp = folder / f".{row['index']:06d}-{row['run_id']}.tmp"
+    pq.write_table(table, tmp)
+    os.replace(tmp, folder / f"{row['index']:06d}-{row['run_id']}.parquet")
+
+
+def read_table(out: str | Path) -> list[dict]:
+    """The rows of a sweep folder (one dict per finished run), sorted by index."""
+    import pyarrow.parquet as pq
+
+    folder = Path(out) / "table"
+    rows = []
+    for f in sorted(folder.glob("*.parquet")) if folder.is_dir() else []:
+        rows.extend(pq.read_table(f).to_pylist())
+    return sorted(rows, key=lambda r: r["index"])
+
+
+def _done(out: Path) -> set[str]:
+    folder = out / "table"
+    if not folder.is_dir():
+        return set()
+    return {f.stem.split("-", 1)[1] for f in folder.glob("*.parquet")}
+
+
+def _job(run: dict) -> tuple[dict, Any]:
+    return run_one(run)
+
+
+def sweep(
+    base: Mapping | None = None,
+    *,
+    grid: Mapping[str, Sequence] | None = None,
+    samples: Mapping | None = None,
+    out: str | Path | None = None,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    save_runs: bool = True,
+    progress: bool = True,
+) -> SweepResult:
+    """Run every combination of ``grid`` (and/or ``samples``) over ``base``; see the module doc.
+
+    ``executor``: any ``concurrent.futures.Executor`` (default a process pool of ``workers``,
+    all cores); for a cluster, ``distributed.Client(address).get_executor()``.
+    """
+    runs = expand(base, grid, samples)
+    out_path = Path(out) if out is not None else None
+    done = _done(out_path) if out_path is not None else set()
+    todo = [r for r in runs if r["run_id"] not in done]
+    if out_path is not None:
+        out_path.mkdir(parents=True, exist_ok=True)
+        (out_path / "sweep.json").write_text(
+            json.dumps(
+                {
+                    "base": _jsonable(dict(base or {})),
+                    "grid": _jsonable(dict(grid or {})),
+                    "samples": _jsonable(dict(samples or {})),
+                    "runs": len(runs),
+                },
+                indent=2,
+            )
+        )
+    new_rows: list[dict] = []
+
+    def on_result(value) -> str:
+        row, res = value
+        if out_path is not None:
+            if res is not None and save_runs:
+                res.save(out_path / "runs" / row["run_id"])
+            _write_row(out_path, row)  # last: a row on disk means the run is finished
+        new_rows.append(row)
+        return "ok" if row["status"] == "ok" else row["status"]
+
+    run_all(
+        _job,
+        [(r,) for r in todo],
+        on_result,
+        executor=executor,
+        workers=workers,
+        desc="sweep",
+        progress=progress,
+    )
+    if out_path is not None and len(_done(out_path)) == len(runs):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        pq.write_table(pa.Table.from_pylist(read_table(out_path)), out_path / "table.parquet")
+    return SweepResult(out_path, runs, new_rows)

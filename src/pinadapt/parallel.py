@@ -17,6 +17,15 @@ from tqdm import tqdm
 __all__ = ["default_workers", "run_all"]
 
 
+def _one_blas_thread() -> None:
+    """Worker initializer: one BLAS thread per worker process. With a pool of processes on all
+    cores, multi-threaded BLAS in each worker oversubscribes the cores (measured: a 2-process
+    sweep ran 1.5× faster than 1 process instead of 2×). Dask's workers do the same."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
 def default_workers() -> int:
     return (
         len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -44,7 +53,9 @@ def run_all(
         return
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(max_workers=min(workers or default_workers(), len(jobs)))
+        executor = ProcessPoolExecutor(
+            max_workers=min(workers or default_workers(), len(jobs)), initializer=_one_blas_thread
+        )
     counts: dict[str, int] = {}
     try:
         futures = [executor.submit(fn, *job) for job in jobs]

@@ -34,9 +34,10 @@ grid point gets the N samples.
 
 On disk (``out``): ``table/`` holds one Parquet file per finished run (read them together with
 :func:`read_table`; ``table.parquet`` is written merged at the end) and ``runs/<run_id>/`` each
-run's Result. A run's id is a hash of its options: an interrupted sweep restarted on the same
-folder skips every run whose row is there, so it never runs one twice nor loses one. A run that
-raises is a row with status ``"error"`` and its message; one that diverges, a row with status
+run's Result, written by the worker that ran it (on a cluster, ``out`` must be shared). A
+run's id is a hash of its options: an interrupted sweep restarted on the same folder skips
+every run whose row is there, so it never runs one twice nor loses one. A run that raises is a
+row with status ``"error"`` and its message; one that diverges, a row with status
 ``"diverged"``.
 """
 
@@ -334,8 +335,16 @@ def _done(out: Path) -> set[str]:
     return {f.stem.split("-", 1)[1] for f in folder.glob("*.parquet")}
 
 
-def _job(run: dict) -> tuple[dict, Any]:
-    return run_one(run)
+def _job(run: dict, out: Path | None, save_runs: bool) -> tuple[dict, Any]:
+    """One run in a worker. With ``out``, the worker saves the run's arrays itself (on a cluster
+    ``out`` must be a shared folder) and sends back only its row; the parent then writes the
+    row, last, so that a row on disk always means a finished, saved run."""
+    row, res = run_one(run)
+    if out is None:
+        return row, res
+    if res is not None and save_runs:
+        res.save(out / "runs" / row["run_id"])
+    return row, None
 
 
 def sweep(
@@ -374,17 +383,15 @@ def sweep(
     new_rows: list[dict] = []
 
     def on_result(value) -> str:
-        row, res = value
+        row, _ = value
         if out_path is not None:
-            if res is not None and save_runs:
-                res.save(out_path / "runs" / row["run_id"])
             _write_row(out_path, row)  # last: a row on disk means the run is finished
         new_rows.append(row)
         return "ok" if row["status"] == "ok" else row["status"]
 
     run_all(
         _job,
-        [(r,) for r in todo],
+        [(r, out_path, save_runs) for r in todo],
         on_result,
         executor=executor,
         workers=workers,

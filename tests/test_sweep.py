@@ -1,0 +1,170 @@
+"""Sweeps: the same table on any executor, resume after a kill, failures recorded."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+import pinadapt as pa
+from pinadapt.sweep import expand, read_table, sweep
+
+BASE = {"law": "combined", "T": 1.5}
+GRID = {"gains.Gamma_1": [0.5, 2.0], "payload_mass": [10.0, 30.0]}
+
+
+def _comparable(rows):
+    """Rows without the wall time, NaN spelled "nan" so that equal tables compare equal."""
+    return [
+        {
+            k: ("nan" if isinstance(v, float) and v != v else v)
+            for k, v in r.items()
+            if k != "wall_time"
+        }
+        for r in rows
+    ]
+
+
+@pytest.fixture(scope="module")
+def one_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep1")
+    sweep(BASE, grid=GRID, out=out, workers=1, progress=False)
+    return read_table(out)
+
+
+def test_one_and_two_processes_give_identical_tables(one_process, tmp_path):
+    sweep(BASE, grid=GRID, out=tmp_path, workers=2, progress=False)
+    two = read_table(tmp_path)
+    assert len(one_process) == 4
+    assert _comparable(two) == _comparable(one_process)
+    assert [r["status"] for r in two] == ["ok"] * 4
+    assert (tmp_path / "table.parquet").is_file()
+    assert pa.results.Result.load(tmp_path / "runs" / two[0]["run_id"]).ok
+
+
+def test_dask_local_cluster_gives_the_same_table(one_process, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        with distributed.Client(cluster) as client:
+            sweep(BASE, grid=GRID, out=tmp_path, executor=client.get_executor(), progress=False)
+    assert _comparable(read_table(tmp_path)) == _comparable(one_process)
+
+
+def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    s = sweep(
+        {"T": 1.0}, grid={"law": ["direct", "no-such-law"]}, out=tmp_path, workers=1, progress=False
+    )
+    rows = {r["law"]: r for r in s.rows()}
+    assert rows["direct"]["status"] == "ok"
+    assert rows["no-such-law"]["status"] == "error"
+    assert "unknown law 'no-such-law'" in rows["no-such-law"]["message"]
+
+
+def test_samples_are_reproducible_run_by_run():
+    spec = {
+        "n": 5,
+        "seed": 7,
+        "payload_mass": ("uniform", 5.0, 40.0),
+        "gains.K_d": ("loguniform", 0.5, 10.0),
+    }
+    five = expand({"law": "direct"}, samples=spec)
+    ten = expand({"law": "direct"}, samples={**spec, "n": 10})
+    assert [r["options"] for r in five] == [r["options"] for r in ten[:5]]
+    masses = [r["options"]["payload_mass"] for r in ten]
+    assert all(5.0 <= m <= 40.0 for m in masses) and len(set(masses)) == 10
+
+
+def test_unknown_sweep_option_is_rejected():
+    with pytest.raises(
+        pa.UnknownNameError, match=r"unknown sweep option 'payload'.*'payload_mass'"
+    ):
+        expand(grid={"payload": [1, 2]})
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import os, sys
+    from concurrent.futures import ThreadPoolExecutor
+    import pinadapt.sweep as sw
+    real = sw._write_row
+    written = []
+    def write_then_die(out, row):
+        real(out, row)
+        written.append(row)
+        if len(written) == 3:
+            os._exit(3)  # killed halfway: no cleanup, no final table
+    sw._write_row = write_then_die
+    with ThreadPoolExecutor(1) as pool:
+        sw.sweep({"law": "direct", "T": 1.0}, grid={"gains.K_d": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]},
+                 out=sys.argv[1], executor=pool, progress=False)
+    """
+)
+
+
+def test_killed_sweep_resumes_and_every_run_appears_once(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 3, proc.stderr
+    assert len(read_table(tmp_path)) == 3 and not (tmp_path / "table.parquet").exists()
+    s = sweep(
+        {"law": "direct", "T": 1.0},
+        grid={"gains.K_d": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]},
+        out=tmp_path,
+        workers=1,
+        progress=False,
+    )
+    assert len(s.new_rows) == 3  # only the three that had not finished
+    rows = read_table(tmp_path)
+    assert sorted(r["index"] for r in rows) == list(range(6))
+    assert len({r["run_id"] for r in rows}) == 6
+
+
+def test_sweep_cli_killed_by_a_signal_resumes(tmp_path):
+    config = tmp_path / "sweep.toml"
+    config.write_text(
+        '[base]\nlaw = "direct"\nT = 2.0\n[grid]\n'
+        '"gains.K_d" = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5, 6.0]\n'
+    )
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pinadapt.cli",
+            "sweep",
+            str(config),
+            "--out",
+            str(out),
+            "--jobs",
+            "1",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 120
+    while (
+        time.time() < deadline
+        and len(list((out / "table").glob("*.parquet")) if (out / "table").is_dir() else []) < 3
+    ):
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    before = {r["run_id"] for r in read_table(out)}
+    assert 3 <= len(before) < 12
+    from pinadapt.cli import main
+
+    assert main(["sweep", str(config), "--out", str(out), "--jobs", "2"]) == 0
+    rows = read_table(out)
+    assert len(rows) == 12 and len({r["run_id"] for r in rows}) == 12
+    assert before <= {r["run_id"] for r in rows}
+    assert Path(out / "table.parquet").is_file()

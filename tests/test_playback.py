@@ -138,3 +138,14 @@ def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
     centre = warm[150:550, 200:700]
     assert centre.sum() > 150, f"only {centre.sum()} arm-coloured pixels where the arm is drawn"
     assert warm.sum() - centre.sum() < 0.2 * warm.sum()  # and they are where the arm is
+
+
+def test_live_playback_starts_a_local_server_and_plays(result, capsys):
+    from pinadapt.playback import _close, play
+
+    vis = play(result, speed=100.0, wait=False)
+    try:
+        url = capsys.readouterr().out
+        assert "meshcat viewer: http://127.0.0.1:" in url
+    finally:
+        _close(vis)

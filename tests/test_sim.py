@@ -235,3 +235,14 @@ def test_plant_with_other_joints_is_rejected(arm):
     c = pa.make_controller("direct", arm)
     with pytest.raises(pa.ParameterError, match="the controller was made for joints"):
         simulate(c, plant=pa.load_robot("ur5"), T=0.1)
+
+
+def test_result_records_the_lyapunov_function_with_the_true_inertia(arm):
+    """With exact parameters and μ = 1, V of (5) recorded by the simulator decays (Theorem 1)."""
+    c = pa.make_controller("direct", arm, K_d=1e-12, mu=1.0, dt=0.001)
+    r = simulate(c, T=2.0, q0=[-np.pi / 2, 0.57])
+    V = r.signals["V"][:, 0]
+    assert np.all(np.diff(V) <= 1e-9 * V[0])
+    assert np.all(V <= V[0] * np.exp(-2.0 * r.t) * (1 + 1e-3))
+    s, e = r.signals["s"][0], r.e[0]
+    np.testing.assert_allclose(V[0], 0.5 * s @ arm.D(r.q[0]) @ s + 0.5 * e @ (10 * np.eye(2)) @ e)

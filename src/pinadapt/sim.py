@@ -20,6 +20,9 @@ Effects, all as data in a :class:`Scenario`:
 
 A run that diverges (non-finite state, |q̇| above ``max_velocity``, or a ControllerError) stops
 with ``status`` "diverged" or "failed" and keeps everything computed up to there.
+
+Besides the law's own signals, a Result records ``V``, the Lyapunov function (5) of the sample,
+½ sᵀ D(q) s + ½ q̃ᵀ P_cc q̃, with the plant's true inertia (the controller cannot know it).
 """
 
 from __future__ import annotations
@@ -317,6 +320,9 @@ def simulate(
     sig_rec: dict[str, np.ndarray] = {}
     status, message = "ok", ""
     h = dt / int(substeps)
+    gains = getattr(controller, "gains", None)
+    lyapunov = record_signals and gains is not None and hasattr(controller, "s")
+    P_cc = gains.P_cc if lyapunov else None
     wall0 = time.perf_counter()
     k_done = 0
     for k in range(n):
@@ -350,6 +356,13 @@ def simulate(
                 if name not in sig_rec:
                     sig_rec[name] = np.full((n, *np.shape(val)), np.nan)
                 sig_rec[name][k] = val
+            if lyapunov:
+                # V of (5) with the plant's true inertia: ½ sᵀ D(q) s + ½ q̃ᵀ P_cc q̃
+                s_k, e_k = controller.s, controller.e
+                D = pin.crba(model, data, q)
+                sig_rec.setdefault("V", np.full((n, 1), np.nan))[k, 0] = 0.5 * (
+                    s_k @ D @ s_k
+                ) + 0.5 * (e_k @ P_cc @ e_k)
         k_done = k + 1
         # integrate the plant over [t, t + dt] with U held
         for j in range(int(substeps)):

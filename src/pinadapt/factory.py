@@ -51,6 +51,17 @@ __all__ = ["LAWS", "default_options", "list_laws", "make_controller"]
 
 _SWITCH = ("switching", "delta", "alpha")
 _ROBUST = ("robust", "c", "c_0", "delta_s")
+_COMBINED = (
+    "K_d",
+    "P_s",
+    "Gamma_1",
+    *_SWITCH,
+    "algorithm",
+    "theta_bar",
+    "theta_d_law",
+    "lambda_f",
+    "R",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,41 +112,11 @@ LAWS: dict[str, LawEntry] = {
         "§4.2, Alg. 3",
         "VSA Algorithm 3: theta_s' = -Gamma_1 theta_s - P_s F1 F (leakage)",
     ),
-    "combined": LawEntry(
-        Combined,
-        {},
-        (
-            "K_d",
-            "P_s",
-            "Gamma_1",
-            *_SWITCH,
-            "algorithm",
-            "theta_bar",
-            "theta_d_law",
-            "lambda_f",
-            "R",
-            *_ROBUST,
-        ),
-        "§5.1",
-        Combined.summary,
-    ),
+    "combined": LawEntry(Combined, {}, (*_COMBINED, *_ROBUST), "§5.1", Combined.summary),
     "combined-robust": LawEntry(
         Combined,
         {"robust": True},
-        (
-            "K_d",
-            "P_s",
-            "Gamma_1",
-            *_SWITCH,
-            "algorithm",
-            "theta_bar",
-            "theta_d_law",
-            "lambda_f",
-            "R",
-            "c",
-            "c_0",
-            "delta_s",
-        ),
+        (*_COMBINED, *_ROBUST[1:]),
         "§5.2",
         "robust combined direct + VSA: (69)-(76) plus tau_c s + tau_0 sgn(s), (80)-(81)",
     ),

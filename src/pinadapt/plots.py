@@ -13,7 +13,15 @@ import numpy as np
 
 from .results import Result
 
-__all__ = ["plot_figure", "plot_run"]
+__all__ = ["plot_figure", "plot_run", "plot_sweep"]
+
+
+def _save(fig, path: str | Path, dpi: int) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
 
 
 def _every(r: Result, every: int) -> slice:
@@ -47,11 +55,7 @@ def plot_figure(
         ax.set_xlabel("t [s]")
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, 110)
 
 
 def plot_run(r: Result, path: str | Path, every: int = 5) -> Path:
@@ -96,11 +100,7 @@ def plot_run(r: Result, path: str | Path, every: int = 5) -> Path:
     title = r.options.get("label") or r.law
     fig.suptitle(f"{title} ({r.status})", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, path, 100)
 
 
 def plot_sweep(
@@ -146,8 +146,4 @@ def plot_sweep(
                         )
             fig.colorbar(im, ax=ax)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, path, 100)

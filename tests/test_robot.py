@@ -143,8 +143,22 @@ def test_missing_urdf_file(tmp_path):
 def test_malformed_urdf(tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'></robot")
-    with pytest.raises(pa.RobotLoadError, match=r"could not load URDF '.*bad\.urdf'"):
+    with pytest.raises(
+        pa.RobotLoadError, match=r"could not load URDF '.*bad\.urdf': XML syntax error at line 1"
+    ):
         pa.load_robot(bad)
+
+
+def test_urdf_with_an_incomplete_joint_says_what_is_missing(tmp_path):
+    path = tmp_path / "nolimit.urdf"
+    path.write_text(
+        '<robot name="x"><link name="a"/><link name="b"/>'
+        '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>'
+    )
+    with pytest.raises(
+        pa.RobotLoadError, match=r"nolimit\.urdf'.*<limit> of a .*revolute.* joint is missing"
+    ):
+        pa.load_robot(path)
 
 
 def test_unknown_robot_name_lists_known_ones():

@@ -466,11 +466,32 @@ def _check_model(model: pin.Model, name: str) -> None:
             )
 
 
+def _diagnose_urdf(path: Path) -> str:
+    """Why a URDF does not load, as precisely as yourdfpy and its XML parser can say."""
+    from lxml import etree
+
+    try:
+        etree.parse(str(path))
+    except etree.XMLSyntaxError as exc:
+        line, col = exc.position
+        return f"XML syntax error at line {line}, column {col}: {exc.msg}"
+    try:
+        import yourdfpy
+
+        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
+        if not urdf.validate():
+            return "; ".join(str(e) for e in urdf.errors)
+    except Exception as exc:  # yourdfpy's own parse errors
+        return f"{type(exc).__name__}: {exc}"
+    return ""
+
+
 def _build(path: Path, name: str) -> pin.Model:
     try:
         return pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError, OSError) as exc:
-        raise RobotLoadError(f"could not load URDF {str(path)!r}: {exc}") from None
+        why = _diagnose_urdf(path) or str(exc)
+        raise RobotLoadError(f"could not load URDF {str(path)!r}: {why}") from None
 
 
 def load_robot(

@@ -22,9 +22,10 @@ differences) and is tested in ``tests/test_parameters.py``.
 
 How each form is computed (Y is the joint-torque regressor, π the stacked body parameters):
 
-- passive: C(q, x) y is the polarisation of the quadratic form C(q, x) x, so
-  ``W = 2 Y(q, (q̇+v)/(2√2), v̇) − Y(q, (q̇−v)/2, v̇)``: the quadratic terms combine to
-  C(q, q̇) v, the gravity and inertia terms to G + D v̇. Two regressor calls.
+- passive: C(q, x) y is the polarisation of the quadratic form Q(x) = C(q, x) x, so with Y₀ the
+  regressor of a copy of the model without gravity
+  ``W = Y(q, (q̇+v)/2, v̇) − Y₀(q, (q̇−v)/2, 0)``: Q((q̇+v)/2) − Q((q̇−v)/2) = C(q, q̇) v, and
+  G + D v̇ come from the first call alone. Two regressor calls and one subtraction.
 - Ḋ x: D = Σ_j J_jᵀ I_j J_j with J_j the body Jacobian in the joint frame, so
   Ḋ x = Σ_j J̇_jᵀ (I_j J_j x) + J_jᵀ (I_j J̇_j x); each term is linear in π_j through
   ``bodyRegressor``. Only the bodies with unknown columns are evaluated; the known part comes
@@ -50,7 +51,6 @@ __all__ = ["FRICTION_KINDS", "Parameters"]
 #: Friction columns per joint (Property 4): viscous f_v q̇ and Coulomb f_c sgn(q̇).
 FRICTION_KINDS = ("viscous", "coulomb")
 
-_XSCALE = np.array([[1.0 / (2.0 * np.sqrt(2.0))], [0.5]])
 _Pair = tuple[np.ndarray, np.ndarray]
 
 
@@ -187,6 +187,7 @@ class Parameters:
         contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))
         self._slice = slice(int(cols[0]), int(cols[0]) + cols.size) if contiguous else None
         self._xbuf = np.empty((2, self.nv))
+        self._x0, self._x1 = self._xbuf[0], self._xbuf[1]
         self._zero_nv = np.zeros(self.nv)
 
     # ------------------------------------------------------------------ construction
@@ -382,14 +383,19 @@ class Parameters:
         return blocks
 
     def _passive(self, q, dq, v, dv):
-        m, d, x = self.model, self.data, self._xbuf
-        np.add(dq, v, out=x[0])
-        np.subtract(dq, v, out=x[1])
-        x *= _XSCALE  # rows (q̇ + v)/(2√2) and (q̇ − v)/2
-        Y = pin.computeJointTorqueRegressor(m, d, q, x[0], dv)
-        Y *= 2.0
-        Y -= pin.computeJointTorqueRegressor(m, d, q, x[1], dv)
-        return self._finish(Y, dq)
+        # W = Y(q, (q̇+v)/2, v̇) − Y₀(q, (q̇−v)/2, 0), Y₀ without gravity: the quadratic terms
+        # give Q((q̇+v)/2) − Q((q̇−v)/2) = C(q, q̇) v, gravity and D v̇ come from the first call
+        x0, x1 = self._x0, self._x1
+        np.add(dq, v, out=x0)
+        np.subtract(dq, v, out=x1)
+        self._xbuf *= 0.5
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, x0, dv)
+        Y -= pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, x1, self._zero_nv)
+        W = Y[:, self._slice] if self._slice is not None else Y[:, self.cols]
+        w0 = Y @ self.pi0 if self._has_pi0 else np.zeros(self.nv)
+        if self.friction:
+            W = np.hstack([W, *self._friction_blocks(dq)])
+        return W, w0
 
     def _plain(self, q, dq, ddq):
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq)

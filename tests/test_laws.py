@@ -230,17 +230,8 @@ def computed_torque_rms():
     return {name: _run_arm(name, "computed-torque")[0] for name in ARMS}
 
 
-def _law_arm_cases():
-    for law in ALL_LAWS:
-        if law == "computed-torque":
-            continue
-        for robot_name in ARMS:
-            if law == "indirect" and robot_name != "two-link":
-                continue  # see test_indirect_on_six_and_seven_dof_arms_stays_bounded
-            yield law, robot_name
-
-
-@pytest.mark.parametrize(("law", "robot_name"), list(_law_arm_cases()))
+@pytest.mark.parametrize("robot_name", list(ARMS))
+@pytest.mark.parametrize("law", [n for n in ALL_LAWS if n != "computed-torque"])
 def test_every_law_tracks_better_than_nominal_computed_torque(robot_name, law, computed_torque_rms):
     """Default gains, payload picked up at t = 1 s, RMS error over the last second."""
     rms, out = _run_arm(robot_name, law)
@@ -248,15 +239,28 @@ def test_every_law_tracks_better_than_nominal_computed_torque(robot_name, law, c
     assert rms < computed_torque_rms[robot_name], (rms, computed_torque_rms[robot_name])
 
 
-@pytest.mark.parametrize("robot_name", ["ur5", "panda_arm"])
-def test_indirect_on_six_and_seven_dof_arms_stays_bounded(robot_name, computed_torque_rms):
-    """A known limit: after an abrupt pickup on a 6/7-DOF arm the indirect law's transient is
-    longer than a second (its tracking error is driven by D̂⁻¹ e_f, large on a light wrist),
-    so it is not yet better than computed torque over [3, 4] s. It stays bounded."""
-    rms, out = _run_arm(robot_name, "indirect")
-    assert np.all(np.isfinite(out["tau"]))
-    assert np.abs(out["e"][out["t"] >= 3.0]).max() < 2 * np.pi  # no runaway
-    assert rms < 5 * computed_torque_rms[robot_name]
+def test_indirect_weights_the_prediction_error_by_inverse_inertia():
+    """The default R of the indirect law is diag(1/D_ii(q_ref)) with mean 1: without it the
+    estimator tolerates torque errors on UR5's light wrist that spin it (measured 5.8 rad)."""
+    robot = pa.load_robot("ur5")
+    c = pa.make_controller("indirect", robot)
+    d = np.diag(c.params.inertia_matrix(robot.q_reference, c.theta0))
+    np.testing.assert_allclose(np.diag(c.R), (1 / d) / np.mean(1 / d))
+    rms_unweighted, _ = _run_arm_with("ur5", "indirect", R=1.0)
+    rms_weighted, _ = _run_arm("ur5", "indirect")
+    assert rms_weighted < 0.5 * rms_unweighted
+
+
+def _run_arm_with(robot_name, law, **options):
+    robot = pa.load_robot(robot_name)
+    payload, body = ARMS[robot_name]
+    after = robot.with_payload(payload, body=body)
+    ref = multisine(robot, amplitude=0.3)
+    q0 = robot.integrate(ref(0.0)[0], np.full(robot.nv, 0.1))
+    c = pa.make_controller(law, robot, **options)
+    out = simulate(c, robot, ref, q0, T=4.0, switch_at=1.0, plant_after=after)
+    window = out["t"] >= 3.0
+    return float(np.sqrt(np.mean(out["e"][window] ** 2))), out
 
 
 # --------------------------------------------------------------------------- errors and state

@@ -22,8 +22,9 @@ defaults are derived from the robot, keeping the paper's ratios:
   so parameters that are nominally zero still get a bound;
 - robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); indirect and computed torque:
   K_p = Λ², K_v = 2Λ; λ_f = 10 rad/s, R = 1;
-- indirect (no gains in the paper, on any arm): least squares, P(0) = 30 / E[‖W_j‖²] per column,
-  bounded-gain forgetting 1 s⁻¹, D̂ kept above 0.5 × the nominal smallest eigenvalue.
+- indirect (no gains in the paper, on any arm): least squares, P(0) = 90 / E[‖W_j‖²] per column,
+  bounded-gain forgetting 1 s⁻¹, the prediction error weighted by R = diag(1/D_ii(q_ref))
+  normalised to mean 1, D̂ kept above 0.2 × the nominal smallest eigenvalue.
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ LAWS: dict[str, LawEntry] = {
     "indirect": LawEntry(
         Indirect,
         {},
-        ("K_d", "K_v", "K_p", "lambda_f", "estimator", "forgetting", "margin", "normalization"),
+        ("K_d", "K_v", "K_p", "lambda_f", "estimator", "forgetting", "margin", "normalization", "R"),
         "§3.2",
         Indirect.summary,
     ),
@@ -186,16 +187,22 @@ def default_options(params: Parameters, law: str | None = None) -> dict[str, Any
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
     if law == "indirect":
-        # the paper gives no gains for §3.2: least squares with P(0) = 30 / E[‖W_j‖²] per column
-        # (one sample moves Θ̂ by dt·30 = 6 % of the least-squares correction) and bounded-gain
-        # forgetting 1 /s; D̂ kept above half the nominal inertia's smallest eigenvalue
+        # the paper gives no gains for §3.2. Least squares with P(0) = 90 / E[‖W_j‖²] per column
+        # (one sample moves Θ̂ by about dt·90 = 18 % of the least-squares correction) and
+        # bounded-gain forgetting 1 /s; the prediction error weighted by R = diag(1/D_ii(q_ref))
+        # normalised to mean 1, so that a torque error counts by the acceleration it causes (an
+        # unweighted e_f lets a light wrist spin); D̂ kept above 0.2 × the nominal smallest
+        # eigenvalue
         K = np.diag(LinearGains.create(params.nv, out["P_ll"], out["P_cc"], out["Gamma"]).K)
         _, r_w = _regressor_scales(params, K)
+        d = np.diag(params._inertia_matrix(params.robot.q_reference, params.theta()))
+        inv = 1.0 / d
         out.update(
             estimator="least-squares",
             forgetting=1.0,
-            K_d=30.0 / np.maximum(r_w, 1e-9 * r_w.max()),
-            margin=0.5,
+            K_d=90.0 / np.maximum(r_w, 1e-9 * r_w.max()),
+            margin=0.2,
+            R=inv / inv.mean(),
         )
     del p
     return out

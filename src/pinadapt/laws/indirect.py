@@ -52,6 +52,7 @@ class Indirect(Controller):
         forgetting: float = 0.0,
         margin: float = 0.1,
         normalization: float = 0.0,
+        R: object = 1.0,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
@@ -62,6 +63,7 @@ class Indirect(Controller):
         self.K_v = gain_matrix(K_v, params.nv, "K_v")
         self.K_p = gain_matrix(K_p, params.nv, "K_p")
         self.normalization = float(normalization)
+        self.R = gain_matrix(R, params.nv, "R")  # weight of the prediction error, e_fᵀ R e_f
         self.margin = float(margin)
         if not 0.0 <= self.margin < 1.0:
             raise GainError(f"margin must be in [0, 1), got {margin}")
@@ -79,7 +81,6 @@ class Indirect(Controller):
         self._floor = self.margin * float(np.linalg.eigvalsh(D_ref)[0])
         self._S0 = np.linalg.inv(self.K_d)
         self.S_ = self._S0.copy()  # information matrix P⁻¹ of the least-squares form
-        self._eye_n = np.eye(self.nv)
         self.predictor.reset()
         self._states = [self.theta_hat_]
         if self.estimator == "least-squares":
@@ -107,7 +108,7 @@ class Indirect(Controller):
             P = self.K_d
         if self.normalization > 0:  # P(t) = P / (1 + ν tr(W_f P W_fᵀ)), bounds Θ̂̇ and so τ_a
             P = P / (1.0 + self.normalization * np.einsum("ij,jk,ik->", W_f, P, W_f))
-        rate = implicit_rate(th, self.dt, P, np.zeros(self.p), W_f, self._eye_n, e_f)  # (24)
+        rate = implicit_rate(th, self.dt, P, np.zeros(self.p), W_f, self.R, e_f)  # (24)
         a_m = ddq_d - self.K_v @ self.de - self.K_p @ self.e
         Y, y0 = params._plain(q, dq, a_m)
         tau_m = Y @ th + y0  # (30)
@@ -125,7 +126,7 @@ class Indirect(Controller):
             # symmetric positive definite (Ṗ itself is stiff), and forgetting towards P(0)⁻¹
             # rather than 0 bounds P by P(0) in directions the motion does not excite (no
             # covariance wind-up; a bounded-gain member of the class of Remark 4)
-            rates.append(W_f.T @ W_f - self.forgetting * (self.S_ - self._S0))
+            rates.append(W_f.T @ self.R @ W_f - self.forgetting * (self.S_ - self._S0))
         return tau, tuple(rates)
 
     def _commit(self, tau: np.ndarray) -> None:

@@ -239,3 +239,13 @@ def test_user_urdf_path_loads_and_resolves_package_dirs(tmp_path):
     assert str(tmp_path) in robot.package_dirs
     assert robot.model.nv == 2
     assert isinstance(robot.model, pin.Model)
+
+
+def test_the_shipped_urdf_by_path_is_the_reference_arm():
+    """make_controller(..., urdf="robots/two_link.urdf") gets the paper's unknowns and gains."""
+    path = pa.robot.robots_dir() / "two_link.urdf"
+    robot = pa.load_robot(str(path))
+    assert robot.name == "two-link"
+    assert pa.Parameters(robot).names == ("link2.m", "link2.I_yy", "link2.mc_x")
+    ctrl = pa.make_controller("direct", urdf=str(path), P_ll=10, P_cc=10, Gamma=40, K_d=4)
+    assert ctrl.p == 3

@@ -79,7 +79,17 @@ LAWS: dict[str, LawEntry] = {
     "indirect": LawEntry(
         Indirect,
         {},
-        ("K_d", "K_v", "K_p", "lambda_f", "estimator", "forgetting", "margin", "normalization", "R"),
+        (
+            "K_d",
+            "K_v",
+            "K_p",
+            "lambda_f",
+            "estimator",
+            "forgetting",
+            "margin",
+            "normalization",
+            "R",
+        ),
         "§3.2",
         Indirect.summary,
     ),

@@ -527,8 +527,15 @@ def load_robot(
     lock = tuple(lock_joints)
     dirs = list(package_dirs)
     default_unknowns = None
+    reference_urdf = robots_dir() / "two_link.urdf"
+    if text not in REFERENCE_NAMES and text.lower().endswith(".urdf"):
+        try:  # the shipped reference URDF given by its path is the reference arm
+            if Path(text).expanduser().resolve() == reference_urdf.resolve():
+                text = REFERENCE_NAMES[0]
+        except OSError:
+            pass
     if text in REFERENCE_NAMES:
-        path = robots_dir() / "two_link.urdf"
+        path = reference_urdf
         name = "two-link"
         # The paper's unknowns (§6): θ1 = m2, θ2 = m2 l_c2² + I2, θ3 = m2 l_c2 of link 2.
         default_unknowns = {"link2": ("m", "I_yy", "mc_x")}

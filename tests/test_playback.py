@@ -149,3 +149,16 @@ def test_live_playback_starts_a_local_server_and_plays(result, capsys):
         assert "meshcat viewer: http://127.0.0.1:" in url
     finally:
         _close(vis)
+
+
+def test_example_robot_data_arm_plays_with_its_real_meshes(tmp_path):
+    robot = pa.load_robot("panda_arm")
+    res = simulate(pa.make_controller("direct", robot), T=0.3)
+    pb = Playback(res)
+    meshes = [g.meshPath for g in pb._visual.geometryObjects if g.meshPath.endswith(".dae")]
+    assert len(meshes) >= 8  # Panda's COLLADA visual meshes, resolved from package://
+    rec = Recorder()
+    pb.show(rec, len(pb.frames()) - 1)
+    assert len([k for k in rec.log if k.startswith("arm/visuals/")]) == pb._visual.ngeoms
+    html = export_html(res, tmp_path / "panda.html")
+    assert html.stat().st_size > 5_000_000  # the meshes are inlined: the page works offline

@@ -201,14 +201,23 @@ class Playback:
             vis["payload"].set_object(
                 mg.Sphere(radius), mg.MeshLambertMaterial(color=PAYLOAD_COLOR)
             )
-        self._set_camera(vis, np.vstack([desired, actual]))
+        self._set_camera(vis, np.vstack([desired, actual, self._joint_points()]))
         self.show(vis, 0)
+
+    def _joint_points(self) -> np.ndarray:
+        """Joint origins over a few frames: the camera frames the whole arm, not only its tool."""
+        model, data = self.robot.model, self.robot.model.createData()
+        pts = [np.zeros(3)]
+        for k in self.indices[:: max(1, len(self.indices) // 8)]:
+            pin.forwardKinematics(model, data, self.result.q[k])
+            pts.extend(data.oMi[j].translation.copy() for j in range(1, model.njoints))
+        return np.array(pts)
 
     def _set_camera(self, vis, points: np.ndarray) -> None:
         centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
         reach = max(float(np.linalg.norm(points - centre, axis=1).max()), 0.3)
         # meshcat's camera lives in a y-up frame: (x, y, z)_camera = (x, z, −y)_world
-        eye = centre + np.array([0.0, -2.4 * reach, 0.5 * reach])
+        eye = centre + np.array([1.2 * reach, -2.6 * reach, 0.8 * reach])
         vis["/Cameras/default"].set_transform(np.eye(4))
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(eye[0]), float(eye[2]), float(-eye[1])]

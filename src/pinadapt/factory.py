@@ -87,7 +87,6 @@ LAWS: dict[str, LawEntry] = {
             "estimator",
             "forgetting",
             "margin",
-            "normalization",
             "R",
         ),
         "§3.2",
@@ -160,7 +159,6 @@ def _kind(col: str) -> str:
 
 def default_options(params: Parameters, law: str | None = None) -> dict[str, Any]:
     """The default options of every law for ``params`` (see the module docstring)."""
-    p = params.p
     if _is_paper_setup(params):
         lam = 4.0
         out: dict[str, Any] = {
@@ -214,7 +212,6 @@ def default_options(params: Parameters, law: str | None = None) -> dict[str, Any
             margin=0.2,
             R=inv / inv.mean(),
         )
-    del p
     return out
 
 

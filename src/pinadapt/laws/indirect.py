@@ -51,7 +51,6 @@ class Indirect(Controller):
         estimator: str = "gradient",
         forgetting: float = 0.0,
         margin: float = 0.1,
-        normalization: float = 0.0,
         R: object = 1.0,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
@@ -62,7 +61,6 @@ class Indirect(Controller):
         self.K_d = gain_matrix(K_d, params.p, "K_d")
         self.K_v = gain_matrix(K_v, params.nv, "K_v")
         self.K_p = gain_matrix(K_p, params.nv, "K_p")
-        self.normalization = float(normalization)
         self.R = gain_matrix(R, params.nv, "R")  # weight of the prediction error, e_fᵀ R e_f
         self.margin = float(margin)
         if not 0.0 <= self.margin < 1.0:
@@ -106,8 +104,6 @@ class Indirect(Controller):
             P = np.linalg.inv(self.S_)  # P = S⁻¹, S the information matrix
         else:
             P = self.K_d
-        if self.normalization > 0:  # P(t) = P / (1 + ν tr(W_f P W_fᵀ)), bounds Θ̂̇ and so τ_a
-            P = P / (1.0 + self.normalization * np.einsum("ij,jk,ik->", W_f, P, W_f))
         rate = implicit_rate(th, self.dt, P, np.zeros(self.p), W_f, self.R, e_f)  # (24)
         a_m = ddq_d - self.K_v @ self.de - self.K_p @ self.e
         Y, y0 = params._plain(q, dq, a_m)

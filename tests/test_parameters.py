@@ -167,6 +167,38 @@ def test_every_form_times_theta_equals_direct_dynamics(params, robot):
         )
 
 
+# The non-passive form takes a different path for each way the unknowns split a robot's
+# parameters (no known part; whole bodies unknown, whose known part is a copy of the model with
+# them emptied; some columns of a body, the known part from the full model minus the blocks';
+# several bodies; a known part inside the unknown blocks only). Each must give the same torque.
+def _nonpassive_cases(robot):
+    bodies = list(robot.body_names)
+    end, mid = robot.end_body, bodies[(len(bodies) - 1) // 2]
+    return {
+        "base (no known part)": "base",
+        "end body whole": end,
+        "two bodies whole": [mid, end],
+        "some columns of two bodies": {mid: ["m", "I_zz"], end: ["mc_x", "I_xy", "m"]},
+        "a column of every body": {b: ["m"] for b in bodies},
+        "friction only": (),
+    }
+
+
+@pytest.mark.parametrize("case", list(_nonpassive_cases(pa.load_robot("two-link"))))
+def test_nonpassive_form_on_every_split_of_the_parameters(robot, case):
+    params = pa.Parameters(robot, _nonpassive_cases(robot)[case], friction=["viscous"])
+    theta = params.theta(robot).copy()
+    fv = np.random.default_rng(3).uniform(0.1, 2.0, robot.nv)
+    theta[params.n_inertial :] = fv
+    atol = 1e-9 * (1.0 + np.abs(robot.inertial_parameters()).max())
+    for q, dq, s, dv in _states(robot, n=4):
+        D, C, G = robot.D(q), robot.C(q, dq), robot.G(q)
+        W, w0 = params.nonpassive(q, dq, s, dv)
+        assert W.shape == (robot.nv, params.p)
+        expected = -0.5 * (C + C.T) @ s + D @ dv + C @ dq + G + fv * dq
+        np.testing.assert_allclose(W @ theta + w0, expected, atol=atol, err_msg=case)
+
+
 def test_energy_form_equals_pinocchio_energy(params, robot):
     theta = params.theta(robot)
     energies, predicted = [], []
@@ -326,5 +358,10 @@ def test_regressor_shape_and_nan_errors(paper_params):
         paper_params.passive(z, np.zeros(3), z, z)
     with pytest.raises(pa.NonFiniteError, match="q contains a non-finite value at index 1"):
         paper_params.plain([0.0, np.nan], z, z)
+    with pytest.raises(pa.NonFiniteError, match="ddq contains a non-finite value at index 0: inf"):
+        paper_params.plain(z, z, [np.inf, 1.0])
+    # finite but huge (their sum overflows): still accepted
+    pi = paper_params.inertial_from_theta([1e308, 1e308, 0.0])
+    assert np.isfinite(pi).all() and pi.max() == 1e308
     with pytest.raises(pa.ShapeError, match=r"theta has the wrong shape: expected \(3,\)"):
         paper_params.inertial_from_theta(np.zeros(4))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import NonFiniteError, ShapeError
@@ -15,7 +17,9 @@ def as_vector(x: object, size: int, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=np.float64)
     if a.shape != (size,):
         raise ShapeError(f"{name} has the wrong shape: expected ({size},), got {a.shape}")
-    if not np.isfinite(a).all():
+    # a plain float sum is finite for every finite vector except those whose sum overflows,
+    # which the exact test then lets through (a third of the cost of np.isfinite on 7 values)
+    if not math.isfinite(sum(a.tolist())) and not np.isfinite(a).all():
         bad = int(np.flatnonzero(~np.isfinite(a))[0])
         raise NonFiniteError(f"{name} contains a non-finite value at index {bad}: {float(a[bad])}")
     return a

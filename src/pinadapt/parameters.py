@@ -164,6 +164,8 @@ class Parameters:
         self._E_swap = np.zeros((120, 12))
         self._E_swap[:60, 6:] = E60
         self._E_swap[60:, :6] = E60
+        self._E_nhalf = -0.5 * self._E_swap  # for the −½ Ḋ s of the non-passive form
+        self._body0 = int(self._bodies[0]) if self._bodies.size else 0
         self._JJ = np.empty((12, self.nv))
         self._blocks_identity = np.array_equal(
             self._cols_in_blocks, np.arange(10 * self._bodies.size)
@@ -189,6 +191,7 @@ class Parameters:
         self._xbuf = np.empty((2, self.nv))
         self._x0, self._x1 = self._xbuf[0], self._xbuf[1]
         self._zero_nv = np.zeros(self.nv)
+        self._half = np.full(self.nv, 0.5)
 
     # ------------------------------------------------------------------ construction
     def _selection(self, unknown: object) -> tuple[np.ndarray, list[str]]:
@@ -368,7 +371,7 @@ class Parameters:
     def _finish(self, Yfull: np.ndarray, dq: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         # Yfull is a fresh array from Pinocchio: a slice of it is safe to hand out.
         W = Yfull[:, self._slice] if self._slice is not None else Yfull[:, self.cols]
-        w0 = Yfull @ self.pi0 if self._has_pi0 else np.zeros(self.nv)
+        w0 = Yfull.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])  # type: ignore[arg-type]
         return W, w0
@@ -392,7 +395,7 @@ class Parameters:
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, x0, dv)
         Y -= pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, x1, self._zero_nv)
         W = Y[:, self._slice] if self._slice is not None else Y[:, self.cols]
-        w0 = Y @ self.pi0 if self._has_pi0 else np.zeros(self.nv)
+        w0 = Y.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])
         return W, w0
@@ -401,35 +404,43 @@ class Parameters:
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq)
         return self._finish(Y, dq)
 
-    def _ddot_blocks(self, q, dq, x) -> np.ndarray:
-        """Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u).
+    def _blocks(self, m, d, x: np.ndarray, E: np.ndarray) -> np.ndarray:
+        """c·Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u),
+        from the Jacobians and their time variation already in ``d`` (c = 1 for ``_E_swap``,
+        −½ for ``_E_nhalf``).
 
         Per body j: J̇_jᵀ Φ(J_j x) + J_jᵀ Φ(J̇_j x), Jacobians in the joint frame.
         """
-        m, d, E, JJ = self.model, self.data, self._E_swap, self._JJ
-        pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+        JJ = self._JJ
         nb = self._bodies.size
-        blocks = None if nb == 1 else np.empty((self.nv, 10 * nb))
+        if nb == 1:
+            j = self._body0
+            JJ[:6] = pin.getJointJacobian(m, d, j, pin.LOCAL)
+            JJ[6:] = pin.getJointJacobianTimeVariation(m, d, j, pin.LOCAL)
+            return JJ.T.dot(E.dot(JJ.dot(x)).reshape(12, 10))
+        blocks = np.empty((self.nv, 10 * nb))
         for k, j in enumerate(self._bodies):
             JJ[:6] = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
             JJ[6:] = pin.getJointJacobianTimeVariation(m, d, int(j), pin.LOCAL)
-            R = JJ.T @ (E @ (JJ @ x)).reshape(12, 10)
-            if blocks is None:
-                return R
-            blocks[:, 10 * k : 10 * k + 10] = R
-        return np.empty((self.nv, 0)) if blocks is None else blocks
+            blocks[:, 10 * k : 10 * k + 10] = JJ.T.dot(E.dot(JJ.dot(x)).reshape(12, 10))
+        return blocks
+
+    def _ddot_blocks(self, q, dq, x) -> np.ndarray:
+        """Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u)."""
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
+        return self._blocks(self.model, self.data, x, self._E_swap)
 
     def _ddot_known(self, q, dq, x, blocks) -> np.ndarray:
         """Ḋ(π0) x, the known part of Ḋ x."""
         if not self._has_pi0:
             return np.zeros(self.nv)
         if not self._pi0_outside:
-            return blocks @ self._pi0_blocks
+            return blocks.dot(self._pi0_blocks)
         if self._model_known is not None:
             C = pin.computeCoriolisMatrix(self._model_known, self._data_known, q, dq)
-            return (C + C.T) @ x
+            return C.dot(x) + x.dot(C)
         C = pin.computeCoriolisMatrix(self.model, self.data, q, dq)
-        return (C + C.T) @ x - blocks @ self._dpi_blocks
+        return C.dot(x) + x.dot(C) - blocks.dot(self._dpi_blocks)
 
     def _unknown_of(self, blocks: np.ndarray) -> np.ndarray:
         return blocks if self._blocks_identity else blocks[:, self._cols_in_blocks]
@@ -442,12 +453,39 @@ class Parameters:
         return R, self._ddot_known(q, dq, x, blocks)
 
     def _nonpassive(self, q, dq, s, dv):
-        blocks = self._ddot_blocks(q, dq, s)
-        r0 = self._ddot_known(q, dq, s, blocks)
-        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, dv)
-        W, w0 = self._finish(Y, dq)
-        W[:, : self.n_inertial] -= 0.5 * self._unknown_of(blocks)
-        w0 -= 0.5 * r0
+        # W = Y(q, q̇, v̇) − ½ R(s) with R the Ḋ s regressor; w0 = Y π0 − ½ Ḋ(π0) s. The Coriolis
+        # matrix of the known part (Ḋ = C + Cᵀ) leaves the Jacobians and their time variation
+        # in its data, so one forward pass serves both halves of Ḋ s.
+        m, d = self.model, self.data
+        C = None
+        if not self._pi0_outside:
+            pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+            B = self._blocks(m, d, s, self._E_nhalf)  # −½ R
+        elif self._model_known is not None:
+            C = pin.computeCoriolisMatrix(self._model_known, self._data_known, q, dq)
+            B = self._blocks(self._model_known, self._data_known, s, self._E_nhalf)
+        else:
+            C = pin.computeCoriolisMatrix(m, d, q, dq)
+            B = self._blocks(m, d, s, self._E_nhalf)
+        Y = pin.computeJointTorqueRegressor(m, d, q, dq, dv)
+        U = B if self._blocks_identity else B[:, self._cols_in_blocks]
+        if self._slice is not None:
+            W = Y[:, self._slice] + U
+        else:
+            W = Y[:, self.cols] + U
+        if self.friction:
+            W = np.hstack([W, *self._friction_blocks(dq)])
+        if not self._has_pi0:
+            return W, np.zeros(self.nv)
+        w0 = Y.dot(self.pi0)
+        if C is None:
+            w0 += B.dot(self._pi0_blocks)  # −½ Ḋ(π0) s with π0 inside the blocks
+            return W, w0
+        hs = self._half * s
+        w0 -= C.dot(hs)  # −½ (C + Cᵀ) s
+        w0 -= hs.dot(C)
+        if self._model_known is None:
+            w0 -= B.dot(self._dpi_blocks)  # the blocks' own nominal part was in C
         return W, w0
 
     def _momentum(self, q, dq):
@@ -470,7 +508,7 @@ class Parameters:
         eye = np.eye(self.nv)
         for i in range(self.nv):
             Yd, yd0 = self._inertia_times(q, eye[i])
-            D[:, i] = Yd @ theta + yd0
+            D[:, i] = Yd.dot(theta) + yd0
         return 0.5 * (D + D.T)
 
     def _energy(self, q, dq):
@@ -479,7 +517,7 @@ class Parameters:
             m, d, q
         )
         w = row[self.cols]
-        w0 = float(row @ self.pi0)
+        w0 = float(row.dot(self.pi0))
         if self.friction:
             w = np.concatenate([w, np.zeros(self.p - self.n_inertial)])
         return w, w0

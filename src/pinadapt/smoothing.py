@@ -52,6 +52,17 @@ class Switching:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self._fn(x)  # type: ignore[attr-defined]
 
+    def for_size(self, n: int, name: str = "delta") -> Callable[[np.ndarray], np.ndarray]:
+        """φ for vectors of size ``n``, with δ expanded to ``n`` elements once.
+
+        The laws call this at construction: on vectors this short a scalar operand costs more
+        per call than an array one, and a δ of the wrong size fails here rather than in a step.
+        """
+        delta = np.asarray(self.delta, dtype=float)
+        if delta.ndim and delta.shape != (n,):
+            raise GainError(f"{name} must be a scalar or have {n} elements, got {delta.shape}")
+        return _make(self.kind, np.full(n, delta) if not delta.ndim else delta.copy(), self.alpha)
+
 
 def _make(kind: str, delta: np.ndarray, alpha: float) -> Callable[[np.ndarray], np.ndarray]:
     if kind == "sgn":

@@ -77,7 +77,7 @@ class EnergyPredictor:
         else:
             x0, dq0, tau0, rl0 = self._prev
             fWH = flt.foh(self.fWH, x0, x)
-            fpow = flt.foh(self.fpow, tau0 @ dq0, tau0 @ dq)
+            fpow = flt.foh(self.fpow, tau0.dot(dq0), tau0.dot(dq))
             floss = flt.foh(self.floss, rl0, rl) if self._friction else self.floss
         self._pending = (fWH, fpow, floss, x, dq, rl)
         wf = self.lam * (x[:p] - fWH[:p])
@@ -85,7 +85,7 @@ class EnergyPredictor:
             wf = wf + floss
         w0f = self.lam * (x[p] - fWH[p])
         self.w_f = wf
-        self.e_fa = float(wf @ theta + w0f - fpow)
+        self.e_fa = float(wf.dot(theta) + w0f - fpow)
         return wf, self.e_fa
 
     def commit(self, tau: np.ndarray) -> None:
@@ -132,7 +132,7 @@ class TorquePredictor:
         self._pending = (fYp, fZ, ftau, xp, xz)
         Wf = self.lam * (xp - fYp) + fZ
         self.W_f = Wf[:, :p]
-        self.e_f = self.W_f @ theta + Wf[:, p] - ftau
+        self.e_f = self.W_f.dot(theta) + Wf[:, p] - ftau
         return self.W_f, self.e_f
 
     def commit(self, tau: np.ndarray) -> None:
@@ -141,7 +141,7 @@ class TorquePredictor:
         self._prev = (xp, xz, tau)
 
 
-def implicit_rate(
+def implicit_increment(
     theta: np.ndarray,
     dt: float,
     K: np.ndarray,
@@ -150,22 +150,23 @@ def implicit_rate(
     R: float | np.ndarray,
     e: float | np.ndarray,
 ) -> np.ndarray:
-    """Rate of Θ̂̇ = −K [g + W_fᵀ R e(Θ̂)] over one sample, prediction term taken implicitly.
+    """Increment Θ̂(k+1) − Θ̂(k) of Θ̂̇ = −K [g + W_fᵀ R e(Θ̂)] over one sample, the prediction
+    term taken implicitly.
 
     e(Θ̂) = W_f Θ̂ + c is linear in Θ̂; its gain K W_fᵀ R W_f is stiff in physical units
     (dt·K·|W_f|²·R ≫ 1 on the §6 arm), so forward Euler on it diverges. Backward Euler on the
     prediction term and forward Euler on g gives
-    (I + dt K W_fᵀ R W_f) Θ̂(k+1) = Θ̂(k) − dt K [g + W_fᵀ R c], returned as (Θ̂(k+1) − Θ̂(k))/dt.
+    (I + dt K W_fᵀ R W_f) Θ̂(k+1) = Θ̂(k) − dt K [g + W_fᵀ R c].
     ``W_f`` is a row (scalar e, the energy form) or a matrix (vector e).
     """
     if W_f.ndim == 1:
-        c = float(e) - W_f @ theta
-        u = dt * float(R) * (K @ W_f)
-        b = theta - dt * (K @ g) - u * c
-        new = b - u * ((W_f @ b) / (1.0 + W_f @ u))  # Sherman–Morrison
+        c = float(e) - W_f.dot(theta)
+        u = (dt * float(R)) * K.dot(W_f)
+        b = theta - dt * K.dot(g) - u * c
+        new = b - u * (W_f.dot(b) / (1.0 + W_f.dot(u)))  # Sherman–Morrison
     else:
-        c = e - W_f @ theta
-        RW = R @ W_f
-        M = np.eye(theta.size) + dt * K @ (W_f.T @ RW)
-        new = np.linalg.solve(M, theta - dt * (K @ (g + RW.T @ c)))
-    return (new - theta) / dt
+        c = e - W_f.dot(theta)
+        RW = R.dot(W_f)
+        M = np.eye(theta.size) + dt * K.dot(W_f.T.dot(RW))
+        new = np.linalg.solve(M, theta - dt * K.dot(g + RW.T.dot(c)))
+    return new - theta

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import GainError
@@ -28,26 +30,30 @@ class RobustTerms:
     """τ_c s + τ_0 sgn(s) of (62) with τ̇_c = −c‖s‖², τ̇_0 = −c_0‖s‖ (63), both from 0.
 
     (81) prints ‖ṡ‖²; it is read as ‖s‖² like (63). The sgn(s) uses the law's switching kind
-    with boundary layer ``delta_s`` [rad/s].
+    with boundary layer ``delta_s`` [rad/s]. The two gains are one state array [τ_c, τ_0];
+    ``tau_c`` and ``tau_0`` are views of it.
     """
 
-    def __init__(self, c: float, c_0: float, switching: Switching) -> None:
+    def __init__(self, c: float, c_0: float, switching: Switching, nv: int) -> None:
         self.c, self.c_0 = float(c), float(c_0)
         for name, val in (("c", self.c), ("c_0", self.c_0)):
             if not np.isfinite(val) or val <= 0:
                 raise GainError(f"{name} must be positive, got {val}")
         self.switching = switching
-        self.tau_c = np.zeros(1)
-        self.tau_0 = np.zeros(1)
+        self._phi = switching.for_size(nv, "delta_s")
+        self.gains_ = np.zeros(2)
+        self.tau_c = self.gains_[:1]
+        self.tau_0 = self.gains_[1:]
 
     def reset(self) -> None:
-        self.tau_c[:] = 0.0
-        self.tau_0[:] = 0.0
+        self.gains_[:] = 0.0
 
     def arrays(self) -> list[np.ndarray]:
-        return [self.tau_c, self.tau_0]
+        return [self.gains_]
 
-    def torque(self, s: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
-        ss = s @ s
-        tau = self.tau_c[0] * s + self.tau_0[0] * self.switching(s)
-        return tau, [np.array([-self.c * ss]), np.array([-self.c_0 * np.sqrt(ss)])]
+    def torque(self, s: np.ndarray, dt: float) -> tuple[np.ndarray, list[np.ndarray]]:
+        """τ_c s + τ_0 sgn(s) and the Euler increment dt·(τ̇_c, τ̇_0) of (63)."""
+        ss = float(s.dot(s))
+        tc, t0 = self.gains_.tolist()
+        tau = tc * s + t0 * self._phi(s)
+        return tau, [np.array((-dt * self.c * ss, -dt * self.c_0 * math.sqrt(ss)))]

@@ -3,8 +3,12 @@
 Discretisation (documented once for every law): the controller is called every ``dt``; it
 computes the torque from the state at the sample and advances its adaptive state over the
 sample by forward Euler, x(k+1) = x(k) + dt·ẋ(k) (the laws with a prediction error take that
-stiff term implicitly, see ``laws._predictors.implicit_rate``). First-order filters λ/(p+λ)
-are advanced exactly over each sample (``laws._predictors``).
+stiff term implicitly, see ``laws._predictors.implicit_increment``). First-order filters
+λ/(p+λ) are advanced exactly over each sample (``laws._predictors``).
+
+Hot path: a step is called at 1 kHz or more, so the laws fold dt into their gains once
+(``_compute`` returns the increments dt·ẋ directly), keep diagonal gains as vectors, and use
+``ndarray.dot``, which costs a third to a half of ``@`` on arrays this small.
 """
 
 from __future__ import annotations
@@ -22,6 +26,9 @@ from ..gains import LinearGains
 from ..parameters import Parameters
 
 __all__ = ["Controller"]
+
+_ndarray = np.ndarray
+_f64 = np.dtype(np.float64)
 
 
 def _diag_or_none(A: np.ndarray) -> np.ndarray | None:
@@ -96,7 +103,7 @@ class Controller(abc.ABC):
 
     @abc.abstractmethod
     def _reset_state(self, theta_hat: np.ndarray) -> None:
-        """Set the law's adaptive state, and ``self._states``: the arrays that the rates
+        """Set the law's adaptive state, and ``self._states``: the arrays that the increments
         returned by :meth:`_compute` advance, in the same order."""
 
     def _commit(self, tau: np.ndarray) -> None:  # noqa: B027 (an optional hook)
@@ -107,11 +114,6 @@ class Controller(abc.ABC):
         return {k: np.array(getattr(self, k), dtype=float, copy=True) for k in self.signal_names}
 
     # ------------------------------------------------------------------ the step
-    def _fast(self, x: object, size: int, name: str) -> np.ndarray:
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (size,):
-            return x
-        return as_vector(x, size, name)
-
     def step(
         self,
         t: float,
@@ -127,32 +129,46 @@ class Controller(abc.ABC):
         fresh array. Inputs are checked; on a non-finite input or output nothing is advanced.
         """
         nq, nv = self.nq, self.nv
-        q = self._fast(q, nq, "q")
-        dq = self._fast(dq, nv, "dq")
-        q_d = self._fast(q_d, nq, "q_d")
-        dq_d = self._fast(dq_d, nv, "dq_d")
-        ddq_d = self._fast(ddq_d, nv, "ddq_d")
+        # float64 vectors of the right size pass at the cost of a few comparisons
+        if not (
+            type(q) is _ndarray
+            and type(dq) is _ndarray
+            and type(q_d) is _ndarray
+            and type(dq_d) is _ndarray
+            and type(ddq_d) is _ndarray
+            and q.dtype is _f64
+            and dq.dtype is _f64
+            and q_d.dtype is _f64
+            and dq_d.dtype is _f64
+            and ddq_d.dtype is _f64
+            and q.shape == q_d.shape == (nq,)
+            and dq.shape == dq_d.shape == ddq_d.shape == (nv,)
+        ):
+            q, dq = as_vector(q, nq, "q"), as_vector(dq, nv, "dq")
+            q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
+            ddq_d = as_vector(ddq_d, nv, "ddq_d")
         # errors of §3.1: q̃, v = q̇_d − Λ q̃, s = q̇ − v
         e = q - q_d if self._euclidean else pin.difference(self._model, q_d, q)
         de = dq - dq_d
-        if self._lam is not None:
-            v = dq_d - self._lam * e
-            dv = ddq_d - self._lam * de
+        lam = self._lam
+        if lam is not None:
+            s = de + lam * e
+            dv = ddq_d - lam * de
         else:
-            v = dq_d - self.gains.Lambda @ e
-            dv = ddq_d - self.gains.Lambda @ de
-        s = dq - v
-        self.e, self.de, self.v, self.dv, self.s = e, de, v, dv, s
-        tau, rates = self._compute(q, dq, q_d, dq_d, ddq_d)
-        # a non-finite input or state reaches τ, so one dot product checks it; the rates are
-        # checked too every 64 steps (a rate can overflow while τ is still finite)
-        if not math.isfinite(tau @ tau) or (
-            self.steps_ % 64 == 0 and not self._rates_finite(rates)
+            L = self.gains.Lambda
+            s = de + L.dot(e)
+            dv = ddq_d - L.dot(de)
+        self.e, self.de, self.s, self.dv = e, de, s, dv
+        self.v = dq - s
+        tau, increments = self._compute(q, dq, q_d, dq_d, ddq_d)
+        # a non-finite input or state reaches τ, so one dot product checks it; the increments
+        # are checked too every 64 steps (one can overflow while τ is still finite)
+        if not math.isfinite(tau.dot(tau)) or (
+            self.steps_ % 64 == 0 and not self._all_finite(increments)
         ):
             self._diagnose(t, q, dq, q_d, dq_d, ddq_d, tau)
-        dt = self.dt
-        for x, r in zip(self._states, rates, strict=True):
-            x += dt * r
+        for x, dx in zip(self._states, increments, strict=True):
+            x += dx
         self._commit(tau)
         self.t = float(t)
         self.steps_ += 1
@@ -160,7 +176,7 @@ class Controller(abc.ABC):
         return tau
 
     @staticmethod
-    def _rates_finite(rates) -> bool:
+    def _all_finite(rates) -> bool:
         return all(np.isfinite(r).all() for r in rates)
 
     def _diagnose(self, t, q, dq, q_d, dq_d, ddq_d, tau) -> None:
@@ -174,7 +190,7 @@ class Controller(abc.ABC):
         ):
             as_vector(x, n, name)  # raises NonFiniteError naming the input
         raise ControllerError(
-            f"law {self.name!r} produced a non-finite torque or adaptive rate at t = {t}: "
+            f"law {self.name!r} produced a non-finite torque or adaptive state at t = {t}: "
             f"tau = {np.asarray(tau).tolist()}; the adaptive state was not advanced"
         )
 
@@ -190,13 +206,14 @@ class Controller(abc.ABC):
         """τ_l = −(P_ll + P_cc Γ⁻¹ P_cc) s + P_cc q̃, eq. (10)."""
         if self._k is not None and self._pcc is not None:
             return self._pcc * self.e - self._k * self.s
-        return self.gains.P_cc @ self.e - self.gains.K @ self.s
+        return self.gains.P_cc.dot(self.e) - self.gains.K.dot(self.s)
 
     @abc.abstractmethod
     def _compute(
         self, q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """Return τ and the rates of the arrays in ``self._states``."""
+        """Return τ and the increments dt·ẋ of the arrays in ``self._states`` over the sample
+        (the laws fold dt into their gains once, at construction)."""
 
     def options(self) -> dict:
         """The options that made this controller (JSON-serialisable)."""

@@ -23,7 +23,7 @@ class PD(Controller):
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         Y, y0 = self.params._plain(q, self._zero, self._zero)  # G(q) regressor
-        return Y @ self.theta_hat + y0 + self.linear_feedback(), ()
+        return Y.dot(self.theta_hat) + y0 + self.linear_feedback(), ()
 
 
 class ComputedTorque(Controller):
@@ -52,9 +52,9 @@ class ComputedTorque(Controller):
         self._states = []
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
-        a = ddq_d - self.K_v @ self.de - self.K_p @ self.e
+        a = ddq_d - self.K_v.dot(self.de) - self.K_p.dot(self.e)
         Y, y0 = self.params._plain(q, dq, a)
-        return Y @ self.theta_hat + y0, ()
+        return Y.dot(self.theta_hat) + y0, ()
 
     def options(self) -> dict:
         return {**super().options(), "K_v": self.K_v.tolist(), "K_p": self.K_p.tolist()}

@@ -16,7 +16,7 @@ from ..errors import GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from ..smoothing import Switching
-from ._predictors import EnergyPredictor, implicit_rate
+from ._predictors import EnergyPredictor, implicit_increment
 from ._vs import RobustTerms, bounds, diag_gain
 from .base import Controller
 
@@ -74,19 +74,28 @@ class Combined(Controller):
         )
         self.R = float(R)
         self.robust = (
-            RobustTerms(c, c_0, Switching(self.switching.kind, delta_s, self.switching.alpha))
+            RobustTerms(
+                c,
+                c_0,
+                Switching(self.switching.kind, delta_s, self.switching.alpha),
+                params.nv,
+            )
             if robust
             else None
         )
         if robust:
             self.name = "combined-robust"
             self.section = "§5.2"
-        self._neg_K_d = -self.K_d
-        self._neg_G1 = -self.Gamma_1
-        self._neg_Ps = -self.P_s
-        if self.theta_bar is not None:
-            self._neg_G1_bar = -self.Gamma_1 * self.theta_bar
+        self._phi = self.switching.for_size(p)
         super().__init__(params, gains, dt=dt, theta0=theta0)
+        # dt folded into the gains of the Euler increments of (71) and (73)
+        dt = self.dt
+        kd = np.diag(self.K_d)
+        self._dK_d = -dt * (kd if np.array_equal(self.K_d, np.diag(kd)) else self.K_d)
+        self._dG1 = -dt * self.Gamma_1
+        self._dPs = -dt * self.P_s
+        if self.theta_bar is not None:
+            self._dG1_bar = self._dG1 * self.theta_bar
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_d_ = theta_hat
@@ -113,28 +122,26 @@ class Combined(Controller):
         mu = self.gains.mu
         a = self.dv if mu == 0.0 else self.dv - mu * s
         W, w0 = self.params._nonpassive(q, dq, s, a)  # W_c, W_c0 of (69)
-        F = W.T @ s  # (74), (76)
-        F2 = self.switching(F)  # (75)
+        F = s.dot(W)  # (74), (76): F = W_cᵀ s
+        F2 = self._phi(F)  # (75)
         ts = self.theta_s_
         self.theta_v = F2 * ts  # (72)
         self.theta_hat = self.theta_d_ + self.theta_v  # (70)
-        tau = W @ self.theta_hat + w0 + self.linear_feedback()  # (69)
+        tau = W.dot(self.theta_hat) + w0 + self.linear_feedback()  # (69)
         if self.predictor is None:
-            rate_d = self._neg_K_d @ F  # (71)
+            dK = self._dK_d  # (71): dt Θ̇_d = −dt K_d F
+            inc_d = dK * F if dK.ndim == 1 else dK.dot(F)
         else:
             w_f, e_fa = self.predictor.error(q, dq, self.theta_d_)
-            rate_d = implicit_rate(self.theta_d_, self.dt, self.K_d, F, w_f, self.R, e_fa)  # (45)
-        rate_s = self._neg_G1 * ts  # (73): −Γ1 Θ_s − P_s F2 F
-        rate_s += self._neg_Ps * (F2 * F)
+            inc_d = implicit_increment(self.theta_d_, self.dt, self.K_d, F, w_f, self.R, e_fa)
+        inc_s = self._dPs * (F2 * F)  # (73): dt Θ̇_s = −dt P_s F2 F − dt Γ1 Θ_s
+        inc_s += self._dG1 * ts
         if self.algorithm == 2:
-            rate_s += self._neg_G1_bar
-        rates = [rate_d, rate_s]
-        if self.robust is not None:
-            tau_r, r_rates = self.robust.torque(s)  # (80)-(81)
-            tau = tau + tau_r
-        if self.robust is not None:
-            rates += r_rates
-        return tau, tuple(rates)
+            inc_s += self._dG1_bar  # Algorithm 2: −dt Γ1 (Θ_s + Θ̄)
+        if self.robust is None:
+            return tau, (inc_d, inc_s)
+        tau_r, r_inc = self.robust.torque(s, self.dt)  # (80)-(81)
+        return tau + tau_r, (inc_d, inc_s, *r_inc)
 
     def _commit(self, tau: np.ndarray) -> None:
         if self.predictor is not None:

@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
-from ._predictors import EnergyPredictor, TorquePredictor, implicit_rate
+from ._predictors import EnergyPredictor, TorquePredictor, implicit_increment
 from .base import Controller
 from .direct import check_feedforward
 
@@ -76,15 +76,13 @@ class Composite(Controller):
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         th = self.theta_hat_
         W, w0 = self._regressor(q, dq, self.feedforward)
-        tau = W @ th + w0 + self.linear_feedback()  # (37)
-        g = W.T @ self.s
+        tau = W.dot(th) + w0 + self.linear_feedback()  # (37)
+        g = self.s.dot(W)  # Wᵀ s
         if isinstance(self.predictor, EnergyPredictor):
             w_f, e_fa = self.predictor.error(q, dq, th)  # (42)-(43)
-            rate = implicit_rate(th, self.dt, self.K_d, g, w_f, self.R, e_fa)  # (45)
-            return tau, (rate,)
+            return tau, (implicit_increment(th, self.dt, self.K_d, g, w_f, self.R, e_fa),)  # (45)
         W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
-        rate = implicit_rate(th, self.dt, self.K_d, g, W_f, self.R, e_f)  # (45) with (24)
-        return tau, (rate,)
+        return tau, (implicit_increment(th, self.dt, self.K_d, g, W_f, self.R, e_f),)  # (45), (24)
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

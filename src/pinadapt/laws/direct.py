@@ -44,6 +44,7 @@ class Direct(Controller):
         self.K_d = gain_matrix(K_d, params.p, "K_d")
         self.feedforward = check_feedforward(feedforward)
         super().__init__(params, gains, dt=dt, theta0=theta0)
+        self._dK = -self.dt * self.K_d  # −dt K_d of the Euler increment of (17)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat_ = theta_hat
@@ -55,9 +56,8 @@ class Direct(Controller):
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         W, w0 = self._regressor(q, dq, self.feedforward)
-        tau = W @ self.theta_hat_ + w0 + self.linear_feedback()  # (4), (14), (10)
-        rate = -self.K_d @ (W.T @ self.s)  # (17)
-        return tau, (rate,)
+        tau = W.dot(self.theta_hat_) + w0 + self.linear_feedback()  # (4), (14), (10)
+        return tau, (self._dK.dot(self.s.dot(W)),)  # (17): dt Θ̂̇ = −dt K_d Wᵀ s
 
     def options(self) -> dict:
         return {**super().options(), "K_d": self.K_d.tolist(), "feedforward": self.feedforward}

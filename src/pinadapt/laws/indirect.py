@@ -6,7 +6,7 @@ prediction error, (20)–(35).
 as I), with
 dD̂/dt = Ḋ(q, q̇; Θ̂) + D(q; Θ̂̇). Θ̂̇ = −P W_fᵀ e_f (24): gradient P = K_d (25) or least squares
 with forgetting Ṗ = μ_f P − P W_fᵀ W_f P (26), P(0) = K_d. The prediction term is integrated
-implicitly over a sample (see ``implicit_rate``) and (26) in its information form, forgetting
+implicitly over a sample (see ``implicit_increment``) and (26) in its information form, forgetting
 towards P(0)⁻¹ so that P never exceeds P(0).
 
 Theorem 3 needs D̂⁻¹ bounded: every step checks the smallest eigenvalue of D̂ and, when it falls
@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import ControllerError, GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
-from ._predictors import TorquePredictor, implicit_rate
+from ._predictors import TorquePredictor, implicit_increment
 from .base import Controller
 
 ESTIMATORS = ("gradient", "least-squares")
@@ -104,26 +104,28 @@ class Indirect(Controller):
             P = np.linalg.inv(self.S_)  # P = S⁻¹, S the information matrix
         else:
             P = self.K_d
-        rate = implicit_rate(th, self.dt, P, np.zeros(self.p), W_f, self.R, e_f)  # (24)
-        a_m = ddq_d - self.K_v @ self.de - self.K_p @ self.e
+        inc = implicit_increment(th, self.dt, P, np.zeros(self.p), W_f, self.R, e_f)  # (24)
+        rate = inc / self.dt
+        a_m = ddq_d - self.K_v.dot(self.de) - self.K_p.dot(self.e)
         Y, y0 = params._plain(q, dq, a_m)
-        tau_m = Y @ th + y0  # (30)
-        tau_a = (W_f @ rate) / lam  # (34)
+        tau_m = Y.dot(th) + y0  # (30)
+        tau_a = W_f.dot(rate) / lam  # (34)
         chol = np.linalg.cholesky(D_hat)
         y = np.linalg.solve(chol.T, np.linalg.solve(chol, e_f))  # D̂⁻¹ e_f
         R, r0 = params._ddot(q, dq, y)
         Yd, _ = params._inertia_times(q, y)
         # (35) with J = I: D̂ d/dt(D̂⁻¹) e_f / λ_f = −(dD̂/dt) D̂⁻¹ e_f / λ_f
-        tau_b = -(R @ th + r0 + Yd @ rate) / lam
+        tau_b = -(R.dot(th) + r0 + Yd.dot(rate)) / lam
         tau = tau_m + tau_a + tau_b  # (29)
-        rates = [rate]
+        increments = [inc]
         if self.estimator == "least-squares":
             # (26) in information form, d/dt P⁻¹ = −μ_f (P⁻¹ − P(0)⁻¹) + W_fᵀ W_f: Euler keeps it
             # symmetric positive definite (Ṗ itself is stiff), and forgetting towards P(0)⁻¹
             # rather than 0 bounds P by P(0) in directions the motion does not excite (no
             # covariance wind-up; a bounded-gain member of the class of Remark 4)
-            rates.append(W_f.T @ self.R @ W_f - self.forgetting * (self.S_ - self._S0))
-        return tau, tuple(rates)
+            rate_S = W_f.T.dot(self.R.dot(W_f)) - self.forgetting * (self.S_ - self._S0)
+            increments.append(self.dt * rate_S)
+        return tau, tuple(increments)
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

@@ -66,11 +66,22 @@ class VSA(Controller):
         self.switching = Switching("frac") if switching is None else switching
         self.feedforward = check_feedforward(feedforward)
         self.robust = (
-            RobustTerms(c, c_0, Switching(self.switching.kind, delta_s, self.switching.alpha))
+            RobustTerms(
+                c,
+                c_0,
+                Switching(self.switching.kind, delta_s, self.switching.alpha),
+                params.nv,
+            )
             if robust
             else None
         )
+        self._phi = self.switching.for_size(p)
         super().__init__(params, gains, dt=dt, theta0=theta0)
+        # Euler increments of the bound update: dt Θ̇_s = −dt P_s F1 F − dt Γ1 (Θ_s [+ Θ̄])
+        self._dPs = -self.dt * self.P_s
+        self._dG1 = -self.dt * self.Gamma_1
+        if self.theta_bar is not None:
+            self._dG1_bar = self._dG1 * self.theta_bar
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_s_ = np.zeros(self.p)
@@ -87,22 +98,22 @@ class VSA(Controller):
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         W, w0 = self._regressor(q, dq, self.feedforward)
         s = self.s
-        f = W.T @ s  # F = W_vᵀ s
-        phi = self.switching(f)  # F1 = diag(φ(f))
+        f = s.dot(W)  # F = W_vᵀ s
+        phi = self._phi(f)  # F1 = diag(φ(f))
         ts = self.theta_s_
         self.theta_v = phi * ts  # (56)-(57)
-        tau = W @ self.theta_v + w0 + self.linear_feedback()  # (55)
-        rate = -self.P_s * phi * f  # −P_s F1 F
+        tau = W.dot(self.theta_v) + w0 + self.linear_feedback()  # (55)
+        inc = self._dPs * (phi * f)  # −P_s F1 F
         if self.algorithm == 2:
-            rate -= self.Gamma_1 * (ts + self.theta_bar)
+            inc += self._dG1 * ts + self._dG1_bar  # −Γ1 (Θ_s + Θ̄)
         elif self.algorithm == 3:
-            rate -= self.Gamma_1 * ts
-        rates = [rate]
+            inc += self._dG1 * ts  # −Γ1 Θ_s
+        increments = [inc]
         if self.robust is not None:
-            tau_r, r_rates = self.robust.torque(s)  # (62)-(63)
+            tau_r, r_inc = self.robust.torque(s, self.dt)  # (62)-(63)
             tau = tau + tau_r
-            rates += r_rates
-        return tau, tuple(rates)
+            increments += r_inc
+        return tau, tuple(increments)
 
     def options(self) -> dict:
         sw = self.switching

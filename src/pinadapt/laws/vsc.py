@@ -38,6 +38,8 @@ class VSC(Controller):
     ) -> None:
         self.theta_bar = bounds(theta_bar, params.p)
         self.switching = Switching("sgn") if switching is None else switching
+        self._phi = self.switching.for_size(params.p)
+        self._neg_bar = -self.theta_bar
         self.feedforward = check_feedforward(feedforward)
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
@@ -47,9 +49,9 @@ class VSC(Controller):
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         W, w0 = self._regressor(q, dq, self.feedforward)
-        f = W.T @ self.s  # (50)-(51)
-        self.theta_v = -self.switching(f) * self.theta_bar  # (52)-(53)
-        tau = W @ self.theta_v + w0 + self.linear_feedback()  # (54), (4)
+        f = self.s.dot(W)  # (50)-(51): Wᵀ s
+        self.theta_v = self._phi(f) * self._neg_bar  # (52)-(53): −F1 Θ̄
+        tau = W.dot(self.theta_v) + w0 + self.linear_feedback()  # (54), (4)
         return tau, ()
 
     def options(self) -> dict:

@@ -511,6 +511,16 @@ class Parameters:
             D[:, i] = Yd.dot(theta) + yd0
         return 0.5 * (D + D.T)
 
+    def _energy_row(self, q, dq, out: np.ndarray) -> None:
+        """[w_H, w_H0] of :meth:`energy` written into ``out`` (size p + 1)."""
+        m, d = self.model, self.data
+        row = pin.computeKineticEnergyRegressor(m, d, q, dq)
+        row += pin.computePotentialEnergyRegressor(m, d, q)
+        k = self.n_inertial
+        out[:k] = row[self._slice] if self._slice is not None else row[self.cols]
+        out[k:-1] = 0.0  # friction columns: their power is in power_loss
+        out[-1] = row.dot(self.pi0)
+
     def _energy(self, q, dq):
         m, d = self.model, self.data
         row = pin.computeKineticEnergyRegressor(m, d, q, dq) + pin.computePotentialEnergyRegressor(

@@ -49,49 +49,62 @@ class EnergyPredictor:
     """Scalar prediction error from energy conservation, (41)–(44).
 
     τ_fa = f(τᵀ q̇), w_f = λ_f (W_H − f(W_H)) [+ f(friction power row)], e_fa = w_f Θ̂ + w_0f − τ_fa.
+
+    The energy row and its filter live in the rows of one array, [f(W_H); W_H(k−1); W_H(k)], so
+    that the first-order hold is a single product with its three weights.
     """
 
     def __init__(self, params: Parameters, lambda_f: float, dt: float) -> None:
         self.params = params
         self.filter = _Filter(lambda_f, dt)
         self.lam = self.filter.lam
+        flt = self.filter
+        self._w_foh = np.array([flt.a, flt.b - flt.c, flt.c])  # a f + b x0 + c (x1 − x0)
+        self._lam_vec = np.full(params.p + 1, self.lam)
         self._friction = bool(params.friction)
         self.reset()
 
     def reset(self) -> None:
         p = self.params.p
-        self.fWH = np.zeros(p + 1)
+        self._H = np.zeros((3, p + 1))
         self.fpow = 0.0
         self.floss = np.zeros(p)
-        self._prev: tuple | None = None
+        self._started = False
+        self._prev_pow: tuple[np.ndarray, np.ndarray] | None = None
+        self._rl0 = np.zeros(p)
         self.w_f = np.zeros(p)
         self.e_fa = 0.0
 
     def error(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, float]:
-        p, flt = self.params.p, self.filter
-        w, w0 = self.params._energy(q, dq)
-        x = np.append(w, w0)
+        p, flt, H = self.params.p, self.filter, self._H
+        self.params._energy_row(q, dq, H[2])  # [W_H, W_H0](k)
         rl = self.params._power_loss(dq) if self._friction else self.floss
-        if self._prev is None:
-            fWH, fpow, floss = x, 0.0, np.zeros(p)
+        if not self._started:
+            fWH, fpow, floss = H[2].copy(), 0.0, np.zeros(p)
         else:
-            x0, dq0, tau0, rl0 = self._prev
-            fWH = flt.foh(self.fWH, x0, x)
-            fpow = flt.foh(self.fpow, tau0.dot(dq0), tau0.dot(dq))
-            floss = flt.foh(self.floss, rl0, rl) if self._friction else self.floss
-        self._pending = (fWH, fpow, floss, x, dq, rl)
-        wf = self.lam * (x[:p] - fWH[:p])
+            fWH = self._w_foh.dot(H)
+            dq0, tau0 = self._prev_pow
+            x0, x1 = float(tau0.dot(dq0)), float(tau0.dot(dq))
+            fpow = flt.a * self.fpow + flt.b * x0 + flt.c * (x1 - x0)
+            floss = flt.foh(self.floss, self._rl0, rl) if self._friction else self.floss
+        self._pending = (fWH, fpow, floss, dq, rl)
+        d = H[2] - fWH
+        d *= self._lam_vec  # λ_f (W_H − f(W_H)), W_H0 last
+        wf = d[:p]
         if self._friction:
             wf = wf + floss
-        w0f = self.lam * (x[p] - fWH[p])
         self.w_f = wf
-        self.e_fa = float(wf.dot(theta) + w0f - fpow)
+        self.e_fa = float(wf.dot(theta)) + float(d[p]) - fpow
         return wf, self.e_fa
 
     def commit(self, tau: np.ndarray) -> None:
-        fWH, fpow, floss, x, dq, rl = self._pending
-        self.fWH, self.fpow, self.floss = fWH, fpow, floss
-        self._prev = (x, dq, tau, rl)
+        fWH, fpow, floss, dq, rl = self._pending
+        H = self._H
+        H[0] = fWH
+        H[1] = H[2]
+        self.fpow, self.floss, self._rl0 = fpow, floss, rl
+        self._prev_pow = (dq, tau)
+        self._started = True
 
 
 class TorquePredictor:
@@ -157,16 +170,18 @@ def implicit_increment(
     (dt·K·|W_f|²·R ≫ 1 on the §6 arm), so forward Euler on it diverges. Backward Euler on the
     prediction term and forward Euler on g gives
     (I + dt K W_fᵀ R W_f) Θ̂(k+1) = Θ̂(k) − dt K [g + W_fᵀ R c].
-    ``W_f`` is a row (scalar e, the energy form) or a matrix (vector e).
+    For a row W_f (scalar e, the energy form) Sherman–Morrison reduces this to
+    ΔΘ̂ = −h − u (e − W_f h) / (1 + W_f u) with h = dt K g, u = dt R K W_fᵀ; a matrix W_f (vector
+    e) is solved directly. ``K`` is a matrix, or the diagonal of a diagonal one.
     """
+    diag = K.ndim == 1
     if W_f.ndim == 1:
-        c = float(e) - W_f.dot(theta)
-        u = (dt * float(R)) * K.dot(W_f)
-        b = theta - dt * K.dot(g) - u * c
-        new = b - u * (W_f.dot(b) / (1.0 + W_f.dot(u)))  # Sherman–Morrison
-    else:
-        c = e - W_f.dot(theta)
-        RW = R.dot(W_f)
-        M = np.eye(theta.size) + dt * K.dot(W_f.T.dot(RW))
-        new = np.linalg.solve(M, theta - dt * K.dot(g + RW.T.dot(c)))
-    return new - theta
+        h = dt * (K * g if diag else K.dot(g))
+        u = (dt * float(R)) * (K * W_f if diag else K.dot(W_f))
+        h += u * ((float(e) - float(W_f.dot(h))) / (1.0 + float(W_f.dot(u))))
+        return -h
+    K = np.diag(K) if diag else K
+    c = e - W_f.dot(theta)
+    RW = R.dot(W_f)
+    M = np.eye(theta.size) + dt * K.dot(W_f.T.dot(RW))
+    return np.linalg.solve(M, theta - dt * K.dot(g + RW.T.dot(c))) - theta

@@ -91,7 +91,8 @@ class Combined(Controller):
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt
         kd = np.diag(self.K_d)
-        self._dK_d = -dt * (kd if np.array_equal(self.K_d, np.diag(kd)) else self.K_d)
+        self._K = kd.copy() if np.array_equal(self.K_d, np.diag(kd)) else self.K_d
+        self._dK_d = -dt * self._K
         self._dG1 = -dt * self.Gamma_1
         self._dPs = -dt * self.P_s
         if self.theta_bar is not None:
@@ -133,7 +134,7 @@ class Combined(Controller):
             inc_d = dK * F if dK.ndim == 1 else dK.dot(F)
         else:
             w_f, e_fa = self.predictor.error(q, dq, self.theta_d_)
-            inc_d = implicit_increment(self.theta_d_, self.dt, self.K_d, F, w_f, self.R, e_fa)
+            inc_d = implicit_increment(self.theta_d_, self.dt, self._K, F, w_f, self.R, e_fa)
         inc_s = self._dPs * (F2 * F)  # (73): dt Θ̇_s = −dt P_s F2 F − dt Γ1 Θ_s
         inc_s += self._dG1 * ts
         if self.algorithm == 2:

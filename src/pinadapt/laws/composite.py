@@ -56,6 +56,8 @@ class Composite(Controller):
             self.R = gain_matrix(R, params.nv, "R")
             self.predictor = TorquePredictor(params, lambda_f, dt)
         self.lambda_f = self.predictor.lam
+        kd = np.diag(self.K_d)
+        self._K = kd.copy() if np.array_equal(self.K_d, np.diag(kd)) else self.K_d  # (45)
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
@@ -80,9 +82,9 @@ class Composite(Controller):
         g = self.s.dot(W)  # Wᵀ s
         if isinstance(self.predictor, EnergyPredictor):
             w_f, e_fa = self.predictor.error(q, dq, th)  # (42)-(43)
-            return tau, (implicit_increment(th, self.dt, self.K_d, g, w_f, self.R, e_fa),)  # (45)
+            return tau, (implicit_increment(th, self.dt, self._K, g, w_f, self.R, e_fa),)  # (45)
         W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
-        return tau, (implicit_increment(th, self.dt, self.K_d, g, W_f, self.R, e_f),)  # (45), (24)
+        return tau, (implicit_increment(th, self.dt, self._K, g, W_f, self.R, e_f),)  # (45), (24)
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

@@ -191,7 +191,7 @@ class Parameters:
         self._xbuf = np.empty((2, self.nv))
         self._x0, self._x1 = self._xbuf[0], self._xbuf[1]
         self._zero_nv = np.zeros(self.nv)
-        self._half = np.full(self.nv, 0.5)
+        self._neg_half = np.full(self.nv, -0.5)
 
     # ------------------------------------------------------------------ construction
     def _selection(self, unknown: object) -> tuple[np.ndarray, list[str]]:
@@ -425,78 +425,64 @@ class Parameters:
             blocks[:, 10 * k : 10 * k + 10] = JJ.T.dot(E.dot(JJ.dot(x)).reshape(12, 10))
         return blocks
 
-    def _ddot_blocks(self, q, dq, x) -> np.ndarray:
-        """Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u)."""
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
-        return self._blocks(self.model, self.data, x, self._E_swap)
-
-    def _ddot_known(self, q, dq, x, blocks) -> np.ndarray:
-        """Ḋ(π0) x, the known part of Ḋ x."""
-        if not self._has_pi0:
-            return np.zeros(self.nv)
+    def _ddot_pass(self, q, dq, x, E) -> tuple[np.ndarray, np.ndarray | None]:
+        """One forward pass: the blocks c·R(x) of the unknown bodies (c = 1 for ``_E_swap``,
+        −½ for ``_E_nhalf``) and, when the known part needs it, the Coriolis matrix of the known
+        part (Ḋ = C + Cᵀ), whose pass leaves the Jacobians and their time variation in its data.
+        """
+        m, d = self.model, self.data
         if not self._pi0_outside:
-            return blocks.dot(self._pi0_blocks)
+            pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+            return self._blocks(m, d, x, E), None
         if self._model_known is not None:
-            C = pin.computeCoriolisMatrix(self._model_known, self._data_known, q, dq)
-            return C.dot(x) + x.dot(C)
-        C = pin.computeCoriolisMatrix(self.model, self.data, q, dq)
-        return C.dot(x) + x.dot(C) - blocks.dot(self._dpi_blocks)
+            m, d = self._model_known, self._data_known
+        C = pin.computeCoriolisMatrix(m, d, q, dq)
+        return self._blocks(m, d, x, E), C
+
+    def _ddot_known(self, B, C, cx) -> np.ndarray:
+        """c·Ḋ(π0) x, the known part of Ḋ x, from the outputs of :meth:`_ddot_pass` on x and
+        ``cx`` = c·x."""
+        if C is None:
+            return B.dot(self._pi0_blocks)  # π0 only inside the blocks (or zero)
+        known = C.dot(cx)
+        known += cx.dot(C)  # (C + Cᵀ) c x
+        if self._model_known is None:
+            known -= B.dot(self._dpi_blocks)  # C is the full model's: remove the blocks' part
+        return known
 
     def _unknown_of(self, blocks: np.ndarray) -> np.ndarray:
         return blocks if self._blocks_identity else blocks[:, self._cols_in_blocks]
 
     def _ddot(self, q, dq, x):
-        blocks = self._ddot_blocks(q, dq, x)
-        R = self._unknown_of(blocks)
+        B, C = self._ddot_pass(q, dq, x, self._E_swap)
+        R = self._unknown_of(B)
         if self.friction:
             R = np.hstack([R, *self._friction_blocks(None)])
-        return R, self._ddot_known(q, dq, x, blocks)
+        r0 = self._ddot_known(B, C, x) if self._has_pi0 else np.zeros(self.nv)
+        return R, r0
 
     def _nonpassive(self, q, dq, s, dv):
-        # W = Y(q, q̇, v̇) − ½ R(s) with R the Ḋ s regressor; w0 = Y π0 − ½ Ḋ(π0) s. The Coriolis
-        # matrix of the known part (Ḋ = C + Cᵀ) leaves the Jacobians and their time variation
-        # in its data, so one forward pass serves both halves of Ḋ s.
-        m, d = self.model, self.data
-        C = None
-        if not self._pi0_outside:
-            pin.computeJointJacobiansTimeVariation(m, d, q, dq)
-            B = self._blocks(m, d, s, self._E_nhalf)  # −½ R
-        elif self._model_known is not None:
-            C = pin.computeCoriolisMatrix(self._model_known, self._data_known, q, dq)
-            B = self._blocks(self._model_known, self._data_known, s, self._E_nhalf)
-        else:
-            C = pin.computeCoriolisMatrix(m, d, q, dq)
-            B = self._blocks(m, d, s, self._E_nhalf)
-        Y = pin.computeJointTorqueRegressor(m, d, q, dq, dv)
-        U = B if self._blocks_identity else B[:, self._cols_in_blocks]
-        if self._slice is not None:
-            W = Y[:, self._slice] + U
-        else:
-            W = Y[:, self.cols] + U
+        # W = Y(q, q̇, v̇) − ½ R(s) with R the Ḋ s regressor; w0 = Y π0 − ½ Ḋ(π0) s
+        B, C = self._ddot_pass(q, dq, s, self._E_nhalf)  # B = −½ R
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, dv)
+        U = self._unknown_of(B)
+        W = (Y[:, self._slice] if self._slice is not None else Y[:, self.cols]) + U
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])
         if not self._has_pi0:
             return W, np.zeros(self.nv)
         w0 = Y.dot(self.pi0)
-        if C is None:
-            w0 += B.dot(self._pi0_blocks)  # −½ Ḋ(π0) s with π0 inside the blocks
-            return W, w0
-        hs = self._half * s
-        w0 -= C.dot(hs)  # −½ (C + Cᵀ) s
-        w0 -= hs.dot(C)
-        if self._model_known is None:
-            w0 -= B.dot(self._dpi_blocks)  # the blocks' own nominal part was in C
+        w0 += self._ddot_known(B, C, self._neg_half * s)
         return W, w0
 
     def _momentum(self, q, dq):
-        zero = self._zero_nv
         Yp, yp0 = self._inertia_times(q, dq)
-        blocks = self._ddot_blocks(q, dq, dq)
-        r0 = self._ddot_known(q, dq, dq, blocks)
-        Yz = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, zero)
+        B, C = self._ddot_pass(q, dq, dq, self._E_swap)
+        Yz = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, self._zero_nv)
         Z, z0 = self._finish(Yz, dq)
-        Z[:, : self.n_inertial] -= self._unknown_of(blocks)
-        z0 -= r0
+        Z[:, : self.n_inertial] -= self._unknown_of(B)
+        if self._has_pi0:
+            z0 -= self._ddot_known(B, C, dq)
         return Yp, yp0, Z, z0
 
     def _inertia_times(self, q, x):

@@ -70,6 +70,13 @@ def bench_robot(name: str) -> list[list[str]]:
 def main() -> None:
     rows = [row for name in ROBOTS for row in bench_robot(name)]
     print_table(["robot", "nv", "law", "step us", "raw regressor us", "ratio"], rows)
+    for robot, nv, law, step, raw, ratio in rows:
+        if law == "combined" and int(nv) >= 7:
+            ok = float(step) < 40.0 and float(step) <= 8.0 * float(raw)
+            print(
+                f"\ncombined on {robot} ({nv} DOF): {step} us per step, {ratio} one raw call "
+                f"(targets: < 40 us and <= 8x): {'met' if ok else 'NOT met'}"
+            )
 
 
 if __name__ == "__main__":

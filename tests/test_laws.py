@@ -285,6 +285,21 @@ def test_nan_state_raises_and_advances_nothing(arm):
     assert c.steps_ == before[2]
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_overflowing_adaptive_state_raises_and_advances_nothing(arm):
+    # τ stays finite while the increment −dt K_d Wᵀ s overflows: the step's check of the
+    # increments (every 64 steps, the first included) catches it
+    c = pa.make_controller("direct", arm, K_d=1e307)
+    z = np.zeros(2)
+    before = c.theta_hat.copy()
+    with pytest.raises(
+        pa.ControllerError, match=r"non-finite torque or adaptive state at t = 0\.0"
+    ):
+        c.step(0.0, np.array([0.1, 0.2]), np.array([1e4, 1e4]), z, z, z)
+    np.testing.assert_array_equal(c.theta_hat, before)
+    assert c.steps_ == 0
+
+
 def test_reset_restores_the_initial_adaptive_state(arm, loaded):
     c = pa.make_controller("combined-robust", arm)
     first = simulate(c, loaded, step_response(), Q0_PAPER, T=0.5)

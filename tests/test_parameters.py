@@ -199,6 +199,41 @@ def test_nonpassive_form_on_every_split_of_the_parameters(robot, case):
         np.testing.assert_allclose(W @ theta + w0, expected, atol=atol, err_msg=case)
 
 
+def test_inertia_matrix_is_the_regressors_and_crbas(params, robot):
+    rng = np.random.default_rng(11)
+    eye = np.eye(robot.nv)
+    # along the end body's x: the paper's three unknowns on the planar arm capture it too
+    loaded = robot.with_payload(pa.Payload.point(1.7, (0.05, 0.0, 0.0)))
+    theta_loaded = params.theta(loaded)
+    for q, _, _, _ in _states(robot, n=4):
+        theta = rng.standard_normal(params.p) * 3.0  # any Θ: D is linear in it
+        by_columns = np.column_stack(
+            [
+                params.inertia_times(q, eye[i])[0] @ theta + params.inertia_times(q, eye[i])[1]
+                for i in range(robot.nv)
+            ]
+        )
+        D = params.inertia_matrix(q, theta)
+        np.testing.assert_allclose(D, by_columns, atol=1e-12 * (1 + np.abs(D).max()))
+        np.testing.assert_array_equal(D, D.T)
+        if params.kind == "selection":
+            np.testing.assert_allclose(
+                params.inertia_matrix(q, theta_loaded), loaded.D(q), atol=1e-12
+            )
+
+
+def test_inertia_matrix_leaves_out_armature_like_the_regressors():
+    robot = pa.load_robot("two-link")  # a fresh model: its armature can be set
+    robot.model.armature = np.array([0.3, 0.1])
+    params = pa.Parameters(robot)
+    q = np.array([0.4, -0.9])
+    theta = params.theta()
+    cols = [
+        params.inertia_times(q, x)[0] @ theta + params.inertia_times(q, x)[1] for x in np.eye(2)
+    ]
+    np.testing.assert_allclose(params.inertia_matrix(q, theta), np.column_stack(cols), atol=1e-12)
+
+
 def test_energy_form_equals_pinocchio_energy(params, robot):
     theta = params.theta(robot)
     energies, predicted = [], []

@@ -165,6 +165,9 @@ class Parameters:
         self._E_swap[:60, 6:] = E60
         self._E_swap[60:, :6] = E60
         self._E_nhalf = -0.5 * self._E_swap  # for the −½ Ḋ s of the non-passive form
+        self._E_M = _spatial_inertia_map()
+        arm = np.asarray(self.model.armature, dtype=float)
+        self._armature = arm.copy() if np.any(arm != 0.0) else None
         self._body0 = int(self._bodies[0]) if self._bodies.size else 0
         self._JJ = np.empty((12, self.nv))
         self._blocks_identity = np.array_equal(
@@ -358,9 +361,11 @@ class Parameters:
         return self._inertia_times(q, x)
 
     def inertia_matrix(self, q: object, theta: object) -> np.ndarray:
-        """D(q; Θ): the inertia matrix the parameters Θ (with the known part) give."""
+        """D(q; Θ): the inertia matrix the parameters Θ (with the known part) give, for any Θ
+        (linear in it; a non-physical Θ gives the D its regressors would)."""
         q = as_vector(q, self.nq, "q")
-        return self._inertia_matrix(q, as_vector(theta, self.p, "theta"))
+        D = self._inertia_matrix(q, as_vector(theta, self.p, "theta"))
+        return 0.5 * (D + D.T)
 
     def ddot(self, q: object, dq: object, x: object) -> tuple[np.ndarray, np.ndarray]:
         """(R, r0) with R Θ + r0 = Ḋ(q, q̇) x, the regressor of the inertia's time derivative."""
@@ -490,12 +495,26 @@ class Parameters:
         return self._finish(Y, None)
 
     def _inertia_matrix(self, q, theta):
-        D = np.empty((self.nv, self.nv))
-        eye = np.eye(self.nv)
-        for i in range(self.nv):
-            Yd, yd0 = self._inertia_times(q, eye[i])
-            D[:, i] = Yd.dot(theta) + yd0
-        return 0.5 * (D + D.T)
+        # D(q; Θ) is linear in the parameters: the nominal CRBA plus, per unknown body j,
+        # J_jᵀ M(π̂_j − π_j) J_j with M the 6×6 spatial inertia (linear in the ten parameters,
+        # so any Θ, physical or not, is exact). With base parameters π0 vanishes: no CRBA.
+        m, d = self.model, self.data
+        pi = self.pi0.copy()
+        pi[self.cols] = theta[: self.n_inertial]
+        dpi = pi[self._block_full]
+        if self.kind == "base":
+            D = np.zeros((self.nv, self.nv))
+        else:
+            D = pin.crba(m, d, q)
+            if self._armature is not None:
+                D -= np.diag(self._armature)  # the regressors carry no armature
+            dpi -= self.pi_nominal[self._block_full]
+        pin.computeJointJacobians(m, d, q)
+        for k, j in enumerate(self._bodies):
+            J = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
+            M = self._E_M.dot(dpi[10 * k : 10 * k + 10]).reshape(6, 6)
+            D += J.T.dot(M.dot(J))
+        return D
 
     def _energy_row(self, q, dq, out: np.ndarray) -> None:
         """[w_H, w_H0] of :meth:`energy` written into ``out`` (size p + 1)."""
@@ -527,6 +546,22 @@ class Parameters:
 
     def __repr__(self) -> str:
         return f"Parameters({self.robot.name!r}, p={self.p}, kind={self.kind!r})"
+
+
+def _spatial_inertia_map() -> np.ndarray:
+    """E (36 × 10) with (E π).reshape(6, 6) the spatial inertia matrix of the parameters π =
+    (m, mc, I at the frame origin) in Pinocchio's order, [[m I₃, −[mc]×], [[mc]×, I_o]]."""
+    E = np.zeros((6, 6, 10))
+    E[[0, 1, 2], [0, 1, 2], 0] = 1.0  # m I₃
+    for k, (i, j) in enumerate(((2, 1), (0, 2), (1, 0))):  # [h]× for h = mc_x, mc_y, mc_z
+        E[3 + i, j, 1 + k] = 1.0
+        E[3 + j, i, 1 + k] = -1.0
+        E[i, 3 + j, 1 + k] = -1.0  # −[h]× in the upper right block
+        E[j, 3 + i, 1 + k] = 1.0
+    for k, (i, j) in enumerate(((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))):
+        E[3 + i, 3 + j, 4 + k] = 1.0
+        E[3 + j, 3 + i, 4 + k] = 1.0
+    return E.reshape(36, 10)
 
 
 def _friction_kinds(friction: bool | Sequence[str]) -> tuple[str, ...]:

@@ -107,7 +107,7 @@ class Controller(abc.ABC):
         returned by :meth:`_compute` advance, in the same order."""
 
     def _commit(self, tau: np.ndarray) -> None:  # noqa: B027 (an optional hook)
-        """Keep what the step computed beyond the Euler rates (e.g. filter values)."""
+        """Keep what the step computed beyond the Euler increments (e.g. filter values)."""
 
     def signals(self) -> dict[str, np.ndarray]:
         """Copies of the signals of the last step (names in :attr:`signal_names`)."""
@@ -176,8 +176,8 @@ class Controller(abc.ABC):
         return tau
 
     @staticmethod
-    def _all_finite(rates) -> bool:
-        return all(np.isfinite(r).all() for r in rates)
+    def _all_finite(arrays) -> bool:
+        return all(np.isfinite(a).all() for a in arrays)
 
     def _diagnose(self, t, q, dq, q_d, dq_d, ddq_d, tau) -> None:
         as_finite_scalar(t, "t")

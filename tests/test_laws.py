@@ -8,6 +8,7 @@ from _plant import multisine, simulate, step_response
 
 import pinadapt as pa
 from pinadapt.gains import lemma1_mu_max, q_mu
+from pinadapt.laws._predictors import implicit_increment, implicit_increment_vector
 
 ALL_LAWS = [name for name, _, _ in pa.list_laws()]
 Q0_PAPER = np.array([-np.pi / 2, 0.57])  # q̃(0) = (−1.57, 0.57) from the reference at rest at 0
@@ -172,7 +173,14 @@ def test_lyapunov_function_18_never_increases(arm, law):
 
 
 @pytest.mark.parametrize(
-    ("law", "options"), [("direct", {}), ("composite", {}), ("composite", {"prediction": "vector"})]
+    ("law", "options"),
+    [
+        ("direct", {}),
+        ("composite", {}),
+        ("composite", {"prediction": "vector"}),
+        ("indirect", {}),  # least squares
+        ("indirect", {"estimator": "gradient"}),
+    ],
 )
 def test_estimates_converge_under_persistent_excitation(arm, loaded, law, options):
     c = pa.make_controller(law, arm, **options)
@@ -184,6 +192,38 @@ def test_estimates_converge_under_persistent_excitation(arm, loaded, law, option
     assert rel.max() < 0.05 * first.max()
     if law == "composite":
         assert np.abs(c.e_fa).max() < 0.05  # e_fa → 0 (Theorem 4 i), N·m or W
+    if law == "indirect":  # the estimator sees the prediction error alone: measured 6e-6
+        assert rel.max() < 1e-3, rel
+        assert np.abs(c.e_f).max() < 0.01
+
+
+@pytest.mark.parametrize("diagonal", [True, False])
+def test_implicit_increments_solve_the_backward_euler_step(diagonal):
+    """ΔΘ̂ of the prediction term taken implicitly: (I + dt K W_fᵀ R W_f) Θ̂⁺ = Θ̂ − dt K (g +
+    W_fᵀ R c), e = W_f Θ̂ + c, for a scalar (row W_f) and a vector prediction error."""
+    rng = np.random.default_rng(21)
+    p, n, dt = 10, 7, 0.002
+    A = rng.standard_normal((p, p))
+    K = np.diag(rng.uniform(0.5, 5.0, p)) if diagonal else A @ A.T + p * np.eye(p)
+    theta, g = rng.standard_normal(p), rng.standard_normal(p)
+    # scalar: a row w_f with a stiff gain (dt K |w_f|² R ≫ 1, as on the paper's arm)
+    w_f, R, e = 30.0 * rng.standard_normal(p), 2.0, 0.7
+    c = e - w_f @ theta
+    new = np.linalg.solve(
+        np.eye(p) + dt * R * K @ np.outer(w_f, w_f), theta - dt * K @ (g + w_f * R * c)
+    )
+    Kd = np.diag(K) if diagonal else K
+    np.testing.assert_allclose(implicit_increment(dt, Kd, g, w_f, R, e), new - theta, atol=1e-12)
+    # vector: W_f (n × p), R symmetric positive definite, the gain given by S = K⁻¹
+    W_f, B = rng.standard_normal((n, p)), rng.standard_normal((n, n))
+    R, e = B @ B.T + np.eye(n), rng.standard_normal(n)
+    c = e - W_f @ theta
+    M = np.eye(p) + dt * K @ W_f.T @ R @ W_f
+    new = np.linalg.solve(M, theta - dt * K @ (g + W_f.T @ R @ c))
+    S = np.linalg.inv(K)
+    np.testing.assert_allclose(
+        implicit_increment_vector(dt, S, g, W_f, R, e), new - theta, atol=1e-12
+    )
 
 
 @pytest.mark.parametrize(("law", "tol"), [("vsa1", 0.02), ("vsa2", 0.02), ("vsa3", None)])

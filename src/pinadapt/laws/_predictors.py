@@ -17,8 +17,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
 
-from ..errors import GainError
+from ..errors import ControllerError, GainError
 from ..parameters import Parameters
 
 
@@ -110,78 +111,107 @@ class EnergyPredictor:
 class TorquePredictor:
     """Vector prediction error on filtered torques, (20)–(23), without q̈.
 
-    W_f = λ_f (Yp − f(Yp)) + f(Z) from the momentum form; e_f = W_f Θ̂ + W_0f − f(τ).
+    W_f = λ_f (Yp − f(Yp)) + f(Z) from the momentum form; e_f = W_f Θ̂ + W_0f − f(τ). As in
+    :class:`EnergyPredictor`, each regressor and its filter are the three slabs of one array,
+    [f(X); X(k−1); X(k)] with the known column last, so the first-order hold is one product.
     """
 
     def __init__(self, params: Parameters, lambda_f: float, dt: float) -> None:
         self.params = params
         self.filter = _Filter(lambda_f, dt)
         self.lam = self.filter.lam
+        flt = self.filter
+        self._w_foh = np.array([flt.a, flt.b - flt.c, flt.c])
         self.reset()
 
     def reset(self) -> None:
         n, p = self.params.nv, self.params.p
-        self.fYp = np.zeros((n, p + 1))
-        self.fZ = np.zeros((n, p + 1))
+        self._Yp = np.zeros((3, n, p + 1))
+        self._Z = np.zeros((3, n, p + 1))
         self.ftau = np.zeros(n)
-        self._prev: tuple | None = None
+        self._started = False
+        self._tau0 = np.zeros(n)
         self.W_f = np.zeros((n, p))
         self.e_f = np.zeros(n)
 
     def error(
         self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        p, flt = self.params.p, self.filter
+        p, flt, P, Zs = self.params.p, self.filter, self._Yp, self._Z
         Yp, yp0, Z, z0 = self.params._momentum(q, dq)
-        xp = np.column_stack([Yp, yp0])
-        xz = np.column_stack([Z, z0])
-        if self._prev is None:
-            fYp, fZ, ftau = xp, np.zeros_like(xz), np.zeros(self.params.nv)
+        P[2, :, :p], P[2, :, p] = Yp, yp0
+        Zs[2, :, :p], Zs[2, :, p] = Z, z0
+        if not self._started:
+            fYp, fZ, ftau = P[2].copy(), np.zeros_like(P[2]), np.zeros(self.params.nv)
         else:
-            xp0, xz0, tau0 = self._prev
-            fYp = flt.foh(self.fYp, xp0, xp)
-            fZ = flt.foh(self.fZ, xz0, xz)
-            ftau = flt.zoh(self.ftau, tau0)
-        self._pending = (fYp, fZ, ftau, xp, xz)
-        Wf = self.lam * (xp - fYp) + fZ
+            w = self._w_foh
+            fYp = w.dot(P.reshape(3, -1)).reshape(P.shape[1:])
+            fZ = w.dot(Zs.reshape(3, -1)).reshape(P.shape[1:])
+            ftau = flt.zoh(self.ftau, self._tau0)
+        self._pending = (fYp, fZ, ftau)
+        Wf = P[2] - fYp
+        Wf *= self.lam
+        Wf += fZ
         self.W_f = Wf[:, :p]
         self.e_f = self.W_f.dot(theta) + Wf[:, p] - ftau
         return self.W_f, self.e_f
 
     def commit(self, tau: np.ndarray) -> None:
-        fYp, fZ, ftau, xp, xz = self._pending
-        self.fYp, self.fZ, self.ftau = fYp, fZ, ftau
-        self._prev = (xp, xz, tau)
+        fYp, fZ, ftau = self._pending
+        P, Zs = self._Yp, self._Z
+        P[0], P[1] = fYp, P[2]
+        Zs[0], Zs[1] = fZ, Zs[2]
+        self.ftau, self._tau0 = ftau, tau
+        self._started = True
 
 
 def implicit_increment(
-    theta: np.ndarray,
     dt: float,
     K: np.ndarray,
     g: np.ndarray,
-    W_f: np.ndarray,
-    R: float | np.ndarray,
-    e: float | np.ndarray,
+    w_f: np.ndarray,
+    R: float,
+    e: float,
 ) -> np.ndarray:
-    """Increment Θ̂(k+1) − Θ̂(k) of Θ̂̇ = −K [g + W_fᵀ R e(Θ̂)] over one sample, the prediction
-    term taken implicitly.
+    """Increment Θ̂(k+1) − Θ̂(k) of Θ̂̇ = −K [g + w_fᵀ R e(Θ̂)] over one sample, the prediction
+    term taken implicitly; w_f a row (the scalar, energy-based prediction error).
 
-    e(Θ̂) = W_f Θ̂ + c is linear in Θ̂; its gain K W_fᵀ R W_f is stiff in physical units
-    (dt·K·|W_f|²·R ≫ 1 on the §6 arm), so forward Euler on it diverges. Backward Euler on the
+    e(Θ̂) = w_f Θ̂ + c is linear in Θ̂; its gain K w_fᵀ R w_f is stiff in physical units
+    (dt·K·|w_f|²·R ≫ 1 on the §6 arm), so forward Euler on it diverges. Backward Euler on the
     prediction term and forward Euler on g gives
-    (I + dt K W_fᵀ R W_f) Θ̂(k+1) = Θ̂(k) − dt K [g + W_fᵀ R c].
-    For a row W_f (scalar e, the energy form) Sherman–Morrison reduces this to
-    ΔΘ̂ = −h − u (e − W_f h) / (1 + W_f u) with h = dt K g, u = dt R K W_fᵀ; a matrix W_f (vector
-    e) is solved directly. ``K`` is a matrix, or the diagonal of a diagonal one.
+    (I + dt K w_fᵀ R w_f) Θ̂(k+1) = Θ̂(k) − dt K [g + w_fᵀ R c], which Sherman–Morrison reduces
+    to ΔΘ̂ = −h − u (e − w_f h) / (1 + w_f u) with h = dt K g, u = dt R K w_fᵀ and e = e(Θ̂(k)).
+    ``K`` is a matrix, or the diagonal of a diagonal one.
     """
     diag = K.ndim == 1
-    if W_f.ndim == 1:
-        h = dt * (K * g if diag else K.dot(g))
-        u = (dt * float(R)) * (K * W_f if diag else K.dot(W_f))
-        h += u * ((float(e) - float(W_f.dot(h))) / (1.0 + float(W_f.dot(u))))
-        return -h
-    K = np.diag(K) if diag else K
-    c = e - W_f.dot(theta)
+    h = dt * (K * g if diag else K.dot(g))
+    u = (dt * float(R)) * (K * w_f if diag else K.dot(w_f))
+    h += u * ((float(e) - float(w_f.dot(h))) / (1.0 + float(w_f.dot(u))))
+    return -h
+
+
+def implicit_increment_vector(
+    dt: float,
+    S: np.ndarray,
+    g: np.ndarray,
+    W_f: np.ndarray,
+    R: np.ndarray,
+    e: np.ndarray,
+) -> np.ndarray:
+    """The same for a vector prediction error e(Θ̂) = W_f Θ̂ + c (nv rows), with the gain given
+    by its information matrix S = K⁻¹ (symmetric positive definite, R symmetric).
+
+    (I + dt K W_fᵀ R W_f) Θ̂(k+1) = Θ̂(k) − dt K [g + W_fᵀ R c], multiplied by S, is
+    (S + dt W_fᵀ R W_f) ΔΘ̂ = −dt (g + W_fᵀ R e(Θ̂(k))): one Cholesky solve of a positive
+    definite system, no inverse of S.
+    """
     RW = R.dot(W_f)
-    M = np.eye(theta.size) + dt * K.dot(W_f.T.dot(RW))
-    return np.linalg.solve(M, theta - dt * K.dot(g + RW.T.dot(c))) - theta
+    A = S + dt * W_f.T.dot(RW)
+    _, x, info = _dposv(A, g + RW.T.dot(e))
+    if info != 0:
+        raise ControllerError(
+            "the implicit estimator step met a matrix S + dt W_f^T R W_f that is not positive "
+            f"definite (LAPACK dposv info = {info}); its gain K must be symmetric positive "
+            "definite"
+        )
+    return -dt * x

@@ -134,7 +134,7 @@ class Combined(Controller):
             inc_d = dK * F if dK.ndim == 1 else dK.dot(F)
         else:
             w_f, e_fa = self.predictor.error(q, dq, self.theta_d_)
-            inc_d = implicit_increment(self.theta_d_, self.dt, self._K, F, w_f, self.R, e_fa)
+            inc_d = implicit_increment(self.dt, self._K, F, w_f, self.R, e_fa)  # (45)
         inc_s = self._dPs * (F2 * F)  # (73): dt Θ̇_s = −dt P_s F2 F − dt Γ1 Θ_s
         inc_s += self._dG1 * ts
         if self.algorithm == 2:

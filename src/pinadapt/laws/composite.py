@@ -11,7 +11,12 @@ import numpy as np
 from ..errors import UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
-from ._predictors import EnergyPredictor, TorquePredictor, implicit_increment
+from ._predictors import (
+    EnergyPredictor,
+    TorquePredictor,
+    implicit_increment,
+    implicit_increment_vector,
+)
 from .base import Controller
 from .direct import check_feedforward
 
@@ -58,6 +63,8 @@ class Composite(Controller):
         self.lambda_f = self.predictor.lam
         kd = np.diag(self.K_d)
         self._K = kd.copy() if np.array_equal(self.K_d, np.diag(kd)) else self.K_d  # (45)
+        self._S = np.linalg.inv(self.K_d)  # its information matrix, for the vector form
+        self._S = 0.5 * (self._S + self._S.T)
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
@@ -82,9 +89,10 @@ class Composite(Controller):
         g = self.s.dot(W)  # Wᵀ s
         if isinstance(self.predictor, EnergyPredictor):
             w_f, e_fa = self.predictor.error(q, dq, th)  # (42)-(43)
-            return tau, (implicit_increment(th, self.dt, self._K, g, w_f, self.R, e_fa),)  # (45)
+            return tau, (implicit_increment(self.dt, self._K, g, w_f, self.R, e_fa),)  # (45)
         W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
-        return tau, (implicit_increment(th, self.dt, self._K, g, W_f, self.R, e_f),)  # (45), (24)
+        inc = implicit_increment_vector(self.dt, self._S, g, W_f, self.R, e_f)  # (45) with (24)
+        return tau, (inc,)
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

@@ -18,11 +18,12 @@ below ``margin`` × that of the nominal D(q_ref), moves Θ̂ back towards Θ̂(0
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dposv, dpotrf
 
 from ..errors import ControllerError, GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
-from ._predictors import TorquePredictor, implicit_increment
+from ._predictors import TorquePredictor, implicit_increment_vector
 from .base import Controller
 
 ESTIMATORS = ("gradient", "least-squares")
@@ -70,6 +71,7 @@ class Indirect(Controller):
             raise GainError(f"forgetting must be >= 0, got {forgetting}")
         self.predictor = TorquePredictor(params, lambda_f, dt)
         self.lambda_f = self.predictor.lam
+        self._zero_p = np.zeros(params.p)  # g of (45): the indirect law has no Wᵀ s term
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
@@ -77,7 +79,9 @@ class Indirect(Controller):
         self.projections_ = 0
         D_ref = self.params._inertia_matrix(self.robot.q_reference, self.theta0)
         self._floor = self.margin * float(np.linalg.eigvalsh(D_ref)[0])
+        self._floor_eye = self._floor * np.eye(self.nv)
         self._S0 = np.linalg.inv(self.K_d)
+        self._S0 = 0.5 * (self._S0 + self._S0.T)
         self.S_ = self._S0.copy()  # information matrix P⁻¹ of the least-squares form
         self.predictor.reset()
         self._states = [self.theta_hat_]
@@ -100,18 +104,19 @@ class Indirect(Controller):
         params, th, lam = self.params, self.theta_hat_, self.lambda_f
         D_hat = self._project(q)  # keeps D̂ positive definite (Theorem 3)
         W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
-        if self.estimator == "least-squares":
-            P = np.linalg.inv(self.S_)  # P = S⁻¹, S the information matrix
-        else:
-            P = self.K_d
-        inc = implicit_increment(th, self.dt, P, np.zeros(self.p), W_f, self.R, e_f)  # (24)
+        # (24)/(25) with the gain P = S⁻¹, S the information matrix (the state of (26))
+        S = self.S_ if self.estimator == "least-squares" else self._S0
+        inc = implicit_increment_vector(self.dt, S, self._zero_p, W_f, self.R, e_f)
         rate = inc / self.dt
         a_m = ddq_d - self.K_v.dot(self.de) - self.K_p.dot(self.e)
         Y, y0 = params._plain(q, dq, a_m)
         tau_m = Y.dot(th) + y0  # (30)
         tau_a = W_f.dot(rate) / lam  # (34)
-        chol = np.linalg.cholesky(D_hat)
-        y = np.linalg.solve(chol.T, np.linalg.solve(chol, e_f))  # D̂⁻¹ e_f
+        _, y, info = dposv(D_hat, e_f)  # D̂⁻¹ e_f (D̂ positive definite after the projection)
+        if info != 0:
+            raise ControllerError(
+                f"indirect law: D_hat is not positive definite at q = {q.tolist()}"
+            )
         R, r0 = params._ddot(q, dq, y)
         Yd, _ = params._inertia_times(q, y)
         # (35) with J = I: D̂ d/dt(D̂⁻¹) e_f / λ_f = −(dD̂/dt) D̂⁻¹ e_f / λ_f
@@ -136,10 +141,10 @@ class Indirect(Controller):
         projection that Theorem 3's bounded D̂⁻¹ assumes. Counted in ``projections_``."""
         params, th = self.params, self.theta_hat_
         D = params._inertia_matrix(q, th)
-        if np.linalg.eigvalsh(D)[0] > self._floor:
+        if self._above_floor(D):
             return D
         D0 = params._inertia_matrix(q, self.theta0)
-        if np.linalg.eigvalsh(D0)[0] <= self._floor:
+        if not self._above_floor(D0):
             raise ControllerError(
                 f"indirect law: even the initial estimate gives an inertia D(q; theta0) with "
                 f"smallest eigenvalue {np.linalg.eigvalsh(D0)[0]:.4g} <= {self._floor:.4g} at "
@@ -149,18 +154,17 @@ class Indirect(Controller):
         lo, hi = 0.0, 1.0  # lo passes, hi fails
         for _ in range(30):
             mid = 0.5 * (lo + hi)
-            if (
-                np.linalg.eigvalsh(
-                    params._inertia_matrix(q, self.theta0 + mid * (th - self.theta0))
-                )[0]
-                > self._floor
-            ):
+            if self._above_floor(params._inertia_matrix(q, self.theta0 + mid * (th - self.theta0))):
                 lo = mid
             else:
                 hi = mid
         th[:] = self.theta0 + lo * (th - self.theta0)
         self.projections_ += 1
         return params._inertia_matrix(q, th)
+
+    def _above_floor(self, D: np.ndarray) -> bool:
+        """Smallest eigenvalue of D above the floor: D − floor·I has a Cholesky factor."""
+        return dpotrf(D - self._floor_eye, lower=1)[1] == 0
 
     def options(self) -> dict:
         return {

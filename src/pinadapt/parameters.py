@@ -468,6 +468,8 @@ class Parameters:
 
     def _nonpassive(self, q, dq, s, dv):
         # W = Y(q, q̇, v̇) − ½ R(s) with R the Ḋ s regressor; w0 = Y π0 − ½ Ḋ(π0) s
+        if self._model_known is not None:
+            return self._nonpassive_by_bodies(q, dq, s, dv)
         B, C = self._ddot_pass(q, dq, s, self._E_nhalf)  # B = −½ R
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, dv)
         U = self._unknown_of(B)
@@ -478,6 +480,49 @@ class Parameters:
             return W, np.zeros(self.nv)
         w0 = Y.dot(self.pi0)
         w0 += self._ddot_known(B, C, self._neg_half * s)
+        return W, w0
+
+    def _nonpassive_by_bodies(self, q, dq, s, dv):
+        """The non-passive form when a model of the known part exists (whole bodies unknown).
+
+        w0 = rnea_known(q, q̇, v̇) − ½ (C + Cᵀ) s from that model; per unknown body j, its
+        columns of the torque regressor are J_jᵀ Φ_j with Φ_j = ``jointBodyRegressor`` (the body's
+        wrench regressor, from the same RNEA pass: the kinematics do not depend on the inertias),
+        so W_j = J_jᵀ (Φ_j − ½ Φ(J̇_j s)) − ½ J̇_jᵀ Φ(J_j s): one product per body, no
+        regressor of the whole robot.
+        """
+        mk, dk, JJ, E = self._model_known, self._data_known, self._JJ, self._E_nhalf
+        C = pin.computeCoriolisMatrix(mk, dk, q, dq)  # leaves J, J̇ of every joint in dk
+        nb = self._bodies.size
+        if nb == 1:
+            j = self._body0
+            JJ[:6] = pin.getJointJacobian(mk, dk, j, pin.LOCAL)
+            JJ[6:] = pin.getJointJacobianTimeVariation(mk, dk, j, pin.LOCAL)
+            w0 = pin.rnea(mk, dk, q, dq, dv)
+            M = E.dot(JJ.dot(s)).reshape(12, 10)
+            M[:6] += pin.jointBodyRegressor(mk, dk, j)
+            B = JJ.T.dot(M)
+        else:
+            Js = [
+                (
+                    pin.getJointJacobian(mk, dk, int(j), pin.LOCAL),
+                    pin.getJointJacobianTimeVariation(mk, dk, int(j), pin.LOCAL),
+                )
+                for j in self._bodies
+            ]
+            w0 = pin.rnea(mk, dk, q, dq, dv)
+            B = np.empty((self.nv, 10 * nb))
+            for k, (j, (J, dJ)) in enumerate(zip(self._bodies, Js, strict=True)):
+                JJ[:6], JJ[6:] = J, dJ
+                M = E.dot(JJ.dot(s)).reshape(12, 10)
+                M[:6] += pin.jointBodyRegressor(mk, dk, int(j))
+                B[:, 10 * k : 10 * k + 10] = JJ.T.dot(M)
+        W = self._unknown_of(B)
+        if self.friction:
+            W = np.hstack([W, *self._friction_blocks(dq)])
+        hs = self._neg_half * s
+        w0 += C.dot(hs)  # −½ (C + Cᵀ) s
+        w0 += hs.dot(C)
         return W, w0
 
     def _momentum(self, q, dq):

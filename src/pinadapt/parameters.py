@@ -30,7 +30,12 @@ How each form is computed (Y is the joint-torque regressor, π the stacked body 
   Ḋ x = Σ_j J̇_jᵀ (I_j J_j x) + J_jᵀ (I_j J̇_j x); each term is linear in π_j through
   ``bodyRegressor``. Only the bodies with unknown columns are evaluated; the known part comes
   from ``computeCoriolisMatrix`` (Ḋ = C + Cᵀ).
-- nonpassive: ``Y(q, q̇, v̇) − ½ Ḋs-regressor``.
+- nonpassive: ``Y(q, q̇, v̇) − ½ Ḋs-regressor``. When the unknowns are whole bodies (a model of
+  the known part exists) no regressor of the whole robot is needed: the known part is that
+  model's RNEA − ½ (C + Cᵀ) s, and an unknown body's columns of Y are J_jᵀ Φ_j with Φ_j its
+  wrench regressor (``jointBodyRegressor``) from the same RNEA pass.
+- D(q; Θ): the nominal CRBA plus Σ_j J_jᵀ M(π̂_j − π_j) J_j over the unknown bodies, M the
+  spatial inertia matrix, linear in the ten parameters.
 - momentum: D q̇ from the regressor of a zero-gravity copy of the model; Z = Y(q, q̇, 0) − Ḋ q̇.
 """
 

@@ -30,17 +30,19 @@ class RobustTerms:
     """τ_c s + τ_0 sgn(s) of (62) with τ̇_c = −c‖s‖², τ̇_0 = −c_0‖s‖ (63), both from 0.
 
     (81) prints ‖ṡ‖²; it is read as ‖s‖² like (63). The sgn(s) uses the law's switching kind
-    with boundary layer ``delta_s`` [rad/s]. The two gains are one state array [τ_c, τ_0];
-    ``tau_c`` and ``tau_0`` are views of it.
+    (``law_switching``) with boundary layer ``delta_s`` [rad/s]. The two gains are one state
+    array [τ_c, τ_0]; ``tau_c`` and ``tau_0`` are views of it.
     """
 
-    def __init__(self, c: float, c_0: float, switching: Switching, nv: int) -> None:
+    def __init__(
+        self, c: float, c_0: float, law_switching: Switching, delta_s: float, nv: int
+    ) -> None:
         self.c, self.c_0 = float(c), float(c_0)
         for name, val in (("c", self.c), ("c_0", self.c_0)):
             if not np.isfinite(val) or val <= 0:
                 raise GainError(f"{name} must be positive, got {val}")
-        self.switching = switching
-        self._phi = switching.for_size(nv, "delta_s")
+        self.switching = Switching(law_switching.kind, delta_s, law_switching.alpha)
+        self._phi = self.switching.for_size(nv, "delta_s")
         self.gains_ = np.zeros(2)
         self.tau_c = self.gains_[:1]
         self.tau_0 = self.gains_[1:]

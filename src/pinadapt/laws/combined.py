@@ -73,16 +73,7 @@ class Combined(Controller):
             EnergyPredictor(params, lambda_f, dt) if theta_d_law == "composite" else None
         )
         self.R = float(R)
-        self.robust = (
-            RobustTerms(
-                c,
-                c_0,
-                Switching(self.switching.kind, delta_s, self.switching.alpha),
-                params.nv,
-            )
-            if robust
-            else None
-        )
+        self.robust = RobustTerms(c, c_0, self.switching, delta_s, params.nv) if robust else None
         if robust:
             self.name = "combined-robust"
             self.section = "§5.2"

@@ -65,16 +65,7 @@ class VSA(Controller):
         self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
         self.switching = Switching("frac") if switching is None else switching
         self.feedforward = check_feedforward(feedforward)
-        self.robust = (
-            RobustTerms(
-                c,
-                c_0,
-                Switching(self.switching.kind, delta_s, self.switching.alpha),
-                params.nv,
-            )
-            if robust
-            else None
-        )
+        self.robust = RobustTerms(c, c_0, self.switching, delta_s, params.nv) if robust else None
         self._phi = self.switching.for_size(p)
         super().__init__(params, gains, dt=dt, theta0=theta0)
         # Euler increments of the bound update: dt Θ̇_s = −dt P_s F1 F − dt Γ1 (Θ_s [+ Θ̄])

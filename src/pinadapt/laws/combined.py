@@ -18,7 +18,7 @@ from ..parameters import Parameters
 from ..smoothing import Switching
 from ._predictors import EnergyPredictor, implicit_increment
 from ._vs import RobustTerms, bounds, diag_gain
-from .base import Controller
+from .base import Controller, _diag_or_none
 
 THETA_D_LAWS = ("direct", "composite")
 
@@ -81,8 +81,8 @@ class Combined(Controller):
         super().__init__(params, gains, dt=dt, theta0=theta0)
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt
-        kd = np.diag(self.K_d)
-        self._K = kd.copy() if np.array_equal(self.K_d, np.diag(kd)) else self.K_d
+        kd = _diag_or_none(self.K_d)
+        self._K = self.K_d if kd is None else kd
         self._dK_d = -dt * self._K
         self._dG1 = -dt * self.Gamma_1
         self._dPs = -dt * self.P_s

@@ -17,7 +17,7 @@ from ._predictors import (
     implicit_increment,
     implicit_increment_vector,
 )
-from .base import Controller
+from .base import Controller, _diag_or_none
 from .direct import check_feedforward
 
 PREDICTIONS = ("energy", "vector")
@@ -61,8 +61,8 @@ class Composite(Controller):
             self.R = gain_matrix(R, params.nv, "R")
             self.predictor = TorquePredictor(params, lambda_f, dt)
         self.lambda_f = self.predictor.lam
-        kd = np.diag(self.K_d)
-        self._K = kd.copy() if np.array_equal(self.K_d, np.diag(kd)) else self.K_d  # (45)
+        kd = _diag_or_none(self.K_d)
+        self._K = self.K_d if kd is None else kd  # the gain of (45)
         self._S = np.linalg.inv(self.K_d)  # its information matrix, for the vector form
         self._S = 0.5 * (self._S + self._S.T)
         super().__init__(params, gains, dt=dt, theta0=theta0)

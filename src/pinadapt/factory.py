@@ -25,6 +25,32 @@ defaults are derived from the robot, keeping the paper's ratios:
 - indirect (no gains in the paper, on any arm): least squares, P(0) = 90 / E[‖W_j‖²] per column,
   bounded-gain forgetting 1 s⁻¹, the prediction error weighted by R = diag(1/D_ii(q_ref))
   normalised to mean 1, D̂ kept above 0.2 × the nominal smallest eigenvalue.
+
+Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the paper; see
+:mod:`pinadapt.adaptation` and :func:`default_adaptation`):
+
+- on the reference arm with the paper's unknowns: 0 ≤ θ1 ≤ 32, 0 ≤ θ2 ≤ 6, |θ3| ≤ 13 — the
+  paper's own bounds Θ̄ = (32, 6, 13) of Fig. 4 i) as the upper ones, and θ1 = m2,
+  θ2 = m2 l_c2² + I2 cannot be negative. The true Θ after the pickup (31.36, 5.90, 12.54) is
+  inside;
+- elsewhere, per unknown body b: the payload allowance M = ``payload_max`` [kg] (default: the
+  manufacturer's rated payload of a known arm, :data:`RATED_PAYLOAD` — UR3 3 kg, UR5 5 kg, UR10
+  10 kg, Panda 3 kg, xArm7 3.5 kg —, on the reference arm the §6 payload's 20 kg, else 20 % of
+  the arm's moving mass) and a radius R_b = max(``payload_radius``, 2 ρ_b) [m] (default
+  payload_radius 0.25 m; ρ_b the nominal body's radius of gyration about its frame origin,
+  √(tr Σ / m)). With m_max = 1.5 m_nom + M (the nominal mass may be 50 % off), the box is that
+  of any body of mass ≤ m_max whose mass lies within R_b of the body frame:
+  0 ≤ m ≤ m_max, |h_k| ≤ m_max R_b, 0 ≤ I_kk ≤ m_max R_b², |I_kl| ≤ ½ m_max R_b² (inertia about
+  the frame origin). The nominal body is strictly inside (|c| ≤ ρ_b, tr Ī ≤ 2 m ρ_b²), and so is
+  the nominal body plus any payload of mass ≤ M within ``payload_radius``;
+- base parameters: the interval image of those boxes (every body) under the base map T;
+- friction: 0 ≤ f ≤ Θ̄ (the VS bound rule above);
+- ε_b (the margin of P(π_b) ⪰ ε_b I, for a body whose ten parameters are all unknown) is 0.1 ×
+  the smallest eigenvalue of the nominal body's pseudo-inertia: a payload only adds a positive
+  semi-definite pseudo-inertia, so the true body (nominal plus payload) is always inside, and
+  the estimate can never become thinner than a tenth of the bare link in any direction;
+- the natural law's γ_b matches the law's gain near the nominal estimate (tr(K⁻¹ J(P̂0))/γ = 10,
+  see :func:`pinadapt.adaptation._matched_gamma`); mass bounds as above.
 """
 
 from __future__ import annotations
@@ -34,7 +60,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UnknownNameError, known_names_message
+from .adaptation import ADAPTATIONS, Adaptation
+from .errors import GainError, ParameterError, UnknownNameError, known_names_message
 from .gains import LinearGains
 from .laws.base import Controller
 from .laws.baselines import PD, ComputedTorque
@@ -48,7 +75,35 @@ from .parameters import Parameters
 from .robot import PARAMETER_COLUMNS, Robot, load_robot
 from .smoothing import Switching
 
-__all__ = ["LAWS", "default_options", "list_laws", "make_controller"]
+__all__ = [
+    "LAWS",
+    "RATED_PAYLOAD",
+    "default_adaptation",
+    "default_options",
+    "list_laws",
+    "make_controller",
+]
+
+#: Rated payload [kg] of the arms known by name (manufacturers' data sheets).
+RATED_PAYLOAD: dict[str, float] = {
+    "ur3": 3.0,
+    "ur5": 5.0,
+    "ur10": 10.0,
+    "panda": 3.0,
+    "panda_arm": 3.0,
+    "xarm7": 3.5,
+    "two-link": 20.0,  # the §6 payload
+}
+#: The options of bounded adaptation, on every law that adapts physical parameters.
+ADAPT_OPTIONS = (
+    "adaptation",
+    "theta_min",
+    "theta_max",
+    "payload_max",
+    "payload_radius",
+    "epsilon",
+    "bregman_gamma",
+)
 
 _SWITCH = ("switching", "delta", "alpha")
 _ROBUST = ("robust", "c", "c_0", "delta_s")
@@ -62,6 +117,7 @@ _COMBINED = (
     "theta_d_law",
     "lambda_f",
     "R",
+    *ADAPT_OPTIONS,
 )
 
 
@@ -75,7 +131,7 @@ class LawEntry:
 
 
 LAWS: dict[str, LawEntry] = {
-    "direct": LawEntry(Direct, {}, ("K_d", "feedforward"), "§3.1", Direct.summary),
+    "direct": LawEntry(Direct, {}, ("K_d", "feedforward", *ADAPT_OPTIONS), "§3.1", Direct.summary),
     "indirect": LawEntry(
         Indirect,
         {},
@@ -88,6 +144,7 @@ LAWS: dict[str, LawEntry] = {
             "forgetting",
             "margin",
             "R",
+            *ADAPT_OPTIONS,
         ),
         "§3.2",
         Indirect.summary,
@@ -95,7 +152,7 @@ LAWS: dict[str, LawEntry] = {
     "composite": LawEntry(
         Composite,
         {},
-        ("K_d", "lambda_f", "R", "prediction", "feedforward"),
+        ("K_d", "lambda_f", "R", "prediction", "feedforward", *ADAPT_OPTIONS),
         "§3.3",
         Composite.summary,
     ),
@@ -242,6 +299,134 @@ def _default_bounds(params: Parameters, theta: np.ndarray) -> np.ndarray:
     return bar
 
 
+# ---------------------------------------------------------------------------- bounded adaptation
+def _payload_allowance(robot: Robot, payload_max: object) -> float:
+    if payload_max is not None:
+        m = float(payload_max)  # type: ignore[arg-type]
+        if not np.isfinite(m) or m < 0:
+            raise GainError(f"payload_max must be a mass >= 0 [kg], got {payload_max!r}")
+        return m
+    if robot.name in RATED_PAYLOAD:
+        return RATED_PAYLOAD[robot.name]
+    return 0.2 * float(robot.inertial_parameters()[0::10].sum())
+
+
+def _body_box(pi: np.ndarray, m_max: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on the ten parameters of any body of mass <= m_max within ``radius`` of the frame
+    origin (see the module docstring)."""
+    m = float(pi[0])
+    sigma_tr = 0.5 * float(pi[4] + pi[6] + pi[9])  # tr Σ = ½ tr Ī
+    rho = np.sqrt(max(sigma_tr, 0.0) / m) if m > 0 else 0.0
+    R = max(radius, 2.0 * rho)
+    hbar, ibar = m_max * R, m_max * R * R
+    lo = np.array([0.0, -hbar, -hbar, -hbar, 0.0, -0.5 * ibar, 0.0, -0.5 * ibar, -0.5 * ibar, 0.0])
+    hi = np.array([m_max, hbar, hbar, hbar, ibar, 0.5 * ibar, ibar, 0.5 * ibar, 0.5 * ibar, ibar])
+    return lo, hi
+
+
+def default_adaptation(
+    params: Parameters,
+    kind: str = "projection",
+    *,
+    theta_min: object = None,
+    theta_max: object = None,
+    payload_max: object = None,
+    payload_radius: object = None,
+    epsilon: object = None,
+    bregman_gamma: object = None,
+) -> Adaptation:
+    """The ``adaptation`` option resolved for ``params``: the user's bounds where given (a scalar
+    for every unknown, or one value each), the rules of the module docstring elsewhere."""
+    from .physical import min_eigenvalue
+
+    if kind not in ADAPTATIONS:
+        raise UnknownNameError(known_names_message("adaptation", kind, ADAPTATIONS))
+    p, robot = params.p, params.robot
+    theta = params.theta()
+    if _is_paper_setup(params):
+        lo, hi = np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0])
+    else:
+        M = _payload_allowance(robot, payload_max)
+        radius = 0.25 if payload_radius is None else float(payload_radius)  # type: ignore[arg-type]
+        if not np.isfinite(radius) or radius <= 0:
+            raise GainError(f"payload_radius must be a length > 0 [m], got {payload_radius!r}")
+        pi = params.pi_nominal
+        full_lo, full_hi = np.zeros(pi.size), np.zeros(pi.size)
+        for b in range(robot.nb):
+            blk = pi[10 * b : 10 * b + 10]
+            full_lo[10 * b : 10 * b + 10], full_hi[10 * b : 10 * b + 10] = _body_box(
+                blk, 1.5 * float(blk[0]) + M, radius
+            )
+        ni = params.n_inertial
+        if params.kind == "selection":
+            lo_i, hi_i = full_lo[params.cols], full_hi[params.cols]
+        else:  # interval image under the base map θ = T π
+            T = params.T
+            lo_i = np.where(T > 0, T * full_lo, T * full_hi).sum(axis=1)
+            hi_i = np.where(T > 0, T * full_hi, T * full_lo).sum(axis=1)
+        bar = _default_bounds(params, theta)[ni:]
+        lo = np.concatenate([lo_i, np.zeros(p - ni)])
+        hi = np.concatenate([hi_i, bar])
+    lo = _bound_vector(theta_min, p, "theta_min", lo)
+    hi = _bound_vector(theta_max, p, "theta_max", hi)
+    bad = np.flatnonzero(lo >= hi)
+    if bad.size:
+        k = int(bad[0])
+        raise GainError(
+            f"theta_min must be below theta_max for every unknown: {params.names[k]} has "
+            f"theta_min = {lo[k]:.6g} >= theta_max = {hi[k]:.6g}"
+        )
+    bodies = _whole_bodies(params)
+    if epsilon is None:
+        eps = np.array(
+            [
+                max(0.1 * min_eigenvalue(params.pi_nominal[10 * b : 10 * b + 10]), 0.0)
+                for b, _ in bodies
+            ]
+        )
+    else:
+        eps = np.broadcast_to(np.asarray(epsilon, dtype=float), (len(bodies),)).copy()
+        if not (np.isfinite(eps).all() and (eps >= 0).all()):
+            raise GainError(f"epsilon must be >= 0, got {np.asarray(epsilon).tolist()}")
+    return Adaptation(
+        kind,
+        lo,
+        hi,
+        [(robot.body_names[b], idx) for b, idx in bodies],
+        eps,
+        None if bregman_gamma is None else np.asarray(bregman_gamma, dtype=float),
+        params.names,
+    )
+
+
+def _bound_vector(value: object, p: int, name: str, default: np.ndarray) -> np.ndarray:
+    if value is None:
+        return default
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full(p, float(a))
+    if a.shape != (p,) or np.isnan(a).any():
+        raise GainError(
+            f"{name} must be a number or {p} numbers (one per unknown), got "
+            f"{np.asarray(value).tolist()}"
+        )
+    return a
+
+
+def _whole_bodies(params: Parameters) -> list[tuple[int, np.ndarray]]:
+    """(body index, positions in Θ of its ten columns in Pinocchio's order) for every body whose
+    ten parameters are all unknown (selections only)."""
+    if params.kind != "selection":
+        return []
+    pos = {int(c): k for k, c in enumerate(params.cols)}
+    out = []
+    for b in sorted({int(c) // 10 for c in params.cols}):
+        cols = range(10 * b, 10 * b + 10)
+        if all(c in pos for c in cols):
+            out.append((b, np.array([pos[c] for c in cols], dtype=int)))
+    return out
+
+
 # ---------------------------------------------------------------------------- factory
 def make_controller(
     name: str,
@@ -296,6 +481,19 @@ def make_controller(
     kwargs: dict[str, Any] = {"dt": options.get("dt", 0.002), "theta0": options.get("theta0")}
     opts.pop("dt", None)
     opts.pop("theta0", None)
+    if "adaptation" in allowed:
+        spec = {k: opts.pop(k, None) for k in ADAPT_OPTIONS}
+        kind = spec.pop("adaptation") or "gradient"
+        if kind != "gradient":
+            kwargs["adaptation"] = default_adaptation(params, kind, **spec)
+        elif any(v is not None for v in spec.values()):
+            given = sorted(k for k, v in spec.items() if v is not None)
+            raise ParameterError(
+                f"option(s) {', '.join(given)} bound the adaptation, which is 'gradient' (the "
+                "paper's, unbounded): add adaptation='projection' or 'bregman'"
+            )
+        else:
+            kwargs["adaptation"] = Adaptation(names=params.names)
     if "switching" in allowed:
         default_kind = "sgn" if name == "vsc" else "frac"
         kind = opts.pop("switching", None) or default_kind

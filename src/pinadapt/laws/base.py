@@ -21,7 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import as_finite_scalar, as_vector
-from ..errors import ControllerError, ShapeError
+from ..adaptation import Adaptation, Gradient
+from ..errors import ControllerError, ParameterError, ShapeError
 from ..gains import LinearGains
 from ..parameters import Parameters
 
@@ -54,6 +55,8 @@ class Controller(abc.ABC):
     summary: ClassVar[str] = ""
     #: names of the signals :meth:`signals` returns
     signal_names: ClassVar[tuple[str, ...]] = ("e", "de", "s", "tau")
+    #: the rule that moves Θ̂ (:mod:`pinadapt.adaptation`); None for laws without a Θ̂
+    rule: Gradient | None = None
 
     def __init__(
         self,
@@ -97,6 +100,8 @@ class Controller(abc.ABC):
         """Return to the initial adaptive state: Θ̂(0) = ``theta_hat`` (default Θ nominal),
         Θ_s(0) = 0, τ_c(0) = τ_0(0) = 0, filters restarted at the next step."""
         theta = self.theta0 if theta_hat is None else as_vector(theta_hat, self.p, "theta_hat")
+        if self.rule is not None:
+            self.rule.check_initial(theta)
         self.t = math.nan
         self.steps_ = 0
         self._reset_state(np.array(theta, dtype=float))
@@ -105,6 +110,58 @@ class Controller(abc.ABC):
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         """Set the law's adaptive state, and ``self._states``: the arrays that the increments
         returned by :meth:`_compute` advance, in the same order."""
+
+    def _make_rule(self, adaptation: Adaptation | str | None, K: np.ndarray) -> Gradient:
+        """The adaptation rule of a Θ-adapting law with gain ``K`` (before ``super().__init__``)."""
+        if adaptation is None or (isinstance(adaptation, str) and adaptation == "gradient"):
+            adaptation = Adaptation(names=self.params.names if hasattr(self, "params") else ())
+        if not isinstance(adaptation, Adaptation):
+            raise ParameterError(
+                f"adaptation must be 'gradient' or an Adaptation (make_controller(..., "
+                f"adaptation='projection') builds one with its bounds), got {adaptation!r}"
+            )
+        self.adaptation = adaptation
+        return adaptation.build(np.asarray(K, dtype=float), self.params.theta())
+
+    def _estimate_theta(self) -> np.ndarray:
+        """The parameter estimate that :meth:`estimate` reads (Θ̂; Θ_d for the combined law)."""
+        th = getattr(self, "theta_hat_", None)
+        if th is None:
+            raise ControllerError(
+                f"law {self.name!r} estimates no inertial parameters (its adaptive state is a "
+                "switching gain or nothing): no estimate to read"
+            )
+        return th
+
+    def estimate(self) -> dict[str, dict]:
+        """For each unknown body, the current estimate as physical quantities.
+
+        ``{body: {"estimate": BodyEstimate, "nominal": BodyEstimate, "payload": BodyEstimate}}``
+        (:class:`pinadapt.physical.BodyEstimate`: mass [kg], centre of mass [m, body frame],
+        inertia about the centre of mass [kg m²], smallest pseudo-inertia eigenvalue, whether it
+        is physically consistent). ``payload`` is the estimate minus the nominal body, read the
+        same way: the mass and centre of mass of an object the body picked up. Columns that are
+        not unknown keep their nominal values.
+        """
+        from ..physical import read_out
+
+        params = self.params
+        if params.kind != "selection":
+            raise ParameterError(
+                "estimate() reads bodies out of a column selection; base parameters are "
+                "combinations of several bodies (use unknown=<link> to read a body)"
+            )
+        pi = params.inertial_from_theta(self._estimate_theta())
+        out = {}
+        for b in sorted({int(c) // 10 for c in params.cols}):
+            name = self.robot.body_names[b]
+            blk, nom = pi[10 * b : 10 * b + 10], params.pi_nominal[10 * b : 10 * b + 10]
+            out[name] = {
+                "estimate": read_out(blk, name),
+                "nominal": read_out(nom, name),
+                "payload": read_out(blk - nom, name),
+            }
+        return out
 
     def _commit(self, tau: np.ndarray) -> None:  # noqa: B027 (an optional hook)
         """Keep what the step computed beyond the Euler increments (e.g. filter values)."""
@@ -222,7 +279,16 @@ class Controller(abc.ABC):
             "dt": self.dt,
             "theta0": self.theta0.tolist(),
             **self.gains.to_dict(),
+            **self._adaptation_options(),
         }
+
+    def _adaptation_options(self) -> dict:
+        spec = getattr(self, "adaptation", None)
+        if spec is None:
+            return {}
+        if spec.kind == "gradient":
+            return {"adaptation": "gradient"}
+        return spec.to_dict()
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, robot={self.robot.name!r}, p={self.p})"

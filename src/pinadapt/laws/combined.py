@@ -6,12 +6,17 @@
 Θ̇_d = −K_d W_cᵀ s (71) — or the composite law of §3.3 — and
 Θ̇_s = −Γ1 Θ_s − P_s F2 F (73), Algorithm 3; Fig. 6 iii) uses Algorithm 2 instead.
 ``robust=True`` adds τ_c s + τ_0 sgn(s), (80)–(81).
+
+With a bounded ``adaptation`` (beyond the paper) Θ_d follows its rule, the estimate the torque
+uses, Θ̂_c = Θ_d + F2 Θ_s, is projected onto the same set, and |Θ_s| is kept within the width of
+the set's bounds: a bounded Θ_d with an unbounded switching gain would still diverge under (84).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..adaptation import Adaptation
 from ..errors import GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
@@ -52,9 +57,11 @@ class Combined(Controller):
         c: float = 1.0,
         c_0: float = 0.1,
         delta_s: float = 0.01,
+        adaptation: Adaptation | str | None = None,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
+        self.params = params
         p = params.p
         if algorithm not in (2, 3):
             raise GainError(f"the combined law uses VSA Algorithm 3 (or 2), got {algorithm!r}")
@@ -78,6 +85,10 @@ class Combined(Controller):
             self.name = "combined-robust"
             self.section = "§5.2"
         self._phi = self.switching.for_size(p)
+        self.rule = self._make_rule(adaptation, self.K_d)
+        self._adapt = self.rule.increment
+        self._constrain = self.rule.constrain
+        self._bound_s = self.rule.bound_switching
         super().__init__(params, gains, dt=dt, theta0=theta0)
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt
@@ -118,7 +129,8 @@ class Combined(Controller):
         F2 = self._phi(F)  # (75)
         ts = self.theta_s_
         self.theta_v = F2 * ts  # (72)
-        self.theta_hat = self.theta_d_ + self.theta_v  # (70)
+        # (70); a bounded rule keeps the estimate the torque uses in its set too
+        self.theta_hat = self._constrain(self.theta_d_ + self.theta_v)
         tau = W.dot(self.theta_hat) + w0 + self.linear_feedback()  # (69)
         if self.predictor is None:
             dK = self._dK_d  # (71): dt Θ̇_d = −dt K_d F
@@ -130,10 +142,15 @@ class Combined(Controller):
         inc_s += self._dG1 * ts
         if self.algorithm == 2:
             inc_s += self._dG1_bar  # Algorithm 2: −dt Γ1 (Θ_s + Θ̄)
+        inc_d = self._adapt(self.theta_d_, inc_d)  # the adaptation rule
+        inc_s = self._bound_s(ts, inc_s)  # |Θ_s| within the set's width (bounded rules only)
         if self.robust is None:
             return tau, (inc_d, inc_s)
         tau_r, r_inc = self.robust.torque(s, self.dt)  # (80)-(81)
         return tau + tau_r, (inc_d, inc_s, *r_inc)
+
+    def _estimate_theta(self) -> np.ndarray:
+        return self.theta_d_
 
     def _commit(self, tau: np.ndarray) -> None:
         if self.predictor is not None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..adaptation import Adaptation
 from ..errors import UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
@@ -44,9 +45,11 @@ class Composite(Controller):
         R: object = 1.0,
         prediction: str = "energy",
         feedforward: str = "passive",
+        adaptation: Adaptation | str | None = None,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
+        self.params = params
         if prediction not in PREDICTIONS:
             raise UnknownNameError(known_names_message("prediction", prediction, PREDICTIONS))
         self.prediction = prediction
@@ -65,6 +68,8 @@ class Composite(Controller):
         self._K = self.K_d if kd is None else kd  # the gain of (45)
         self._S = np.linalg.inv(self.K_d)  # its information matrix, for the vector form
         self._S = 0.5 * (self._S + self._S.T)
+        self.rule = self._make_rule(adaptation, self.K_d)
+        self._adapt = self.rule.increment
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
@@ -89,10 +94,11 @@ class Composite(Controller):
         g = self.s.dot(W)  # Wᵀ s
         if isinstance(self.predictor, EnergyPredictor):
             w_f, e_fa = self.predictor.error(q, dq, th)  # (42)-(43)
-            return tau, (implicit_increment(self.dt, self._K, g, w_f, self.R, e_fa),)  # (45)
-        W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
-        inc = implicit_increment_vector(self.dt, self._S, g, W_f, self.R, e_f)  # (45) with (24)
-        return tau, (inc,)
+            inc = implicit_increment(self.dt, self._K, g, w_f, self.R, e_fa)  # (45)
+        else:
+            W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
+            inc = implicit_increment_vector(self.dt, self._S, g, W_f, self.R, e_f)  # (45), (24)
+        return tau, (self._adapt(th, inc),)  # the adaptation rule
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

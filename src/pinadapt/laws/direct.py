@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..adaptation import Adaptation
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from .base import Controller
@@ -38,11 +39,15 @@ class Direct(Controller):
         *,
         K_d: object,
         feedforward: str = "passive",
+        adaptation: Adaptation | str | None = None,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
+        self.params = params
         self.K_d = gain_matrix(K_d, params.p, "K_d")
         self.feedforward = check_feedforward(feedforward)
+        self.rule = self._make_rule(adaptation, self.K_d)
+        self._adapt = self.rule.increment
         super().__init__(params, gains, dt=dt, theta0=theta0)
         self._dK = -self.dt * self.K_d  # −dt K_d of the Euler increment of (17)
 
@@ -57,7 +62,8 @@ class Direct(Controller):
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         W, w0 = self._regressor(q, dq, self.feedforward)
         tau = W.dot(self.theta_hat_) + w0 + self.linear_feedback()  # (4), (14), (10)
-        return tau, (self._dK.dot(self.s.dot(W)),)  # (17): dt Θ̂̇ = −dt K_d Wᵀ s
+        inc = self._dK.dot(self.s.dot(W))  # (17): dt Θ̂̇ = −dt K_d Wᵀ s
+        return tau, (self._adapt(self.theta_hat_, inc),)  # the adaptation rule
 
     def options(self) -> dict:
         return {**super().options(), "K_d": self.K_d.tolist(), "feedforward": self.feedforward}

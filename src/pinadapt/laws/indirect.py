@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg.lapack import dposv, dpotrf
 
+from ..adaptation import Adaptation
 from ..errors import ControllerError, GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
@@ -53,9 +54,11 @@ class Indirect(Controller):
         forgetting: float = 0.0,
         margin: float = 0.1,
         R: object = 1.0,
+        adaptation: Adaptation | str | None = None,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
+        self.params = params
         if estimator not in ESTIMATORS:
             raise UnknownNameError(known_names_message("estimator", estimator, ESTIMATORS))
         self.estimator = estimator
@@ -72,6 +75,8 @@ class Indirect(Controller):
         self.predictor = TorquePredictor(params, lambda_f, dt)
         self.lambda_f = self.predictor.lam
         self._zero_p = np.zeros(params.p)  # g of (45): the indirect law has no Wᵀ s term
+        self.rule = self._make_rule(adaptation, self.K_d)
+        self._adapt = self.rule.increment
         super().__init__(params, gains, dt=dt, theta0=theta0)
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
@@ -107,6 +112,8 @@ class Indirect(Controller):
         # (24)/(25) with the gain P = S⁻¹, S the information matrix (the state of (26))
         S = self.S_ if self.estimator == "least-squares" else self._S0
         inc = implicit_increment_vector(self.dt, S, self._zero_p, W_f, self.R, e_f)
+        # the adaptation rule, in the estimator's own metric S = P⁻¹
+        inc = self._adapt(th, inc, S if self.estimator == "least-squares" else None)
         rate = inc / self.dt
         a_m = ddq_d - self.K_v.dot(self.de) - self.K_p.dot(self.e)
         Y, y0 = params._plain(q, dq, a_m)

@@ -1,0 +1,569 @@
+"""The rules that move Θ̂: the paper's gradient, projection onto a bounded convex set, and the
+natural (Bregman) adaptation law on the pseudo-inertia. Every Θ-adapting law calls one rule.
+
+A law computes its Euclidean increment ΔΘ̂ = −dt K g over a sample (g = Wᵀs, plus the prediction
+term of the composite and indirect laws, K its adaptation gain), then hands it to its rule:
+
+``"gradient"`` (:class:`Gradient`, the default)
+    Θ̂(k+1) = Θ̂(k) + ΔΘ̂: the paper's updates, unchanged (the same array is returned).
+``"projection"`` (:class:`Projection`; Ioannou & Sun, *Robust Adaptive Control*, 1996, §4.10)
+    Θ̂(k+1) = Π_C(Θ̂(k) + ΔΘ̂) onto the closed convex set C of :class:`ConvexSet` — bounds
+    θ_min ≤ Θ ≤ θ_max and, for every body whose ten parameters are all unknown, the physically
+    consistent set P(π_b) ⪰ ε_b I. The projection is exact in the metric of the law's
+    Lyapunov function, ‖x‖²_{K⁻¹} (K = K_d; the information matrix P⁻¹ of the least-squares
+    indirect estimator), which is what keeps V̇_a ≤ its unprojected value: for any Θ in C,
+    ‖Π_C(y) − Θ‖_{K⁻¹} ≤ ‖y − Θ‖_{K⁻¹}.
+``"bregman"`` (:class:`Bregman`; Lee, Kwon & Park, IROS 2018; Boffi & Slotine, Neural Comput.
+    2021) the natural adaptation law: the term ½ Θ̃ᵀ K⁻¹ Θ̃ of V_a replaced per body by γ_b times
+    the log-det Bregman divergence of the pseudo-inertia, which gives Ṗ̂ = −(1/γ_b) P̂ B(g) P̂
+    with B(g) the symmetric 4×4 matrix that satisfies tr(B(g) P(δπ)) = gᵀ δπ for every δπ (so
+    vec B = PSEUDO_INV ᵀ g, see below). It keeps P̂ ≻ 0 by construction; a sample is the
+    exponential-map step P̂⁺ = L expm(−(dt/γ) Lᵀ B(g) L) Lᵀ (L the Cholesky factor of P̂; equal
+    to the P̂^½ form, since P̂^½ = L U with U orthogonal), which stays in the cone for any step.
+    Mass bounds are kept by the exact Bregman projection onto m_min ≤ m ≤ m_max,
+    P̂ ← (P̂⁻¹ + λ e₄e₄ᵀ)⁻¹, which also never increases the divergence to a Θ inside the bounds.
+
+Why B(g) is that matrix: with P(π).ravel() = M π (:data:`pinadapt.physical.PSEUDO_MAP`), the
+Bregman term's time derivative is γ tr(P̂⁻¹ Ṗ̂ P̂⁻¹ (P̂ − P)) = −tr(B P(Θ̃)) = −vec(B)ᵀ M Θ̃,
+which must equal −gᵀ Θ̃ to cancel the sᵀ W Θ̃ of V̇: Mᵀ vec(B) = g with B = Σ b_j E_j, i.e.
+vec(B) = M (MᵀM)⁻¹ g = pinv(M)ᵀ g. ``tests/test_adaptation.py`` checks tr(B P(δπ)) = gᵀ δπ.
+
+A prediction-error law (composite, indirect) integrates its stiff term implicitly (backward
+Euler). The Bregman rule reads the law's increment as the gradient it applied,
+g = −K⁻¹ ΔΘ̂ / dt (exactly Wᵀs for the direct law), so the implicit treatment carries over.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from scipy.linalg.lapack import dpotrf, dsyevd, dtrtri
+
+from .errors import GainError, ParameterError, UnknownNameError, known_names_message
+from .physical import PSEUDO_INV, PSEUDO_MAP
+
+__all__ = [
+    "ADAPTATIONS",
+    "Adaptation",
+    "Bregman",
+    "ConvexSet",
+    "Gradient",
+    "Projection",
+]
+
+ADAPTATIONS = ("gradient", "projection", "bregman")
+#: The natural law's exponential-map step scales P̂ by at most e^8 ≈ 3000 in any direction per
+#: sample: in exact arithmetic any step stays in the cone, but a factor e^-40 already makes P̂
+#: singular in floating point. With sensible gains the exponent is ~1e-3; the limit only acts
+#: on gains far too large for the sample time (counted in ``Bregman.limited_``).
+_MAX_LOG_STEP = 8.0
+
+_E = PSEUDO_MAP.T.reshape(10, 4, 4)  # P(π) = Σ_k π_k E_k
+_BADJ = PSEUDO_INV.T  # vec B(g) = _BADJ @ g
+_I4 = np.eye(4).ravel()
+
+
+def _chol_ok(A: np.ndarray) -> bool:
+    return dpotrf(A, lower=1, clean=0)[1] == 0
+
+
+# ---------------------------------------------------------------------------- the convex set
+class ConvexSet:
+    """C = {x : lo ≤ x ≤ hi, P(x[idx_b]) ⪰ ε_b I for every body b in ``bodies``}.
+
+    ``lo``/``hi`` may hold ±inf; ``bodies`` is a list of (name, idx, ε) with idx the ten
+    positions in x of the body's columns in Pinocchio's order.
+    """
+
+    def __init__(
+        self,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        bodies: list[tuple[str, np.ndarray, float]] = (),  # type: ignore[assignment]
+        names: tuple[str, ...] = (),
+    ) -> None:
+        self.lo = np.asarray(lo, dtype=float).copy()
+        self.hi = np.asarray(hi, dtype=float).copy()
+        self.p = self.lo.size
+        self.names = tuple(names) or tuple(f"theta[{k}]" for k in range(self.p))
+        self.bodies = [(n, np.asarray(i, dtype=int), float(e)) for n, i, e in bodies]
+        self._has_lo = bool(np.isfinite(self.lo).any())
+        self._has_hi = bool(np.isfinite(self.hi).any())
+        # hot path: each body's P(π) − εI as one product (a contiguous index range is a view)
+        self._lmi = []
+        for name, idx, eps in self.bodies:
+            sl = (
+                slice(int(idx[0]), int(idx[0]) + 10)
+                if np.array_equal(idx, np.arange(idx[0], idx[0] + 10))
+                else idx
+            )
+            self._lmi.append((name, sl, eps * _I4, eps))
+        in_body = np.zeros(self.p, dtype=bool)
+        for _, idx, _ in self.bodies:
+            in_body[idx] = True
+        self._free = np.flatnonzero(~in_body)
+
+    # ------------------------------------------------------------------ membership
+    def contains(self, x: np.ndarray) -> bool:
+        """x ∈ C (the box inclusive, the LMIs by a Cholesky factor of P − εI)."""
+        if self._has_lo and (x < self.lo).any():
+            return False
+        if self._has_hi and (x > self.hi).any():
+            return False
+        for _, sl, eps_vec, _ in self._lmi:
+            if dpotrf((PSEUDO_MAP.dot(x[sl]) - eps_vec).reshape(4, 4), lower=1, clean=0)[1]:
+                return False
+        return True
+
+    def slack(self, x: np.ndarray) -> float:
+        """The smallest slack of x: min over bounds of the distance to them, and over bodies of
+        λ_min(P) − ε (≥ 0 inside C, up to rounding)."""
+        x = np.asarray(x, dtype=float)
+        s = [math.inf]
+        if self._has_lo:
+            s.append(float((x - self.lo).min()))
+        if self._has_hi:
+            s.append(float((self.hi - x).min()))
+        for _, sl, _, eps in self._lmi:
+            s.append(float(np.linalg.eigvalsh((PSEUDO_MAP @ x[sl]).reshape(4, 4))[0]) - eps)
+        return min(s)
+
+    def violations(self, x: np.ndarray) -> list[str]:
+        """What x violates, in words (for error messages)."""
+        x = np.asarray(x, dtype=float)
+        out = []
+        for k in np.flatnonzero(x < self.lo):
+            out.append(f"{self.names[k]} = {x[k]:.6g} < theta_min = {self.lo[k]:.6g}")
+        for k in np.flatnonzero(x > self.hi):
+            out.append(f"{self.names[k]} = {x[k]:.6g} > theta_max = {self.hi[k]:.6g}")
+        for name, sl, _, eps in self._lmi:
+            lam = float(np.linalg.eigvalsh((PSEUDO_MAP @ x[sl]).reshape(4, 4))[0])
+            if lam < eps:
+                out.append(
+                    f"body {name!r}: smallest pseudo-inertia eigenvalue {lam:.4g} < epsilon "
+                    f"{eps:.4g} (not physically consistent with that margin)"
+                )
+        return out
+
+    def strictly_inside(self, x: np.ndarray) -> bool:
+        return self.slack(x) > 0.0
+
+    # ------------------------------------------------------------------ projection
+    def project(self, y: np.ndarray, S: np.ndarray, inside) -> np.ndarray:
+        """argmin over x in C of ½ (x − y)ᵀ S (x − y): the projection exact in the S-metric.
+
+        ``S`` is symmetric positive definite (a matrix, or the diagonal of a diagonal one);
+        ``inside`` a point strictly inside C where the search starts, or a function that
+        returns one (called only when an interior-point solve is needed).
+
+        With a diagonal S the problem splits: coordinates outside any body are clipped (exact),
+        each body is solved alone. A body, or a non-diagonal S, is solved by a log-barrier
+        interior-point method (damped Newton steps with a line search that keeps them feasible;
+        Boyd & Vandenberghe, *Convex Optimization*, §11.3) until the barrier's duality gap is
+        1e-7 of the objective, which puts it within about 1e-7 of the projection step's length
+        of the exact projection; its result is strictly inside C. Tested against a
+        general-purpose solver (``tests/test_adaptation.py``).
+        """
+        y = np.asarray(y, dtype=float)
+        if S.ndim == 1:
+            x = y.copy()
+            f = self._free
+            if f.size:
+                x[f] = np.minimum(np.maximum(y[f], self.lo[f]), self.hi[f])
+            if not self.bodies:
+                return x
+            inside = inside() if callable(inside) else inside
+            for _, idx, eps in self.bodies:
+                sub = np.diag(S[idx])
+                x[idx] = _barrier_project(
+                    y[idx], sub, self.lo[idx], self.hi[idx], [(np.arange(10), eps)], inside[idx]
+                )
+            return x
+        lmis = [(idx, eps) for _, idx, eps in self.bodies]
+        inside = inside() if callable(inside) else inside
+        return _barrier_project(y, S, self.lo, self.hi, lmis, inside)
+
+
+def _barrier_terms(x, lo, hi, lmis, fin_lo, fin_hi):
+    """φ, ∇φ, ∇²φ of the log barrier at x and the Cholesky factors of the LMIs, or None when x
+    is not strictly feasible."""
+    n = x.size
+    phi = 0.0
+    g = np.zeros(n)
+    H = np.zeros((n, n))
+    if fin_lo.any():
+        d = x[fin_lo] - lo[fin_lo]
+        if (d <= 0).any():
+            return None
+        phi -= float(np.log(d).sum())
+        g[fin_lo] -= 1.0 / d
+        H[fin_lo, fin_lo] += 1.0 / d**2
+    if fin_hi.any():
+        d = hi[fin_hi] - x[fin_hi]
+        if (d <= 0).any():
+            return None
+        phi -= float(np.log(d).sum())
+        g[fin_hi] += 1.0 / d
+        H[fin_hi, fin_hi] += 1.0 / d**2
+    factors = []
+    for idx, eps in lmis:
+        A = (PSEUDO_MAP @ x[idx]).reshape(4, 4) - eps * np.eye(4)
+        L, info = dpotrf(A, lower=1, clean=1)
+        dg = np.diag(L)
+        if info != 0 or (dg <= 0).any():
+            return None
+        phi -= 2.0 * float(np.log(dg).sum())
+        Linv = dtrtri(L, lower=1)[0]
+        factors.append(Linv)
+        Ainv = Linv.T.dot(Linv)
+        G = np.matmul(Ainv, _E)  # A⁻¹ E_k
+        g[idx] -= np.einsum("kaa->k", G)
+        H[np.ix_(idx, idx)] += np.einsum("kab,lba->kl", G, G)
+    return phi, g, H, factors
+
+
+def _max_step(x, dx, lo, hi, lmis, fin_lo, fin_hi, factors) -> float:
+    """The largest α with x + α dx still in the closure of the barrier's domain."""
+    a = math.inf
+    if fin_lo.any():
+        d = dx[fin_lo]
+        neg = d < 0
+        if neg.any():
+            a = min(a, float(((lo[fin_lo] - x[fin_lo])[neg] / d[neg]).min()))
+    if fin_hi.any():
+        d = dx[fin_hi]
+        pos = d > 0
+        if pos.any():
+            a = min(a, float(((hi[fin_hi] - x[fin_hi])[pos] / d[pos]).min()))
+    for (idx, _), Linv in zip(lmis, factors, strict=True):
+        dA = (PSEUDO_MAP @ dx[idx]).reshape(4, 4)
+        lam = float(np.linalg.eigvalsh(Linv.dot(dA).dot(Linv.T))[0])  # A + α dA ⪰ 0 iff ...
+        if lam < 0:
+            a = min(a, -1.0 / lam)
+    return a
+
+
+def _barrier_project(y, S, lo, hi, lmis, inside, *, rtol=1e-7, mu=20.0):
+    fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+    m = int(fin_lo.sum() + fin_hi.sum()) + 4 * len(lmis)
+    if m == 0:
+        return y.copy()
+    x = np.array(inside, dtype=float)
+    terms = _barrier_terms(x, lo, hi, lmis, fin_lo, fin_hi)
+    if terms is None:
+        raise ParameterError(
+            "projection: the starting estimate is not strictly inside the set (internal error: "
+            "the set has no interior near it)"
+        )
+
+    def f0(z):
+        d = z - y
+        return 0.5 * float(d @ S @ d)
+
+    t = m / max(f0(x), 1e-300)
+    for _ in range(100):
+        stuck = False
+        for _ in range(60):  # centering: damped Newton on t f0 + φ
+            phi, g, H, factors = terms
+            grad = t * (S @ (x - y)) + g
+            hess = t * S + H
+            try:
+                dx = -scipy.linalg.cho_solve(scipy.linalg.cho_factor(hess), grad)
+            except np.linalg.LinAlgError:
+                dx = -np.linalg.lstsq(hess, grad, rcond=None)[0]
+            lam2 = float(-grad @ dx)
+            if lam2 < 1e-10:
+                break
+            F = t * f0(x) + phi
+            a = min(1.0, 0.99 * _max_step(x, dx, lo, hi, lmis, fin_lo, fin_hi, factors))
+            new = None
+            while a > 1e-16:
+                z = x + a * dx
+                nt = _barrier_terms(z, lo, hi, lmis, fin_lo, fin_hi)
+                if nt is not None and t * f0(z) + nt[0] <= F - 0.25 * a * lam2:
+                    new = (z, nt)
+                    break
+                a *= 0.5
+            if new is None:
+                stuck = True  # rounding limits the centering: x is as good as it gets
+                break
+            x, terms = new
+        # on the central path the distance to the projection is about m / (t f0) of the
+        # projection step (measured), so this is a relative accuracy of about rtol
+        if stuck or m / t < rtol * max(f0(x), 1e-300):
+            break
+        t *= mu
+    return x
+
+
+# ---------------------------------------------------------------------------- rules
+class Gradient:
+    """The paper's update: the law's increment unchanged."""
+
+    kind = "gradient"
+
+    def __init__(self) -> None:
+        self.active_ = 0
+
+    def check_initial(self, theta: np.ndarray) -> None:
+        pass
+
+    def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
+        return inc
+
+    def constrain(self, theta: np.ndarray) -> np.ndarray:
+        return theta
+
+    def bound_switching(self, theta_s: np.ndarray, inc_s: np.ndarray) -> np.ndarray:
+        return inc_s
+
+    def contains(self, theta: np.ndarray) -> bool:
+        return True
+
+
+class _SetRule(Gradient):
+    """A rule with a set C: Θ̂ starts in it; the combined law's Θ̂_c is projected onto it and
+    its switching gains Θ_s are kept within the width of C's bounds."""
+
+    def __init__(self, cset: ConvexSet, S: np.ndarray, nominal: np.ndarray) -> None:
+        super().__init__()
+        self.set = cset
+        self.S = S  # the metric K⁻¹ (a diagonal as a vector)
+        self.nominal = nominal
+        width = cset.hi - cset.lo
+        self._s_bound = np.where(np.isfinite(width), width, np.inf)
+        self._inside = None
+
+    def check_initial(self, theta: np.ndarray) -> None:
+        bad = self.set.violations(theta)
+        if bad:
+            raise ParameterError(
+                f"adaptation {self.kind!r}: the initial estimate theta0 is outside the set it "
+                "must stay in: " + "; ".join(bad)
+            )
+        # a strictly interior point, where the interior-point projection can start
+        for cand in (theta, self.nominal, self._pushed(theta)):
+            if cand is not None and self.set.strictly_inside(cand):
+                self._inside = np.array(cand, dtype=float)
+                return
+        raise ParameterError(
+            f"adaptation {self.kind!r}: the set has no interior near theta0 (bounds of zero "
+            "width, or a body whose pseudo-inertia is at its margin epsilon): widen theta_min/"
+            "theta_max or lower epsilon"
+        )
+
+    def _pushed(self, theta: np.ndarray) -> np.ndarray | None:
+        lo, hi = self.set.lo, self.set.hi
+        w = np.where(np.isfinite(hi - lo), hi - lo, 1.0 + np.abs(theta))
+        x = np.clip(theta, lo + 1e-6 * w, hi - 1e-6 * w)
+        return x
+
+    def _start(self, theta: np.ndarray) -> np.ndarray:
+        """A point near ``theta`` (in C) whose slack is at least 1e-6 of the interior point's
+        (C is convex and its slack concave, so the mix is strictly inside)."""
+        return theta + 1e-6 * (self._inside - theta)
+
+    def project(self, y: np.ndarray, theta: np.ndarray, S: np.ndarray | None = None):
+        self.active_ += 1
+        return self.set.project(y, self.S if S is None else S, self._inside)
+
+    def constrain(self, theta: np.ndarray) -> np.ndarray:
+        if self.set.contains(theta):
+            return theta
+        return self.project(theta, self._inside)
+
+    def bound_switching(self, theta_s: np.ndarray, inc_s: np.ndarray) -> np.ndarray:
+        b = self._s_bound
+        new = theta_s + inc_s
+        if (np.abs(new) <= b).all():
+            return inc_s
+        return np.clip(new, -b, b) - theta_s
+
+    def contains(self, theta: np.ndarray) -> bool:
+        return self.set.contains(theta)
+
+
+class Projection(_SetRule):
+    """Θ̂(k+1) = Π_C(Θ̂(k) + ΔΘ̂), exact in the law's metric K⁻¹ (see the module docstring)."""
+
+    kind = "projection"
+
+    def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
+        y = theta + inc
+        if self.set.contains(y):
+            return inc
+        return self.project(y, theta, S) - theta
+
+
+class Bregman(_SetRule):
+    """The natural adaptation law on each body's pseudo-inertia (see the module docstring)."""
+
+    kind = "bregman"
+
+    def __init__(
+        self,
+        cset: ConvexSet,
+        S: np.ndarray,
+        nominal: np.ndarray,
+        bodies: list[tuple[str, np.ndarray, float, float]],
+        gamma: np.ndarray,
+    ) -> None:
+        super().__init__(cset, S, nominal)
+        self.gamma = np.asarray(gamma, dtype=float)
+        # (idx, 1/γ, m_min, m_max) per body
+        self._bodies = [
+            (idx, 1.0 / g, mlo, mhi)
+            for (_, idx, mlo, mhi), g in zip(bodies, self.gamma, strict=True)
+        ]
+        self.names = [b[0] for b in bodies]
+        self.limited_ = 0
+
+    def check_initial(self, theta: np.ndarray) -> None:
+        for name, (idx, _, mlo, mhi) in zip(self.names, self._bodies, strict=True):
+            P = (PSEUDO_MAP @ theta[idx]).reshape(4, 4)
+            lam = float(np.linalg.eigvalsh(P)[0])
+            if lam <= 0:
+                raise ParameterError(
+                    f"adaptation 'bregman' needs a physically consistent initial estimate: body "
+                    f"{name!r} has a pseudo-inertia with smallest eigenvalue {lam:.4g} <= 0 in "
+                    "theta0"
+                )
+            m = float(theta[idx[0]])
+            if not mlo <= m <= mhi:
+                raise ParameterError(
+                    f"adaptation 'bregman': body {name!r} has mass {m:.6g} in theta0, outside its "
+                    f"bounds [{mlo:.6g}, {mhi:.6g}]"
+                )
+        super().check_initial(theta)
+
+    def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
+        S = self.S if S is None else S
+        u = S * inc if S.ndim == 1 else S.dot(inc)  # u = K⁻¹ ΔΘ̂ = −dt g
+        out = np.empty_like(inc)
+        for idx, inv_gamma, mlo, mhi in self._bodies:
+            P = PSEUDO_MAP.dot(theta[idx]).reshape(4, 4)
+            L, info = dpotrf(P, lower=1, clean=1)
+            if info != 0:
+                raise ParameterError("bregman: the estimate left the cone (internal error)")
+            B = _BADJ.dot(u[idx]).reshape(4, 4)  # B(−dt g)
+            X = L.T.dot(B).dot(L)
+            X *= inv_gamma
+            w, V, info = dsyevd(X, compute_v=1, lower=1)[:3]
+            if np.abs(w).max() > _MAX_LOG_STEP:  # a step-size limit, see _MAX_LOG_STEP
+                w = np.clip(w, -_MAX_LOG_STEP, _MAX_LOG_STEP)
+                self.limited_ += 1
+            Pn = L.dot(V * np.exp(w)).dot(V.T).dot(L.T)  # L expm(−(dt/γ) Lᵀ B(g) L) Lᵀ
+            m = Pn[3, 3]
+            if m > mhi or m < mlo:  # exact Bregman projection onto the mass bound
+                mt = mhi if m > mhi else mlo
+                lam = (m - mt) / (m * mt)
+                col = Pn[:, 3].copy()
+                Pn -= (lam / (1.0 + lam * m)) * np.outer(col, col)
+                self.active_ += 1
+            Pn = 0.5 * (Pn + Pn.T)
+            out[idx] = PSEUDO_INV.dot(Pn.ravel()) - theta[idx]
+        return out
+
+
+# ---------------------------------------------------------------------------- the option
+@dataclass
+class Adaptation:
+    """The ``adaptation`` option of a law, with its set resolved (see
+    :func:`pinadapt.factory.default_adaptation` for the defaults).
+
+    ``theta_min``/``theta_max``: bounds per unknown (±inf allowed); ``epsilon``: per body
+    whose ten parameters are all unknown, the margin of P(π) ⪰ ε I; ``gamma``: the natural
+    law's γ per such body (``"bregman"``; None: matched to the law's gain, see :meth:`build`).
+    """
+
+    kind: str = "gradient"
+    theta_min: np.ndarray | None = None
+    theta_max: np.ndarray | None = None
+    bodies: list[tuple[str, np.ndarray]] = field(default_factory=list)
+    epsilon: np.ndarray | None = None
+    gamma: np.ndarray | None = None
+    names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind not in ADAPTATIONS:
+            raise UnknownNameError(known_names_message("adaptation", self.kind, ADAPTATIONS))
+
+    def build(self, K: np.ndarray, nominal: np.ndarray) -> Gradient:
+        """The rule for a law with adaptation gain ``K`` (p × p) and nominal Θ ``nominal``."""
+        if self.kind == "gradient":
+            return Gradient()
+        p = K.shape[0]
+        lo = np.full(p, -np.inf) if self.theta_min is None else self.theta_min
+        hi = np.full(p, np.inf) if self.theta_max is None else self.theta_max
+        eps = np.zeros(len(self.bodies)) if self.epsilon is None else self.epsilon
+        S = np.linalg.inv(K)
+        S = 0.5 * (S + S.T)
+        d = np.diag(S).copy()
+        S = d if np.array_equal(S, np.diag(d)) else S
+        lmis = [(n, idx, float(e)) for (n, idx), e in zip(self.bodies, eps, strict=True)]
+        if self.kind == "projection":
+            return Projection(ConvexSet(lo, hi, lmis, self.names), S, nominal)
+        # bregman: every unknown in a whole body; the set for Θ̂_c keeps only the mass bounds
+        covered = np.zeros(p, dtype=bool)
+        for _, idx in self.bodies:
+            covered[idx] = True
+        if not covered.all():
+            bad = [self.names[k] for k in np.flatnonzero(~covered)]
+            raise ParameterError(
+                "adaptation 'bregman' adapts whole bodies (all ten parameters of a link): "
+                f"{', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not part of one; use "
+                "unknown=<link name> (or a list of links), or adaptation='projection'"
+            )
+        mlo, mhi = np.full(p, -np.inf), np.full(p, np.inf)
+        breg = []
+        for n, idx in self.bodies:
+            k = idx[0]
+            mlo[k], mhi[k] = max(lo[k], 0.0), hi[k]
+            breg.append((n, idx, float(mlo[k]), float(mhi[k])))
+        cset = ConvexSet(mlo, mhi, lmis, self.names)
+        gamma = self.gamma
+        if gamma is None:
+            gamma = np.array([_matched_gamma(S, nominal, idx) for _, idx in self.bodies])
+        gamma = np.broadcast_to(np.asarray(gamma, dtype=float), (len(self.bodies),)).copy()
+        if not (np.isfinite(gamma).all() and (gamma > 0).all()):
+            raise GainError(f"gamma must be positive, got {gamma.tolist()}")
+        rule = Bregman(cset, S, nominal, breg, gamma)
+        rule._s_bound = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
+        return rule
+
+    def to_dict(self) -> dict:
+        def arr(a):
+            return None if a is None else np.asarray(a, dtype=float).tolist()
+
+        return {
+            "adaptation": self.kind,
+            "theta_min": arr(self.theta_min),
+            "theta_max": arr(self.theta_max),
+            "epsilon": arr(self.epsilon),
+            "gamma": arr(self.gamma),
+        }
+
+
+def natural_gain(P: np.ndarray) -> np.ndarray:
+    """The 10 × 10 matrix J(P̂) with π̇ = −(1/γ) J g under Ṗ̂ = −(1/γ) P̂ B(g) P̂."""
+    cols = []
+    for k in range(10):
+        B = _BADJ[:, k].reshape(4, 4)
+        cols.append(PSEUDO_INV @ (P @ B @ P).ravel())
+    return np.array(cols).T
+
+
+def _matched_gamma(S: np.ndarray, nominal: np.ndarray, idx: np.ndarray) -> float:
+    """The smallest γ with J(P̂0)/γ ⪯ K near the nominal estimate: the natural law moves Θ̂ no
+    faster than the Euclidean law with gain K = S⁻¹ in any direction, so a K that suits the
+    sample time suits the natural law too (γ = λ_max(S^½ J S^½))."""
+    P = (PSEUDO_MAP @ nominal[idx]).reshape(4, 4)
+    J = natural_gain(P)
+    J = 0.5 * (J + J.T)
+    Sb = np.diag(S[idx]) if S.ndim == 1 else S[np.ix_(idx, idx)]
+    w, V = np.linalg.eigh(Sb)
+    half = (V * np.sqrt(w)) @ V.T
+    return float(np.linalg.eigvalsh(half @ J @ half)[-1])

@@ -175,16 +175,38 @@ class ConvexSet:
                 x[f] = np.minimum(np.maximum(y[f], self.lo[f]), self.hi[f])
             if not self.bodies:
                 return x
-            inside = inside() if callable(inside) else inside
             for _, idx, eps in self.bodies:
-                sub = np.diag(S[idx])
-                x[idx] = _barrier_project(
-                    y[idx], sub, self.lo[idx], self.hi[idx], [(np.arange(10), eps)], inside[idx]
+                x[idx] = _solve(
+                    y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, eps)], inside, idx
                 )
             return x
         lmis = [(idx, eps) for _, idx, eps in self.bodies]
-        inside = inside() if callable(inside) else inside
-        return _barrier_project(y, S, self.lo, self.hi, lmis, inside)
+        return _solve(y, S, self.lo, self.hi, lmis, inside, None)
+
+
+_R10 = np.arange(10)
+
+
+def _solve(y, S, lo, hi, lmis, inside, sub):
+    """Project y (a body's block ``sub`` of the whole vector, or all of it) onto box ∩ LMIs:
+    y itself when inside; the KKT Newton solve when y is inside the box and only LMIs are
+    violated; else (or when that fails its checks) the interior-point method."""
+    in_box = not ((y < lo).any() or (y > hi).any())
+    bad = [
+        (idx, eps)
+        for idx, eps in lmis
+        if dpotrf((PSEUDO_MAP.dot(y[idx]) - eps * _I4).reshape(4, 4), lower=1, clean=0)[1]
+    ]
+    if in_box and not bad:
+        return y.copy()
+    if in_box:
+        x = _kkt_project(y, S, lo, hi, lmis, bad)
+        if x is not None:
+            return x
+    start = inside() if callable(inside) else inside
+    start = start if sub is None else start[sub]
+    Sm = np.diag(S) if S.ndim == 1 else S
+    return _barrier_project(y, Sm, lo, hi, lmis, start)
 
 
 def _barrier_terms(x, lo, hi, lmis, fin_lo, fin_hi):
@@ -244,6 +266,98 @@ def _max_step(x, dx, lo, hi, lmis, fin_lo, fin_hi, factors) -> float:
         if lam < 0:
             a = min(a, -1.0 / lam)
     return a
+
+
+def _kkt_project(y, S, lo, hi, lmis, active):
+    """The projection when y is inside the bounds and only LMIs bind (the usual case: one step
+    pushed a body just outside the consistent cone).
+
+    On a face of the cone where the r smallest eigenvalues of P_b(x) equal ε_b (eigenvectors
+    V_b), optimality is S (x − y) = Σ_b Mᵀ vec(Z_b), Z_b = V_b Ω_b V_bᵀ with Ω_b ⪰ 0, and
+    V_bᵀ (P_b(x) − ε_b I) V_b = 0. Newton's method on these equations, with the curvature of
+    the eigenspace (eigenvalue perturbation: ∂²/∂x² ⟨Ω, VᵀPV⟩ = 2 Σ_{j∉face} C_j Ω C_jᵀ /
+    (ε − λ_j), C_j = Mᵀ vec(v_j V_bᵀ)), converges quadratically. r starts at the number of
+    eigenvalues below ε at y and grows while the iterate shows a larger face. Returns None
+    unless every optimality condition holds at the end (Ω_b ⪰ 0, every bound and LMI), so the
+    caller can fall back to the interior-point solve; a returned x is the exact projection
+    (the problem is convex, so these conditions are sufficient)."""
+    n = y.size
+    MT = PSEUDO_MAP.T
+    Sm = S if S.ndim == 2 else np.diag(S)
+    scale = 1.0 + float(np.abs(y).max())
+    ranks = []
+    for idx, eps in active:
+        w = np.linalg.eigvalsh((PSEUDO_MAP.dot(y[idx])).reshape(4, 4))
+        ranks.append(max(1, int((w < eps).sum())))
+    for _attempt in range(6):
+        x = y.copy()
+        Z = [np.zeros((4, 4)) for _ in active]
+        regrow = converged = False
+        for it in range(40):
+            H = Sm.copy()
+            r1 = Sm.dot(x - y)
+            cols, r2, faces = [], [], []
+            for j, (idx, eps) in enumerate(active):
+                r = ranks[j]
+                w, V = np.linalg.eigh((PSEUDO_MAP.dot(x[idx])).reshape(4, 4))
+                if it >= 2 and r < 3 and w[r] < eps:  # the face has more than r directions
+                    ranks[j] += 1
+                    regrow = True
+                    break
+                Vr, Vo = V[:, :r], V[:, r:]
+                Om = Vr.T.dot(Z[j]).dot(Vr)
+                Z[j] = Vr.dot(Om).dot(Vr.T)  # the dual lives on the current face only
+                r1[idx] -= MT.dot(Z[j].ravel())
+                target = eps * (1.0 + 1e-10) + 1e-15 * scale  # land just inside
+                for a_ in range(r):
+                    for b_ in range(a_, r):
+                        col = np.zeros(n)
+                        col[idx] = MT.dot(np.outer(Vr[:, a_], Vr[:, b_]).ravel())
+                        cols.append(col)
+                        r2.append(w[a_] - target if a_ == b_ else 0.0)
+                if np.abs(Om).max() > 0.0:
+                    for jj in range(4 - r):
+                        C = MT.dot(np.einsum("a,bk->abk", Vo[:, jj], Vr).reshape(16, r))
+                        H[np.ix_(idx, idx)] -= (2.0 / (eps - w[r + jj])) * C.dot(Om).dot(C.T)
+                faces.append((Vr, r))
+            if regrow:
+                break
+            A = np.array(cols).T  # n × q
+            q = A.shape[1]
+            res = max(float(np.abs(r1).max()), float(np.abs(r2).max()))
+            if it > 0 and res <= 1e-13 * scale:
+                converged = True
+                break
+            K = np.block([[H, -A], [A.T, np.zeros((q, q))]])
+            try:
+                d = np.linalg.solve(K, -np.concatenate([r1, r2]))
+            except np.linalg.LinAlgError:
+                return None
+            x = x + d[:n]
+            k = 0
+            for j, (Vr, r) in enumerate(faces):  # Z += V dΩ Vᵀ, dΩ from the step's multipliers
+                dOm = np.zeros((r, r))
+                for a_ in range(r):
+                    for b_ in range(a_, r):
+                        v = d[n + k] * (1.0 if a_ == b_ else 0.5)
+                        dOm[a_, b_] = dOm[b_, a_] = v
+                        k += 1
+                Z[j] = Z[j] + Vr.dot(dOm).dot(Vr.T)
+        if regrow:
+            continue
+        if not converged:
+            return None
+        for (Vr, _), Zj in zip(faces, Z, strict=True):  # Ω ⪰ 0 (the dual of each active LMI)
+            Om = Vr.T.dot(Zj).dot(Vr)
+            if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
+                return None
+        if (x < lo).any() or (x > hi).any():
+            return None
+        for idx, eps in lmis:
+            if dpotrf((PSEUDO_MAP.dot(x[idx]) - eps * _I4).reshape(4, 4), lower=1, clean=0)[1]:
+                return None
+        return x
+    return None
 
 
 def _barrier_project(y, S, lo, hi, lmis, inside, *, rtol=1e-7, mu=20.0):
@@ -368,7 +482,7 @@ class _SetRule(Gradient):
 
     def project(self, y: np.ndarray, theta: np.ndarray, S: np.ndarray | None = None):
         self.active_ += 1
-        return self.set.project(y, self.S if S is None else S, self._inside)
+        return self.set.project(y, self.S if S is None else S, lambda: self._start(theta))
 
     def constrain(self, theta: np.ndarray) -> np.ndarray:
         if self.set.contains(theta):

@@ -109,6 +109,30 @@ def _metrics_table(result) -> str:
     return "\n".join(f"  {a:{w}s}  {b}" for a, b in rows)
 
 
+def _estimate_table(result, event) -> str:
+    """The final estimate of each unknown body, and what the controller thinks it picked up."""
+
+    def vec(a) -> str:
+        return "(" + ", ".join(f"{x:+.4f}" for x in a) + ")"
+
+    lines = ["estimate at the end of the run (body frame):"]
+    for body, parts in result.estimate.items():
+        e, pl = parts["estimate"], parts["payload"]
+        ok = "consistent" if e["consistent"] else "NOT physically consistent"
+        lines.append(
+            f"  {body}: mass {e['mass']:.4g} kg, com {vec(e['com'])} m, {ok} "
+            f"(smallest pseudo-inertia eigenvalue {e['min_eigenvalue']:.3g})"
+        )
+        lines.append(f"    payload estimate: mass {pl['mass']:.4g} kg, com {vec(pl['com'])} m")
+    if event is not None:
+        p = event.payload
+        lines.append(
+            f"  true payload at t = {event.time:g} s: mass {p.mass:.4g} kg, com {vec(p.com)} m "
+            f"on {event.body or 'the end body'}"
+        )
+    return "\n".join(lines)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     import math
     from pathlib import Path
@@ -120,6 +144,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     robot = load_robot(args.robot, lock_joints=args.lock or ())
     gains = dict(args.gain or [])
+    if args.adaptation != "gradient":
+        gains["adaptation"] = args.adaptation
     ctrl = make_controller(
         args.law, robot, unknown=args.unknown, friction=args.friction, dt=args.dt, **gains
     )
@@ -142,8 +168,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     out = result.save(args.out)
     plot_run(result, Path(out) / "run.png")
-    print(f"{args.law} on {robot.name}, scenario {scenario.name}, {args.T:g} s:")
+    adapt = "" if args.adaptation == "gradient" else f", adaptation {args.adaptation}"
+    print(f"{args.law} on {robot.name}, scenario {scenario.name}{adapt}, {args.T:g} s:")
     print(_metrics_table(result))
+    if result.estimate:
+        print(_estimate_table(result, event))
     print(f"saved to {out}/ (arrays.npz, result.json, run.png)")
     return 0 if result.ok else 1
 
@@ -287,6 +316,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--unknown", default=None, help="unknown parameters: a link name or 'base'")
     p.add_argument("--friction", action="store_true", help="adapt viscous and Coulomb friction")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
+    p.add_argument(
+        "--adaptation",
+        default="gradient",
+        choices=["gradient", "projection", "bregman"],
+        help="how the estimate moves: the paper's gradient (default), projection onto bounds "
+        "and physical consistency, or the natural (Bregman) law; bounds by --gain theta_max=...",
+    )
     p.add_argument(
         "--gain",
         action="append",

@@ -56,6 +56,9 @@ class Result:
     metrics: dict = field(default_factory=dict)
     wall_time: float = 0.0
     names: dict = field(default_factory=dict)
+    #: the controller's final estimate per unknown body (``Controller.estimate()`` as dicts:
+    #: estimate, nominal and payload, each with mass, com, inertia_com, consistency), or None
+    estimate: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -84,6 +87,7 @@ class Result:
             "wall_time": self.wall_time,
             "names": self.names,
             "signals": sorted(self.signals),
+            "estimate": _jsonable(self.estimate),
         }
         (folder / "result.json").write_text(json.dumps(meta, indent=2, allow_nan=True))
         return folder
@@ -112,6 +116,7 @@ class Result:
             metrics=meta["metrics"],
             wall_time=meta["wall_time"],
             names=meta.get("names", {}),
+            estimate=meta.get("estimate"),
         )
 
     def summary(self) -> str:

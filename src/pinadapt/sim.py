@@ -431,7 +431,20 @@ def simulate(
     result.metrics = compute_metrics(
         result, payload_time=pl.switch_times[0] if pl.switch_times else None
     )
+    result.estimate = _final_estimate(controller)
     return result
+
+
+def _final_estimate(controller) -> dict | None:
+    """The controller's estimate per unknown body as plain dicts, when it has one."""
+    fn = getattr(controller, "estimate", None)
+    if fn is None:
+        return None
+    try:
+        est = fn()
+    except PinadaptError:  # a law without Θ̂, or base parameters
+        return None
+    return {body: {k: v.to_dict() for k, v in parts.items()} for body, parts in est.items()}
 
 
 _IN_RESULT = frozenset({"e", "de", "tau"})  # signals the Result already holds as arrays

@@ -25,6 +25,9 @@ Options of a run (the base, then the grid point, then the random sample):
 ``payload_time``       pickup time [s] (default 1)
 ``T``, ``dt``          duration and sample time [s]
 ``seed``               seed of the reference (multi-sine off the reference arm)
+``adaptation``         ``"gradient"`` (the paper's, default), ``"projection"`` or
+                       ``"bregman"`` (see :mod:`pinadapt.adaptation`); its bounds are
+                       gains: ``gains.theta_max``, ``gains.payload_max`` …
 =====================  =============================================================
 
 ``samples`` draws N runs from distributions — ``("uniform", lo, hi)``, ``("loguniform", lo,
@@ -79,7 +82,11 @@ KEYS = (
     "T",
     "dt",
     "seed",
+    "adaptation",
 )
+#: keys with a default that is left out of a run's options (and so of its id) unless set, so
+#: that adding them kept the ids of earlier sweeps
+OPTIONAL = {"adaptation": "gradient"}
 DEFAULTS: dict[str, Any] = {
     "robot": "two-link",
     "law": "combined",
@@ -262,6 +269,10 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         from .sim import simulate
 
         robot = load_robot(opts["robot"])
+        extra = {}
+        adaptation = opts.get("adaptation", OPTIONAL["adaptation"])
+        if adaptation != "gradient":
+            extra["adaptation"] = adaptation
         ctrl = make_controller(
             opts["law"],
             robot,
@@ -269,6 +280,7 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
             friction=opts["friction"],
             dt=opts["dt"],
             **opts["gains"],
+            **extra,
         )
         if robot.name == "two-link":
             ref, q0 = ReferenceModel(), (-math.pi / 2, 0.57)

@@ -72,10 +72,11 @@ def _chol_ok(A: np.ndarray) -> bool:
 
 # ---------------------------------------------------------------------------- the convex set
 class ConvexSet:
-    """C = {x : lo ≤ x ≤ hi, P(x[idx_b]) ⪰ ε_b I for every body b in ``bodies``}.
+    """C = {x : lo ≤ x ≤ hi, P(x[idx_b] − f_b) ⪰ 0 for every body b in ``bodies``}.
 
-    ``lo``/``hi`` may hold ±inf; ``bodies`` is a list of (name, idx, ε) with idx the ten
-    positions in x of the body's columns in Pinocchio's order.
+    ``lo``/``hi`` may hold ±inf; ``bodies`` is a list of (name, idx, f) with idx the ten
+    positions in x of the body's columns in Pinocchio's order and f ten parameters of a floor
+    body (P(x_b) ⪰ P(f): zeros for plain consistency, ε π_nom for a margin).
     """
 
     def __init__(
@@ -89,18 +90,21 @@ class ConvexSet:
         self.hi = np.asarray(hi, dtype=float).copy()
         self.p = self.lo.size
         self.names = tuple(names) or tuple(f"theta[{k}]" for k in range(self.p))
-        self.bodies = [(n, np.asarray(i, dtype=int), float(e)) for n, i, e in bodies]
+        self.bodies = [
+            (n, np.asarray(i, dtype=int), np.broadcast_to(np.asarray(f, dtype=float), (10,)).copy())
+            for n, i, f in bodies
+        ]
         self._has_lo = bool(np.isfinite(self.lo).any())
         self._has_hi = bool(np.isfinite(self.hi).any())
         # hot path: each body's P(π) − εI as one product (a contiguous index range is a view)
         self._lmi = []
-        for name, idx, eps in self.bodies:
+        for name, idx, off in self.bodies:
             sl = (
                 slice(int(idx[0]), int(idx[0]) + 10)
                 if np.array_equal(idx, np.arange(idx[0], idx[0] + 10))
                 else idx
             )
-            self._lmi.append((name, sl, eps * _I4, eps))
+            self._lmi.append((name, sl, off))
         in_body = np.zeros(self.p, dtype=bool)
         for _, idx, _ in self.bodies:
             in_body[idx] = True
@@ -113,8 +117,8 @@ class ConvexSet:
             return False
         if self._has_hi and (x > self.hi).any():
             return False
-        for _, sl, eps_vec, _ in self._lmi:
-            if dpotrf((PSEUDO_MAP.dot(x[sl]) - eps_vec).reshape(4, 4), lower=1, clean=0)[1]:
+        for _, sl, off in self._lmi:
+            if dpotrf(PSEUDO_MAP.dot(x[sl] - off).reshape(4, 4), lower=1, clean=0)[1]:
                 return False
         return True
 
@@ -127,8 +131,8 @@ class ConvexSet:
             s.append(float((x - self.lo).min()))
         if self._has_hi:
             s.append(float((self.hi - x).min()))
-        for _, sl, _, eps in self._lmi:
-            s.append(float(np.linalg.eigvalsh((PSEUDO_MAP @ x[sl]).reshape(4, 4))[0]) - eps)
+        for _, sl, off in self._lmi:
+            s.append(float(np.linalg.eigvalsh((PSEUDO_MAP @ (x[sl] - off)).reshape(4, 4))[0]))
         return min(s)
 
     def violations(self, x: np.ndarray) -> list[str]:
@@ -139,12 +143,14 @@ class ConvexSet:
             out.append(f"{self.names[k]} = {x[k]:.6g} < theta_min = {self.lo[k]:.6g}")
         for k in np.flatnonzero(x > self.hi):
             out.append(f"{self.names[k]} = {x[k]:.6g} > theta_max = {self.hi[k]:.6g}")
-        for name, sl, _, eps in self._lmi:
-            lam = float(np.linalg.eigvalsh((PSEUDO_MAP @ x[sl]).reshape(4, 4))[0])
-            if lam < eps:
+        for name, sl, off in self._lmi:
+            lam = float(np.linalg.eigvalsh((PSEUDO_MAP @ (x[sl] - off)).reshape(4, 4))[0])
+            if lam < 0:
+                lam0 = float(np.linalg.eigvalsh((PSEUDO_MAP @ x[sl]).reshape(4, 4))[0])
                 out.append(
-                    f"body {name!r}: smallest pseudo-inertia eigenvalue {lam:.4g} < epsilon "
-                    f"{eps:.4g} (not physically consistent with that margin)"
+                    f"body {name!r}: P(pi) - P(floor) has smallest eigenvalue {lam:.4g} < 0 "
+                    f"(P(pi) itself {lam0:.4g}): not physically consistent with the margin "
+                    "epsilon"
                 )
         return out
 
@@ -175,12 +181,12 @@ class ConvexSet:
                 x[f] = np.minimum(np.maximum(y[f], self.lo[f]), self.hi[f])
             if not self.bodies:
                 return x
-            for _, idx, eps in self.bodies:
+            for _, idx, off in self.bodies:
                 x[idx] = _solve(
-                    y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, eps)], inside, idx
+                    y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, off)], inside, idx
                 )
             return x
-        lmis = [(idx, eps) for _, idx, eps in self.bodies]
+        lmis = [(idx, off) for _, idx, off in self.bodies]
         return _solve(y, S, self.lo, self.hi, lmis, inside, None)
 
 
@@ -193,9 +199,9 @@ def _solve(y, S, lo, hi, lmis, inside, sub):
     violated; else (or when that fails its checks) the interior-point method."""
     in_box = not ((y < lo).any() or (y > hi).any())
     bad = [
-        (idx, eps)
-        for idx, eps in lmis
-        if dpotrf((PSEUDO_MAP.dot(y[idx]) - eps * _I4).reshape(4, 4), lower=1, clean=0)[1]
+        (idx, off)
+        for idx, off in lmis
+        if dpotrf(PSEUDO_MAP.dot(y[idx] - off).reshape(4, 4), lower=1, clean=0)[1]
     ]
     if in_box and not bad:
         return y.copy()
@@ -231,8 +237,8 @@ def _barrier_terms(x, lo, hi, lmis, fin_lo, fin_hi):
         g[fin_hi] += 1.0 / d
         H[fin_hi, fin_hi] += 1.0 / d**2
     factors = []
-    for idx, eps in lmis:
-        A = (PSEUDO_MAP @ x[idx]).reshape(4, 4) - eps * np.eye(4)
+    for idx, off in lmis:
+        A = (PSEUDO_MAP @ (x[idx] - off)).reshape(4, 4)
         L, info = dpotrf(A, lower=1, clean=1)
         dg = np.diag(L)
         if info != 0 or (dg <= 0).any():
@@ -286,9 +292,9 @@ def _kkt_project(y, S, lo, hi, lmis, active):
     Sm = S if S.ndim == 2 else np.diag(S)
     scale = 1.0 + float(np.abs(y).max())
     ranks = []
-    for idx, eps in active:
-        w = np.linalg.eigvalsh((PSEUDO_MAP.dot(y[idx])).reshape(4, 4))
-        ranks.append(max(1, int((w < eps).sum())))
+    for idx, off in active:
+        w = np.linalg.eigvalsh((PSEUDO_MAP.dot(y[idx] - off)).reshape(4, 4))
+        ranks.append(max(1, int((w < 0).sum())))
     for _attempt in range(6):
         x = y.copy()
         Z = [np.zeros((4, 4)) for _ in active]
@@ -297,10 +303,10 @@ def _kkt_project(y, S, lo, hi, lmis, active):
             H = Sm.copy()
             r1 = Sm.dot(x - y)
             cols, r2, faces = [], [], []
-            for j, (idx, eps) in enumerate(active):
+            for j, (idx, off) in enumerate(active):
                 r = ranks[j]
-                w, V = np.linalg.eigh((PSEUDO_MAP.dot(x[idx])).reshape(4, 4))
-                if it >= 2 and r < 3 and w[r] < eps:  # the face has more than r directions
+                w, V = np.linalg.eigh((PSEUDO_MAP.dot(x[idx] - off)).reshape(4, 4))
+                if it >= 2 and r < 3 and w[r] < 0:  # the face has more than r directions
                     ranks[j] += 1
                     regrow = True
                     break
@@ -308,7 +314,7 @@ def _kkt_project(y, S, lo, hi, lmis, active):
                 Om = Vr.T.dot(Z[j]).dot(Vr)
                 Z[j] = Vr.dot(Om).dot(Vr.T)  # the dual lives on the current face only
                 r1[idx] -= MT.dot(Z[j].ravel())
-                target = eps * (1.0 + 1e-10) + 1e-15 * scale  # land just inside
+                target = 1e-12 * max(float(w[3]), 1e-300)  # land just inside
                 for a_ in range(r):
                     for b_ in range(a_, r):
                         col = np.zeros(n)
@@ -318,7 +324,7 @@ def _kkt_project(y, S, lo, hi, lmis, active):
                 if np.abs(Om).max() > 0.0:
                     for jj in range(4 - r):
                         C = MT.dot(np.einsum("a,bk->abk", Vo[:, jj], Vr).reshape(16, r))
-                        H[np.ix_(idx, idx)] -= (2.0 / (eps - w[r + jj])) * C.dot(Om).dot(C.T)
+                        H[np.ix_(idx, idx)] -= (2.0 / (0.0 - w[r + jj])) * C.dot(Om).dot(C.T)
                 faces.append((Vr, r))
             if regrow:
                 break
@@ -353,8 +359,8 @@ def _kkt_project(y, S, lo, hi, lmis, active):
                 return None
         if (x < lo).any() or (x > hi).any():
             return None
-        for idx, eps in lmis:
-            if dpotrf((PSEUDO_MAP.dot(x[idx]) - eps * _I4).reshape(4, 4), lower=1, clean=0)[1]:
+        for idx, off in lmis:
+            if dpotrf(PSEUDO_MAP.dot(x[idx] - off).reshape(4, 4), lower=1, clean=0)[1]:
                 return None
         return x
     return None
@@ -589,7 +595,8 @@ class Adaptation:
     :func:`pinadapt.factory.default_adaptation` for the defaults).
 
     ``theta_min``/``theta_max``: bounds per unknown (±inf allowed); ``epsilon``: per body
-    whose ten parameters are all unknown, the margin of P(π) ⪰ ε I; ``gamma``: the natural
+    whose ten parameters are all unknown, the margin of P(π) ⪰ ε P(π_nom) (a fraction ≥ 0 of
+    the nominal body's pseudo-inertia; 0 is plain consistency); ``gamma``: the natural
     law's γ per such body (``"bregman"``; None: matched to the law's gain, see :meth:`build`).
     """
 
@@ -617,7 +624,10 @@ class Adaptation:
         S = 0.5 * (S + S.T)
         d = np.diag(S).copy()
         S = d if np.array_equal(S, np.diag(d)) else S
-        lmis = [(n, idx, float(e)) for (n, idx), e in zip(self.bodies, eps, strict=True)]
+        # P(π_b) ⪰ ε_b P(π_nom,b)  ⇔  π_b − ε_b π_nom,b is a physical body
+        lmis = [
+            (n, idx, float(e) * nominal[idx]) for (n, idx), e in zip(self.bodies, eps, strict=True)
+        ]
         if self.kind == "projection":
             return Projection(ConvexSet(lo, hi, lmis, self.names), S, nominal)
         # bregman: every unknown in a whole body; the set for Θ̂_c keeps only the mass bounds

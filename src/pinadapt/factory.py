@@ -45,10 +45,11 @@ Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the pap
   the nominal body plus any payload of mass ≤ M within ``payload_radius``;
 - base parameters: the interval image of those boxes (every body) under the base map T;
 - friction: 0 ≤ f ≤ Θ̄ (the VS bound rule above);
-- ε_b (the margin of P(π_b) ⪰ ε_b I, for a body whose ten parameters are all unknown) is 0.1 ×
-  the smallest eigenvalue of the nominal body's pseudo-inertia: a payload only adds a positive
-  semi-definite pseudo-inertia, so the true body (nominal plus payload) is always inside, and
-  the estimate can never become thinner than a tenth of the bare link in any direction;
+- ε_b (the margin of P(π_b) ⪰ ε_b P(π_nom,b), for a body whose ten parameters are all unknown)
+  is 0.1 (0.5 for the indirect law, which inverts D̂ and keeps it above 0.2 of the nominal): a
+  payload only adds a positive semi-definite pseudo-inertia, so the true body (nominal plus
+  payload) is always inside, and the estimate never loses more than 90 % (50 %) of the bare
+  link's mass distribution in any direction — which keeps D̂ ⪰ D_known + ε (D − D_known);
 - the natural law's γ_b matches the law's gain near the nominal estimate (tr(K⁻¹ J(P̂0))/γ = 10,
   see :func:`pinadapt.adaptation._matched_gamma`); mass bounds as above.
 """
@@ -337,7 +338,6 @@ def default_adaptation(
 ) -> Adaptation:
     """The ``adaptation`` option resolved for ``params``: the user's bounds where given (a scalar
     for every unknown, or one value each), the rules of the module docstring elsewhere."""
-    from .physical import min_eigenvalue
 
     if kind not in ADAPTATIONS:
         raise UnknownNameError(known_names_message("adaptation", kind, ADAPTATIONS))
@@ -378,16 +378,14 @@ def default_adaptation(
         )
     bodies = _whole_bodies(params)
     if epsilon is None:
-        eps = np.array(
-            [
-                max(0.1 * min_eigenvalue(params.pi_nominal[10 * b : 10 * b + 10]), 0.0)
-                for b, _ in bodies
-            ]
-        )
+        eps = np.full(len(bodies), 0.1)
     else:
         eps = np.broadcast_to(np.asarray(epsilon, dtype=float), (len(bodies),)).copy()
-        if not (np.isfinite(eps).all() and (eps >= 0).all()):
-            raise GainError(f"epsilon must be >= 0, got {np.asarray(epsilon).tolist()}")
+        if not (np.isfinite(eps).all() and (eps >= 0).all() and (eps < 1).all()):
+            raise GainError(
+                f"epsilon must be a fraction in [0, 1) of the nominal pseudo-inertia, got "
+                f"{np.asarray(epsilon).tolist()}"
+            )
     return Adaptation(
         kind,
         lo,
@@ -485,6 +483,8 @@ def make_controller(
         spec = {k: opts.pop(k, None) for k in ADAPT_OPTIONS}
         kind = spec.pop("adaptation") or "gradient"
         if kind != "gradient":
+            if spec["epsilon"] is None and name == "indirect":
+                spec["epsilon"] = 0.5
             kwargs["adaptation"] = default_adaptation(params, kind, **spec)
         elif any(v is not None for v in spec.values()):
             given = sorted(k for k, v in spec.items() if v is not None)

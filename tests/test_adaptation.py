@@ -1,0 +1,307 @@
+"""Bounded and physically consistent adaptation: the pseudo-inertia, the projection (against a
+general-purpose solver), the natural law, and their closed-loop behaviour."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from _plant import simulate, step_response
+from scipy.optimize import minimize
+
+import pinadapt as pa
+from pinadapt import physical
+from pinadapt.adaptation import _BADJ, ConvexSet
+from pinadapt.reference import MultiSine
+from pinadapt.sim import PayloadEvent, Scenario, paper_scenario
+from pinadapt.sim import simulate as simulate_full
+
+Q0_PAPER = np.array([-np.pi / 2, 0.57])
+
+
+# --------------------------------------------------------------------------- physical.py
+def test_pseudo_inertia_is_pinocchios():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        inertia = pin.Inertia.Random()
+        pi = inertia.toDynamicParameters()
+        P = pin.PseudoInertia.FromDynamicParameters(pi).toMatrix()
+        np.testing.assert_allclose(physical.pseudo_inertia(pi), P, atol=1e-14)
+        np.testing.assert_allclose(physical.from_pseudo_inertia(P), pi, atol=1e-13)
+        est = physical.read_out(pi)
+        assert est.mass == pytest.approx(inertia.mass)
+        np.testing.assert_allclose(est.com, inertia.lever, atol=1e-13)
+        np.testing.assert_allclose(est.inertia_com, inertia.inertia, atol=1e-13)
+    for _ in range(20):  # a cloud of point masses is a physical body
+        pts, ms = rng.normal(0, 0.2, (6, 3)), rng.uniform(0.1, 2.0, 6)
+        pi = sum(
+            pin.Inertia(m, p, np.zeros((3, 3))).toDynamicParameters()
+            for m, p in zip(ms, pts, strict=True)
+        )
+        assert physical.is_consistent(pi) and physical.read_out(pi).consistent
+    # inconsistent bodies: negative mass, a negative principal moment, a broken triangle
+    base = pin.Inertia(2.0, np.zeros(3), np.diag([0.1, 0.1, 0.1])).toDynamicParameters()
+    neg_mass = base.copy()
+    neg_mass[0] = -1.0
+    triangle = base.copy()
+    triangle[9] = 0.3  # I_zz > I_xx + I_yy
+    negative_moment = base.copy()
+    negative_moment[9] = -0.1
+    for bad in (neg_mass, triangle, negative_moment):
+        assert not physical.is_consistent(bad)
+        assert physical.min_eigenvalue(bad) < 0
+
+
+def test_natural_law_matrix_is_the_adjoint():
+    """tr(B(g) P(δπ)) = gᵀ δπ for every δπ: the natural law cancels sᵀ W Θ̃ in V̇."""
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        g, dpi = rng.standard_normal(10), rng.standard_normal(10)
+        B = (_BADJ @ g).reshape(4, 4)
+        np.testing.assert_allclose(B, B.T, atol=1e-15)
+        assert np.trace(B @ physical.pseudo_inertia(dpi)) == pytest.approx(g @ dpi, rel=1e-12)
+
+
+# --------------------------------------------------------------------------- the projection
+def _brute_force(y, S, lo, hi, bodies, interior):
+    """The projection by SLSQP from several starts (independent of the code under test)."""
+    cons = [
+        {
+            "type": "ineq",
+            "fun": lambda x, idx=idx, eps=eps: (
+                np.linalg.eigvalsh(physical.pseudo_inertia(x[idx]))[0] - eps
+            ),
+        }
+        for _, idx, eps in bodies
+    ]
+    f = lambda x: 0.5 * (x - y) @ S @ (x - y)  # noqa: E731
+    best = None
+    for x0 in (np.clip(y, lo, hi), 0.5 * (lo + hi), interior):
+        r = minimize(
+            f,
+            x0,
+            constraints=cons,
+            bounds=list(zip(lo, hi, strict=True)),
+            method="SLSQP",
+            options={"ftol": 1e-15, "maxiter": 2000},
+        )
+        if best is None or r.fun < best.fun:
+            best = r
+    return best.x, best.fun
+
+
+@pytest.mark.parametrize("diagonal", [True, False])
+def test_projection_is_the_metric_projection(diagonal):
+    """Against SLSQP on random points outside a body's consistent cone and a box."""
+    rng = np.random.default_rng(2)
+    nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
+    pi0 = nominal.toDynamicParameters()
+    lo = np.array([0.0, -0.5, -0.5, -0.5, 0.0, -0.2, 0.0, -0.2, -0.2, 0.0])
+    hi = np.array([5.0, 0.5, 0.5, 0.5, 0.4, 0.2, 0.4, 0.2, 0.2, 0.4])
+    bodies = [("b", np.arange(10), 0.1 * pi0)]  # P(x) ⪰ 0.1 P(π0)
+    cset = ConvexSet(lo, hi, bodies)
+    members = []
+    while len(members) < 300:
+        pts, ms = rng.normal(0, 0.15, (4, 3)), rng.uniform(0.05, 1.2, 4)
+        z = sum(
+            pin.Inertia(m, p, np.zeros((3, 3))).toDynamicParameters()
+            for m, p in zip(ms, pts, strict=True)
+        )
+        z = z + 0.3 * pi0  # keeps P(z) ⪰ 0.3 P(π0), inside the floor 0.1 P(π0)
+        if cset.contains(z):
+            members.append(z)
+    checked = 0
+    for _ in range(12):
+        if diagonal:
+            S = np.diag(rng.uniform(0.2, 5.0, 10))
+        else:
+            A = rng.standard_normal((10, 10))
+            S = A @ A.T + 2 * np.eye(10)
+        y = pi0 + rng.normal(0, 0.15, 10)
+        if cset.contains(y):
+            continue
+        x = cset.project(y, np.diag(S).copy() if diagonal else S, pi0)
+        assert cset.contains(x)
+        # the projection's characterisation: (y − x)ᵀ S (z − x) ≤ 0 for every z in C, checked
+        # on random members of C (point-mass clouds inside the box, and their mixes with x)
+        d = S @ (y - x)
+        for z in members:
+            zz = z if rng.random() < 0.5 else x + rng.uniform(0, 1) * (z - x)
+            lhs = d @ (zz - x)
+            assert lhs <= 1e-7 * np.sqrt(d @ np.linalg.solve(S, d) * ((zz - x) @ S @ (zz - x)))
+        # and a general-purpose solver (SLSQP, which may stop early or slightly outside C)
+        # never finds a closer point
+        _, fb = _brute_force(y, S, lo, hi, bodies, pi0)
+        f = 0.5 * (x - y) @ S @ (x - y)
+        assert f <= fb * (1 + 2e-3)
+        checked += 1
+    assert checked >= 6
+
+
+def test_box_only_projection_is_clipping_in_a_diagonal_metric():
+    cset = ConvexSet(np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0]))
+    y = np.array([40.0, -1.0, 5.0])
+    np.testing.assert_array_equal(cset.project(y, np.array([1.0, 2.0, 3.0]), None), [32, 0, 5])
+
+
+# --------------------------------------------------------------------------- closed loop
+@pytest.mark.parametrize("law", ["direct", "composite", "combined", "indirect"])
+def test_inactive_bounds_give_the_gradient_torques(law):
+    """Bounds that the §6 run never reaches: the torques are the gradient law's to 1e-12."""
+    grad = pa.make_controller(law, "two-link")
+    proj = pa.make_controller(
+        law, "two-link", adaptation="projection", theta_min=-1e3, theta_max=1e3
+    )
+    kw = {"scenario": paper_scenario("ideal"), "T": 6.0, "q0": Q0_PAPER}
+    r1, r2 = simulate_full(grad, **kw), simulate_full(proj, **kw)
+    assert r1.ok and r2.ok
+    np.testing.assert_allclose(r2.tau, r1.tau, atol=1e-12, rtol=0)
+    assert proj.rule.active_ == 0
+
+
+def _set_violation(ctrl, theta):
+    return -ctrl.rule.set.slack(theta)
+
+
+@pytest.mark.parametrize("robot_name", ["ur5", "panda_arm"])
+def test_projection_keeps_every_sample_in_the_set(robot_name):
+    """Gains 100x the default and a 2 kg pickup: gradient leaves the set, projection never."""
+    robot = pa.load_robot(robot_name)
+    kd = 100 * np.asarray(pa.default_options(pa.Parameters(robot), "direct")["K_d"])
+    sc = Scenario((PayloadEvent(0.3, pa.Payload(2.0, [0, 0, 0.05])),))
+    out = {}
+    probe = pa.make_controller("direct", robot, adaptation="projection", K_d=kd)  # its set
+    for kind in ("gradient", "projection"):
+        ctrl = pa.make_controller("direct", robot, K_d=kd, adaptation=kind)
+        res = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.8)
+        assert res.ok or kind == "gradient", res.message  # gradient may diverge (Panda does)
+        th = res.signals["theta_hat"]
+        out[kind] = max(_set_violation(probe, x) for x in th)
+        if kind == "projection":
+            assert all(probe.rule.set.contains(x) for x in th)  # every sample
+            assert probe.rule.active_ == 0  # the probe itself did not run
+            assert ctrl.rule.active_ > 0
+    assert out["gradient"] > 1e-3  # gradient leaves the set (mass < 0 or not consistent)
+    assert out["projection"] <= 0.0
+
+
+@pytest.mark.parametrize("law", ["direct", "composite"])
+def test_lyapunov_18_never_increases_with_projection(law):
+    """V_a = V + ½ Θ̃ᵀ K_d⁻¹ Θ̃ (18), continuous-time limit (small step), with bounds that are
+    active: the true Θ is inside, Θ̂(0) starts inside, the unprojected path leaves."""
+    arm = pa.load_robot("two-link")
+    loaded = arm.with_payload(pa.reference_payload())
+    params = pa.Parameters(arm)
+    theta = params.theta(loaded)
+    hi = theta + np.array([1.0, 0.3, 0.5])  # tight above the truth, so the bound acts
+    c = pa.make_controller(
+        law, arm, adaptation="projection", theta_max=hi, theta0=theta * 0.5, dt=0.0005
+    )
+    out = simulate(c, loaded, step_response(), Q0_PAPER, T=3.0, substeps=4)
+    S = np.linalg.inv(c.K_d)
+    th = out["theta_hat"]
+    err = th - theta
+    Va = out["V"] + 0.5 * np.einsum("ki,ij,kj->k", err, S, err)
+    assert np.all(th <= hi + 1e-12)
+    assert c.rule.active_ > 0, "the bound was never active: the test would not test it"
+    assert np.diff(Va).max() <= 1e-4 * Va[0], f"max increase {np.diff(Va).max() / Va[0]:.2e}"
+
+
+@pytest.mark.parametrize("law", ["direct", "combined"])
+def test_projected_laws_survive_the_papers_actuator_lag(law):
+    """§6.3, (84) at every η with the gains of Figs. 12 and 16: the paper's laws diverge, the
+    projected ones run the whole 20 s."""
+    opts = (
+        {"K_d": 1.0, "feedforward": "nonpassive"}
+        if law == "direct"
+        else {"K_d": 1.0, "P_s": 1.0, "Gamma_1": 1.0, "delta": 0.001}
+    )
+    for eta in (0.1, 0.15, 0.21):
+        ctrl = pa.make_controller(law, "two-link", adaptation="projection", **opts)
+        res = simulate_full(ctrl, scenario=paper_scenario("unmodelled", eta), T=20.0, q0=Q0_PAPER)
+        assert res.ok, (eta, res.message)
+        th = res.signals["theta_hat"]
+        assert (th >= ctrl.rule.set.lo - 1e-12).all() and (th <= ctrl.rule.set.hi + 1e-12).all()
+
+
+def test_bregman_keeps_the_estimate_consistent_and_finds_the_payload():
+    """Panda picks up 2 kg under a persistently exciting reference: after 20 s the payload's
+    mass is within 5 % and its centre of mass within 1 cm; P̂ ≻ 0 at every sample."""
+    robot = pa.load_robot("panda_arm")
+    payload = pa.Payload(2.0, [0.02, -0.01, 0.05])
+    ctrl = pa.make_controller("direct", robot, adaptation="bregman")
+    res = simulate_full(ctrl, MultiSine(), scenario=Scenario((PayloadEvent(1.0, payload),)), T=20.0)
+    assert res.ok, res.message
+    assert all(physical.min_eigenvalue(x) > 0 for x in res.signals["theta_hat"])
+    est = ctrl.estimate()[robot.end_body]["payload"]
+    assert est.mass == pytest.approx(2.0, rel=0.05)
+    assert np.linalg.norm(est.com - payload.com) < 0.01
+    saved = res.estimate[robot.end_body]["payload"]
+    assert saved["mass"] == pytest.approx(est.mass)
+
+
+def test_indirect_with_bounded_adaptation_needs_no_fallback():
+    robot = pa.load_robot("ur5")
+    sc = Scenario((PayloadEvent(1.0, pa.Payload(2.0, [0, 0, 0.05])),))
+    for kind in ("projection", "bregman"):
+        ctrl = pa.make_controller("indirect", robot, adaptation=kind)
+        res = simulate_full(ctrl, MultiSine(), scenario=sc, T=3.0)
+        assert res.ok, res.message
+        assert ctrl.projections_ == 0  # the "move back towards Θ̂(0)" fallback never acted
+
+
+# --------------------------------------------------------------------------- estimate()
+def test_estimate_reads_out_the_payload():
+    arm = pa.load_robot("two-link")
+    ctrl = pa.make_controller("direct", arm)
+    loaded = arm.with_payload(pa.reference_payload())
+    ctrl.reset(ctrl.params.theta(loaded))
+    est = ctrl.estimate()["link2"]
+    assert est["estimate"].mass == pytest.approx(31.36)
+    assert est["payload"].mass == pytest.approx(20.0)
+    assert est["estimate"].com[0] == pytest.approx(0.4)
+    with pytest.raises(pa.ControllerError, match="estimates no inertial parameters"):
+        pa.make_controller("vsa1").estimate()
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_bounds_and_options_are_clear_errors():
+    with pytest.raises(pa.GainError, match=r"link2.m has theta_min = 40 >= theta_max = 32"):
+        pa.make_controller("direct", adaptation="projection", theta_min=[40, 0, -13])
+    with pytest.raises(pa.ParameterError, match=r"theta0 is outside the set.*link2.m = 11.36 > "):
+        pa.make_controller("direct", adaptation="projection", theta_max=[10, 6, 13])
+    with pytest.raises(pa.ParameterError, match=r"'bregman' adapts whole bodies.*link2.m"):
+        pa.make_controller("direct", adaptation="bregman")
+    ur5 = pa.load_robot("ur5")
+    theta0 = pa.Parameters(ur5).theta()
+    theta0[0] = -0.1  # negative mass
+    with pytest.raises(pa.ParameterError, match=r"bregman.*physically consistent initial"):
+        pa.make_controller("direct", ur5, adaptation="bregman", theta0=theta0)
+    with pytest.raises(pa.UnknownNameError, match=r"unknown adaptation 'clip'"):
+        pa.make_controller("direct", adaptation="clip")
+    with pytest.raises(pa.ParameterError, match=r"theta_max bound the adaptation, which is"):
+        pa.make_controller("direct", theta_max=[32, 6, 13])
+    with pytest.raises(pa.UnknownNameError, match=r"unknown option 'adaptation' for law 'vsa1'"):
+        pa.make_controller("vsa1", adaptation="projection")
+
+
+def test_default_bounds_contain_the_loaded_truth():
+    for name, mass in (("ur5", 5.0), ("panda_arm", 3.0)):
+        robot = pa.load_robot(name)
+        params = pa.Parameters(robot)
+        spec = pa.factory.default_adaptation(params)
+        cset = ConvexSet(
+            spec.theta_min,
+            spec.theta_max,
+            [
+                (n, i, e * params.theta()[i])
+                for (n, i), e in zip(spec.bodies, spec.epsilon, strict=True)
+            ],
+        )
+        for com in ([0, 0, 0.05], [0.1, -0.1, 0.15]):
+            loaded = robot.with_payload(pa.Payload(mass, com))
+            assert cset.strictly_inside(params.theta(loaded)), (name, com)
+        assert cset.strictly_inside(params.theta())
+    assert math.isfinite(spec.theta_max.sum())

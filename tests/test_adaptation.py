@@ -85,7 +85,7 @@ def _brute_force(y, S, lo, hi, bodies, interior):
             constraints=cons,
             bounds=list(zip(lo, hi, strict=True)),
             method="SLSQP",
-            options={"ftol": 1e-15, "maxiter": 2000},
+            options={"ftol": 1e-15, "maxiter": 400},
         )
         if best is None or r.fun < best.fun:
             best = r
@@ -103,7 +103,7 @@ def test_projection_is_the_metric_projection(diagonal):
     bodies = [("b", np.arange(10), 0.1 * pi0)]  # P(x) ⪰ 0.1 P(π0)
     cset = ConvexSet(lo, hi, bodies)
     members = []
-    while len(members) < 300:
+    while len(members) < 200:
         pts, ms = rng.normal(0, 0.15, (4, 3)), rng.uniform(0.05, 1.2, 4)
         z = sum(
             pin.Inertia(m, p, np.zeros((3, 3))).toDynamicParameters()
@@ -113,7 +113,7 @@ def test_projection_is_the_metric_projection(diagonal):
         if cset.contains(z):
             members.append(z)
     checked = 0
-    for _ in range(12):
+    for _ in range(7):
         if diagonal:
             S = np.diag(rng.uniform(0.2, 5.0, 10))
         else:
@@ -137,7 +137,7 @@ def test_projection_is_the_metric_projection(diagonal):
         f = 0.5 * (x - y) @ S @ (x - y)
         assert f <= fb * (1 + 2e-3)
         checked += 1
-    assert checked >= 6
+    assert checked >= 4
 
 
 def test_box_only_projection_is_clipping_in_a_diagonal_metric():

@@ -245,11 +245,14 @@ def test_bregman_keeps_the_estimate_consistent_and_finds_the_payload():
 def test_indirect_with_bounded_adaptation_needs_no_fallback():
     robot = pa.load_robot("ur5")
     sc = Scenario((PayloadEvent(1.0, pa.Payload(2.0, [0, 0, 0.05])),))
-    for kind in ("projection", "bregman"):
+    fallbacks = {}
+    for kind in ("gradient", "projection", "bregman"):
         ctrl = pa.make_controller("indirect", robot, adaptation=kind)
         res = simulate_full(ctrl, MultiSine(), scenario=sc, T=3.0)
         assert res.ok, res.message
-        assert ctrl.projections_ == 0  # the "move back towards Θ̂(0)" fallback never acted
+        fallbacks[kind] = ctrl.projections_  # the "move back towards Θ̂(0)" fallback
+    assert fallbacks["gradient"] > 0  # the run is one where the unbounded estimator needs it
+    assert fallbacks["projection"] == fallbacks["bregman"] == 0
 
 
 # --------------------------------------------------------------------------- estimate()

@@ -9,7 +9,7 @@ term of the composite and indirect laws, K its adaptation gain), then hands it t
 ``"projection"`` (:class:`Projection`; Ioannou & Sun, *Robust Adaptive Control*, 1996, §4.10)
     Θ̂(k+1) = Π_C(Θ̂(k) + ΔΘ̂) onto the closed convex set C of :class:`ConvexSet` — bounds
     θ_min ≤ Θ ≤ θ_max and, for every body whose ten parameters are all unknown, the physically
-    consistent set P(π_b) ⪰ ε_b I. The projection is exact in the metric of the law's
+    consistent set with a margin, P(π_b) ⪰ ε_b P(π_nom,b). The projection is exact in the metric of the law's
     Lyapunov function, ‖x‖²_{K⁻¹} (K = K_d; the information matrix P⁻¹ of the least-squares
     indirect estimator), which is what keeps V̇_a ≤ its unprojected value: for any Θ in C,
     ‖Π_C(y) − Θ‖_{K⁻¹} ≤ ‖y − Θ‖_{K⁻¹}.
@@ -63,7 +63,6 @@ _MAX_LOG_STEP = 8.0
 
 _E = PSEUDO_MAP.T.reshape(10, 4, 4)  # P(π) = Σ_k π_k E_k
 _BADJ = PSEUDO_INV.T  # vec B(g) = _BADJ @ g
-_I4 = np.eye(4).ravel()
 
 
 def _chol_ok(A: np.ndarray) -> bool:
@@ -96,7 +95,7 @@ class ConvexSet:
         ]
         self._has_lo = bool(np.isfinite(self.lo).any())
         self._has_hi = bool(np.isfinite(self.hi).any())
-        # hot path: each body's P(π) − εI as one product (a contiguous index range is a view)
+        # hot path: each body's P(π − f) as one product (a contiguous index range is a view)
         self._lmi = []
         for name, idx, off in self.bodies:
             sl = (
@@ -112,7 +111,7 @@ class ConvexSet:
 
     # ------------------------------------------------------------------ membership
     def contains(self, x: np.ndarray) -> bool:
-        """x ∈ C (the box inclusive, the LMIs by a Cholesky factor of P − εI)."""
+        """x ∈ C (the box inclusive, the LMIs by a Cholesky factor of P(x_b − f_b))."""
         if self._has_lo and (x < self.lo).any():
             return False
         if self._has_hi and (x > self.hi).any():
@@ -280,7 +279,7 @@ def _kkt_project(y, S, lo, hi, lmis, active):
 
     On a face of the cone where the r smallest eigenvalues of P_b(x) equal ε_b (eigenvectors
     V_b), optimality is S (x − y) = Σ_b Mᵀ vec(Z_b), Z_b = V_b Ω_b V_bᵀ with Ω_b ⪰ 0, and
-    V_bᵀ (P_b(x) − ε_b I) V_b = 0. Newton's method on these equations, with the curvature of
+    V_bᵀ P_b(x − f_b) V_b = 0 (f_b the floor body). Newton's method on these equations, with the curvature of
     the eigenspace (eigenvalue perturbation: ∂²/∂x² ⟨Ω, VᵀPV⟩ = 2 Σ_{j∉face} C_j Ω C_jᵀ /
     (ε − λ_j), C_j = Mᵀ vec(v_j V_bᵀ)), converges quadratically. r starts at the number of
     eigenvalues below ε at y and grows while the iterate shows a larger face. Returns None
@@ -440,21 +439,19 @@ class Gradient:
     def bound_switching(self, theta_s: np.ndarray, inc_s: np.ndarray) -> np.ndarray:
         return inc_s
 
-    def contains(self, theta: np.ndarray) -> bool:
-        return True
-
 
 class _SetRule(Gradient):
     """A rule with a set C: Θ̂ starts in it; the combined law's Θ̂_c is projected onto it and
     its switching gains Θ_s are kept within the width of C's bounds."""
 
-    def __init__(self, cset: ConvexSet, S: np.ndarray, nominal: np.ndarray) -> None:
+    def __init__(
+        self, cset: ConvexSet, S: np.ndarray, nominal: np.ndarray, width: np.ndarray
+    ) -> None:
         super().__init__()
         self.set = cset
         self.S = S  # the metric K⁻¹ (a diagonal as a vector)
         self.nominal = nominal
-        width = cset.hi - cset.lo
-        self._s_bound = np.where(np.isfinite(width), width, np.inf)
+        self._s_bound = width  # |Θ_s| ≤ the width of the bounds (inf where unbounded)
         self._inside = None
 
     def check_initial(self, theta: np.ndarray) -> None:
@@ -502,9 +499,6 @@ class _SetRule(Gradient):
             return inc_s
         return np.clip(new, -b, b) - theta_s
 
-    def contains(self, theta: np.ndarray) -> bool:
-        return self.set.contains(theta)
-
 
 class Projection(_SetRule):
     """Θ̂(k+1) = Π_C(Θ̂(k) + ΔΘ̂), exact in the law's metric K⁻¹ (see the module docstring)."""
@@ -528,10 +522,11 @@ class Bregman(_SetRule):
         cset: ConvexSet,
         S: np.ndarray,
         nominal: np.ndarray,
+        width: np.ndarray,
         bodies: list[tuple[str, np.ndarray, float, float]],
         gamma: np.ndarray,
     ) -> None:
-        super().__init__(cset, S, nominal)
+        super().__init__(cset, S, nominal, width)
         self.gamma = np.asarray(gamma, dtype=float)
         # (idx, 1/γ, m_min, m_max) per body
         self._bodies = [
@@ -542,7 +537,7 @@ class Bregman(_SetRule):
         self.limited_ = 0
 
     def check_initial(self, theta: np.ndarray) -> None:
-        for name, (idx, _, mlo, mhi) in zip(self.names, self._bodies, strict=True):
+        for name, (idx, _, _, _) in zip(self.names, self._bodies, strict=True):
             P = (PSEUDO_MAP @ theta[idx]).reshape(4, 4)
             lam = float(np.linalg.eigvalsh(P)[0])
             if lam <= 0:
@@ -551,13 +546,7 @@ class Bregman(_SetRule):
                     f"{name!r} has a pseudo-inertia with smallest eigenvalue {lam:.4g} <= 0 in "
                     "theta0"
                 )
-            m = float(theta[idx[0]])
-            if not mlo <= m <= mhi:
-                raise ParameterError(
-                    f"adaptation 'bregman': body {name!r} has mass {m:.6g} in theta0, outside its "
-                    f"bounds [{mlo:.6g}, {mhi:.6g}]"
-                )
-        super().check_initial(theta)
+        super().check_initial(theta)  # the mass bounds and the margin
 
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
         S = self.S if S is None else S
@@ -628,8 +617,10 @@ class Adaptation:
         lmis = [
             (n, idx, float(e) * nominal[idx]) for (n, idx), e in zip(self.bodies, eps, strict=True)
         ]
+        w = hi - lo
+        width = np.where(np.isfinite(w), w, np.inf)
         if self.kind == "projection":
-            return Projection(ConvexSet(lo, hi, lmis, self.names), S, nominal)
+            return Projection(ConvexSet(lo, hi, lmis, self.names), S, nominal, width)
         # bregman: every unknown in a whole body; the set for Θ̂_c keeps only the mass bounds
         covered = np.zeros(p, dtype=bool)
         for _, idx in self.bodies:
@@ -654,9 +645,7 @@ class Adaptation:
         gamma = np.broadcast_to(np.asarray(gamma, dtype=float), (len(self.bodies),)).copy()
         if not (np.isfinite(gamma).all() and (gamma > 0).all()):
             raise GainError(f"gamma must be positive, got {gamma.tolist()}")
-        rule = Bregman(cset, S, nominal, breg, gamma)
-        rule._s_bound = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
-        return rule
+        return Bregman(cset, S, nominal, width, breg, gamma)
 
     def to_dict(self) -> dict:
         def arr(a):

@@ -114,7 +114,7 @@ class Controller(abc.ABC):
     def _make_rule(self, adaptation: Adaptation | str | None, K: np.ndarray) -> Gradient:
         """The adaptation rule of a Θ-adapting law with gain ``K`` (before ``super().__init__``)."""
         if adaptation is None or (isinstance(adaptation, str) and adaptation == "gradient"):
-            adaptation = Adaptation(names=self.params.names if hasattr(self, "params") else ())
+            adaptation = Adaptation(names=self.params.names)
         if not isinstance(adaptation, Adaptation):
             raise ParameterError(
                 f"adaptation must be 'gradient' or an Adaptation (make_controller(..., "

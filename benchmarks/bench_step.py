@@ -1,5 +1,10 @@
 """Time of one controller step() for every law, beside one raw computeJointTorqueRegressor call.
 
+Laws that adapt physical parameters (direct, indirect, composite, combined, combined-robust) are
+timed three times: with the paper's gradient update, with ``adaptation="projection"`` and, where
+the unknowns are whole bodies (not on the two-link arm), with ``adaptation="bregman"``. Each
+variant records its own closed loop, so the projection is timed on the states it really sees.
+
 Each law first runs 500 steps in closed loop with its plant (the robot, semi-implicit Euler
 substeps) to record the states it sees; the timed part replays those states into the same,
 reset controller, so only step() is timed and the adaptive state evolves as on a real arm.
@@ -19,6 +24,7 @@ import pinadapt as pa
 
 ROBOTS = ["two-link", "ur5", "panda_arm"]
 N = 500
+ADAPTATIONS = ("gradient", "projection", "bregman")
 
 
 def record(c, robot, q0, ref):
@@ -54,29 +60,63 @@ def bench_robot(name: str) -> list[list[str]]:
     raw = per_call_us(lambda: pin.computeJointTorqueRegressor(m, d, qa, dqa, aa))
     rows = []
     for law, _, _ in pa.list_laws():
-        c = pa.make_controller(law, robot)
-        states = record(c, robot, q0, ref)
-        best = float("inf")
-        for _ in range(5):
-            c.reset()
-            t0 = time.perf_counter()
-            for s in states:
-                c.step(*s)
-            best = min(best, (time.perf_counter() - t0) / N * 1e6)
-        rows.append([name, str(robot.nv), law, f"{best:.1f}", f"{raw:.2f}", f"{best / raw:.1f}x"])
+        adapts = "adaptation" in pa.LAWS[law].options
+        times = {}
+        for kind in ADAPTATIONS if adapts else ("gradient",):
+            opts = {"adaptation": kind} if adapts else {}
+            try:
+                c = pa.make_controller(law, robot, **opts)
+            except pa.ParameterError:  # bregman on column unknowns (two-link arm)
+                continue
+            times[kind] = time_step(c, record(c, robot, q0, ref))
+        g = times["gradient"]
+        row = [name, str(robot.nv), law, f"{g:.1f}"]
+        for kind in ADAPTATIONS[1:]:
+            row.append(f"{times[kind]:.1f} ({times[kind] / g:.2f}x)" if kind in times else "-")
+        rows.append([*row, f"{raw:.2f}", f"{g / raw:.1f}x"])
     return rows
+
+
+def time_step(c, states) -> float:
+    """Best of five replays of the recorded states, microseconds per step()."""
+    best = float("inf")
+    for _ in range(5):
+        c.reset()
+        t0 = time.perf_counter()
+        for s in states:
+            c.step(*s)
+        best = min(best, (time.perf_counter() - t0) / N * 1e6)
+    return best
 
 
 def main() -> None:
     rows = [row for name in ROBOTS for row in bench_robot(name)]
-    print_table(["robot", "nv", "law", "step us", "raw regressor us", "ratio"], rows)
-    for robot, nv, law, step, raw, ratio in rows:
-        if law == "combined" and int(nv) >= 7:
+    header = ["robot", "nv", "law", "gradient us", "projection us", "bregman us"]
+    print_table([*header, "raw regressor us", "gradient/raw"], rows)
+    print()
+    for robot, nv, law, step, proj, breg, raw, ratio in rows:
+        if int(nv) < 7:
+            continue
+        if law == "combined":
             ok = float(step) < 40.0 and float(step) <= 8.0 * float(raw)
             print(
-                f"\ncombined on {robot} ({nv} DOF): {step} us per step, {ratio} one raw call "
+                f"combined on {robot} ({nv} DOF): {step} us per step, {ratio} one raw call "
                 f"(targets: < 40 us and <= 8x): {'met' if ok else 'NOT met'}"
             )
+            p = float(proj.split()[0])
+            print(f"combined + projection on {robot}: {p:.1f} us (target < 40 us): {_met(p < 40)}")
+        if proj != "-":
+            r = float(proj.split()[0]) / float(step)
+            print(
+                f"{law} projection/gradient on {robot}: {r:.2f}x (target <= 1.3x): {_met(r <= 1.3)}"
+            )
+        if breg != "-":
+            r = float(breg.split()[0]) / float(step)
+            print(f"{law} bregman/gradient on {robot}: {r:.2f}x (target <= 2x): {_met(r <= 2.0)}")
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
 
 
 if __name__ == "__main__":

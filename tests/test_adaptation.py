@@ -140,6 +140,49 @@ def test_projection_is_the_metric_projection(diagonal):
     assert checked >= 4
 
 
+def test_the_exact_solvers_agree_on_one_body():
+    """The rank-one face solve, the face Newton and the interior-point method find the same
+    point, for pushes just outside the cone and past the mass bounds (the cases a run meets)."""
+    from pinadapt import adaptation as A
+
+    rng = np.random.default_rng(5)
+    nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
+    pi0 = nominal.toDynamicParameters()
+    floor = 0.1 * pi0
+    lo = np.array([1.2, -0.5, -0.5, -0.5, 0.0, -0.2, 0.0, -0.2, -0.2, 0.0])
+    hi = np.array([1.8, 0.5, 0.5, 0.5, 0.4, 0.2, 0.4, 0.2, 0.2, 0.4])
+    lmis = [(np.arange(10), floor)]
+    face = kkt = held = 0
+    for _ in range(300):
+        S = rng.uniform(0.2, 5.0, 10)
+        # a point on the cone's face (the floor plus a rank-three pseudo-inertia), pushed out
+        P = physical.pseudo_inertia(pi0 - floor)
+        w, V = np.linalg.eigh(P)
+        w[rng.integers(4)] = 0.0
+        on = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
+        y = on + rng.normal(0, 0.02, 10) * np.abs(pi0).clip(0.01)
+        if rng.random() < 0.3:
+            y[0] = rng.choice([lo[0] - 0.05, hi[0] + 0.05])
+        if ConvexSet(lo, hi, [("b", np.arange(10), floor)]).contains(y):
+            continue
+        inside = pi0 + 1e-6 * (0.5 * (lo + hi) - pi0)
+        xb = A._barrier_project(y, np.diag(S), lo, hi, lmis, inside)
+        step = np.sqrt((xb - y) @ (S * (xb - y)))
+        xf = A._face_project(y, S, lo, hi, floor)
+        if xf is not None:
+            face += 1
+            held += int(not (lo[0] < y[0] < hi[0]))
+            assert np.sqrt((xf - xb) @ (S * (xf - xb))) <= 1e-5 * step
+        if lo[0] <= y[0] <= hi[0]:
+            xk = A._kkt_project(y, S, lo, hi, lmis, lmis)
+            if xk is not None:
+                kkt += 1
+                assert np.sqrt((xk - xb) @ (S * (xk - xb))) <= 1e-5 * step
+                if xf is not None:
+                    np.testing.assert_allclose(xf, xk, atol=1e-10 * (1 + np.abs(y).max()))
+    assert face >= 150 and kkt >= 50 and held >= 50, (face, kkt, held)
+
+
 def test_box_only_projection_is_clipping_in_a_diagonal_metric():
     cset = ConvexSet(np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0]))
     y = np.array([40.0, -1.0, 5.0])

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.linalg.lapack import dpotrf, dsyevd, dtrtri
 
 from .errors import GainError, ParameterError, UnknownNameError, known_names_message
@@ -193,9 +194,12 @@ _R10 = np.arange(10)
 
 
 def _solve(y, S, lo, hi, lmis, inside, sub):
-    """Project y (a body's block ``sub`` of the whole vector, or all of it) onto box ∩ LMIs:
-    y itself when inside; the KKT Newton solve when y is inside the box and only LMIs are
-    violated; else (or when that fails its checks) the interior-point method."""
+    """Project y (a body's block ``sub`` of the whole vector, or all of it) onto box ∩ LMIs,
+    trying the exact solvers from the cheapest: y itself when inside; for one body in a diagonal
+    metric the rank-one face solve (:func:`_face_project`); the KKT Newton solve on the face of
+    any rank (:func:`_kkt_project`), with the bounds y violates held (and released when their
+    multiplier says they are not active); the interior-point method when all of these fail
+    their optimality checks."""
     in_box = not ((y < lo).any() or (y > hi).any())
     bad = [
         (idx, off)
@@ -204,10 +208,33 @@ def _solve(y, S, lo, hi, lmis, inside, sub):
     ]
     if in_box and not bad:
         return y.copy()
+    if sub is not None and S.ndim == 1:
+        x = _face_project(y, S, lo, hi, lmis[0][1])
+        if x is not None:
+            return x
     if in_box:
         x = _kkt_project(y, S, lo, hi, lmis, bad)
         if x is not None:
             return x
+    else:  # the bounds y violates held at their value, the LMIs of the clipped point active
+        xc = np.minimum(np.maximum(y, lo), hi)
+        bad = [
+            (idx, off)
+            for idx, off in lmis
+            if dpotrf(PSEUDO_MAP.dot(xc[idx] - off).reshape(4, 4), lower=1, clean=0)[1]
+        ]
+        fix = np.flatnonzero((y < lo) | (y > hi))
+        for _ in range(3 if bad else 0):  # active set: release a held bound that is not active
+            release: list[int] = []
+            x = _kkt_project(y, S, lo, hi, lmis, bad, fix=fix, release=release)
+            if x is not None or not fix.size:
+                return x if x is not None else _barrier_fallback(y, S, lo, hi, lmis, inside, sub)
+            # release the held bounds that are not active (all of them if the solve failed)
+            fix = np.setdiff1d(fix, release) if release else fix[:0]
+    return _barrier_fallback(y, S, lo, hi, lmis, inside, sub)
+
+
+def _barrier_fallback(y, S, lo, hi, lmis, inside, sub):
     start = inside() if callable(inside) else inside
     start = start if sub is None else start[sub]
     Sm = np.diag(S) if S.ndim == 1 else S
@@ -273,7 +300,106 @@ def _max_step(x, dx, lo, hi, lmis, fin_lo, fin_hi, factors) -> float:
     return a
 
 
-def _kkt_project(y, S, lo, hi, lmis, active):
+_GT = np.einsum("ak,bk->abk", PSEUDO_MAP, PSEUDO_MAP)  # Σ_k M[a,k] M[b,k] s_k = _GT @ s
+
+
+def _face_project(y, S, lo, hi, off):
+    """The projection of one body in a diagonal metric S onto box ∩ {P(x − f) ⪰ 0} when at
+    most one eigenvalue of the pseudo-inertia binds: the usual case (a step pushed the body just
+    outside the cone, or its mass past a bound), solved on 4-vectors instead of the 10-parameter
+    KKT system of :func:`_kkt_project`.
+
+    An active-set method on the box: coordinates that y violates are fixed at their bound
+    (S⁻¹_k = 0 for a fixed k below); a free one that the solution pushes out of the box is fixed
+    and the solve repeated. With the smallest eigenvalue of P(x − f) active (unit eigenvector v)
+    the optimality conditions are x = y + ω S⁻¹ Mᵀ vec(v vᵀ), ω ≥ 0, P(x − f) v = 0. Writing
+    G(X) = P(S⁻¹ Mᵀ vec X) (a linear map of 4×4 matrices) and Y = P(y − f), this is the small
+    nonlinear eigenproblem (Y + ω G(v vᵀ)) v = δ v, vᵀv = 1 (:func:`_face_newton`; δ = 1e-12 ‖Y‖
+    lands the result just inside the cone). Returns None unless every KKT condition holds (ω ≥ 0,
+    the multipliers of the fixed bounds ≥ 0, x in the box and the cone), so the caller can fall
+    back to the general solvers; a returned x is the exact projection (the problem is convex, so
+    these conditions are sufficient)."""
+    hold_lo, hold_hi = y < lo, y > hi
+    for _ in range(6):  # active set on the box
+        hold = hold_lo | hold_hi
+        base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
+        Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
+        w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
+        si = np.where(hold, 0.0, 1.0 / S)
+        if w[0] >= 0.0:  # the cone does not bind: x is the box projection
+            x, om, a = base, 0.0, np.zeros(10)
+        elif w[1] < 0.0:  # two directions violated: a face of higher rank (general solver)
+            return None
+        else:
+            sol = _face_newton(Y, w, V, _face_map(si))
+            if sol is None or sol[0] < 0.0:
+                return None
+            om, v = sol
+            a = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())
+            x = base + (om * si) * a
+        out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
+        if out_lo.any() or out_hi.any():  # hold them at their bound
+            hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
+            continue
+        # the multipliers of the held bounds: S_k (x_k − y_k) − ω a_k + μ_hi − μ_lo = 0
+        mu = np.where(hold_hi, S * (y - hi) + om * a, S * (lo - y) - om * a)
+        wrong = hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))
+        if wrong.any():  # that bound is not active: release it
+            hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
+            continue
+        if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+            return None  # another face than the smallest eigenvector's
+        return x
+    return None
+
+
+def _face_newton(Y, w, V, Gt, *, tol=1e-8):
+    """Newton's method on (Y − δ I + ω G(v vᵀ)) v = 0, ½ (vᵀv − 1) = 0 in (v, ω), from the
+    smallest eigenpair of Y; returns (ω, v), or None when it does not converge. It stops after a
+    step below 1e-8 (relative), which quadratic convergence makes ~1e-16 from the solution."""
+    v = V[:, 0].copy()
+    delta = 1e-12 * max(float(w[3]), 1e-300)
+    Gv = Gt.dot(v)
+    gv = Gv.dot(v)  # G(v vᵀ)
+    om = (delta - float(w[0])) / float(v.dot(gv).dot(v))  # the linearised step
+    J = np.zeros((5, 5))
+    F = np.zeros(5)
+    Yd = Y - delta * _I4
+    for _ in range(30):
+        # ∂/∂v of ω G(v vᵀ) v is ω (G(v vᵀ) + 2 Σ_j Gt[i, j, m, l] v_j v_l)
+        J[:4, :4] = Yd + om * (gv + 2.0 * np.einsum("j,ijm->im", v, Gv))
+        J[:4, 4] = g = gv.dot(v)
+        J[4, :4] = v
+        F[:4] = Yd.dot(v) + om * g
+        F[4] = 0.5 * (v.dot(v) - 1.0)
+        d, info = _dgesv(J, F)[2:]
+        if info != 0:
+            return None
+        v = v - d[:4]
+        om = om - d[4]
+        if abs(d[4]) <= tol * abs(om) and float(np.abs(d[:4]).max()) <= tol:
+            return om, v  # quadratic convergence: the error after this step is ~ tol²
+        Gv = Gt.dot(v)
+        gv = Gv.dot(v)
+    return None
+
+
+_I4 = np.eye(4)
+_face_cache: dict[bytes, np.ndarray] = {}
+
+
+def _face_map(si: np.ndarray) -> np.ndarray:
+    """G(X)[i, j] = Σ_kl Gt[i, j, k, l] X[k, l] for the body metric diag(1/si) (cached)."""
+    key = si.tobytes()
+    Gt = _face_cache.get(key)
+    if Gt is None:
+        if len(_face_cache) > 64:
+            _face_cache.clear()
+        Gt = _face_cache[key] = (_GT @ si).reshape(4, 4, 4, 4)
+    return Gt
+
+
+def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
     """The projection when y is inside the bounds and only LMIs bind (the usual case: one step
     pushed a body just outside the consistent cone).
 
@@ -285,22 +411,32 @@ def _kkt_project(y, S, lo, hi, lmis, active):
     eigenvalues below ε at y and grows while the iterate shows a larger face. Returns None
     unless every optimality condition holds at the end (Ω_b ⪰ 0, every bound and LMI), so the
     caller can fall back to the interior-point solve; a returned x is the exact projection
-    (the problem is convex, so these conditions are sufficient)."""
+    (the problem is convex, so these conditions are sufficient).
+
+    ``fix``: coordinates held at the bound y violates (equality rows in the Newton system); their
+    multipliers must then have the sign of an active bound, else None, with the coordinates
+    whose bound is not active appended to ``release``."""
     n = y.size
+    fix = np.asarray(fix, dtype=int)
+    xfix = np.minimum(np.maximum(y[fix], lo[fix]), hi[fix])
     MT = PSEUDO_MAP.T
     Sm = S if S.ndim == 2 else np.diag(S)
     scale = 1.0 + float(np.abs(y).max())
     ranks = []
+    y0 = y.copy()
+    y0[fix] = xfix
     for idx, off in active:
-        w = np.linalg.eigvalsh((PSEUDO_MAP.dot(y[idx] - off)).reshape(4, 4))
+        w = np.linalg.eigvalsh((PSEUDO_MAP.dot(y0[idx] - off)).reshape(4, 4))
         ranks.append(max(1, int((w < 0).sum())))
     for _attempt in range(6):
-        x = y.copy()
+        x = y0.copy()
         Z = [np.zeros((4, 4)) for _ in active]
+        lam = np.zeros(fix.size)  # multipliers of the held bounds
         regrow = converged = False
         for it in range(40):
             H = Sm.copy()
             r1 = Sm.dot(x - y)
+            r1[fix] -= lam
             cols, r2, faces = [], [], []
             for j, (idx, off) in enumerate(active):
                 r = ranks[j]
@@ -327,6 +463,11 @@ def _kkt_project(y, S, lo, hi, lmis, active):
                 faces.append((Vr, r))
             if regrow:
                 break
+            for k in fix:  # x_k = its bound (already so: x starts there and the row keeps it)
+                col = np.zeros(n)
+                col[k] = 1.0
+                cols.append(col)
+                r2.append(0.0)
             A = np.array(cols).T  # n × q
             q = A.shape[1]
             res = max(float(np.abs(r1).max()), float(np.abs(r2).max()))
@@ -348,6 +489,7 @@ def _kkt_project(y, S, lo, hi, lmis, active):
                         dOm[a_, b_] = dOm[b_, a_] = v
                         k += 1
                 Z[j] = Z[j] + Vr.dot(dOm).dot(Vr.T)
+            lam = lam + d[n + k :]
         if regrow:
             continue
         if not converged:
@@ -357,6 +499,12 @@ def _kkt_project(y, S, lo, hi, lmis, active):
             if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
                 return None
         if (x < lo).any() or (x > hi).any():
+            return None
+        tol = 1e-10 * (1.0 + float(np.abs(lam).max(initial=0.0)))
+        wrong = ((lam > tol) & (y[fix] > hi[fix])) | ((lam < -tol) & (y[fix] < lo[fix]))
+        if wrong.any():  # a held bound pulls the wrong way: it is not active
+            if release is not None:
+                release.extend(int(k) for k in fix[wrong])
             return None
         for idx, off in lmis:
             if dpotrf(PSEUDO_MAP.dot(x[idx] - off).reshape(4, 4), lower=1, clean=0)[1]:

@@ -12,7 +12,7 @@ import time
 from _timing import print_table
 
 import pinadapt as pa
-from pinadapt.experiments import STUDY, reproduce
+from pinadapt.experiments import EXTENSION, STUDY, reproduce
 from pinadapt.sim import paper_scenario, simulate
 
 
@@ -31,16 +31,21 @@ def main() -> None:
     print()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
+        reproduce(None, T=20.0, progress=False, extension=False)
+        paper = time.perf_counter() - t0
+        t0 = time.perf_counter()
         reproduce(None, T=20.0, progress=False)
         runs = time.perf_counter() - t0
         t0 = time.perf_counter()
         reproduce(tmp, T=20.0, progress=False)
         full = time.perf_counter() - t0
+    n, m = len(STUDY), len(STUDY) + len(EXTENSION)
     print_table(
         ["whole study (2 processes)", "runs", "wall s"],
         [
-            ["runs only", str(len(STUDY)), f"{runs:.1f}"],
-            ["with results, figures, report", str(len(STUDY)), f"{full:.1f}"],
+            ["paper's runs only (--no-extension)", str(n), f"{paper:.1f}"],
+            ["with the extension, runs only", str(m), f"{runs:.1f}"],
+            ["with results, figures, report", str(m), f"{full:.1f}"],
         ],
     )
 

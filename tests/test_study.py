@@ -8,7 +8,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 import pinadapt as pa
-from pinadapt.experiments import FIGURES, STUDY, reproduce
+from pinadapt.experiments import EXTENSION, FIGURES, STUDY, evaluate_claims, reproduce
 from pinadapt.experiments import runner as reproduce_module
 
 #: What this implementation finds for each claim of §6 (the report explains the "False" ones).
@@ -21,6 +21,17 @@ EXPECTED = {
     "combined-gamma": True,
     "combined-alg2": False,
     "combined-best-ideal": False,
+    "dist-alg3-robust": False,
+    "dist-combined-best": False,
+    "unmod-direct": False,
+    "unmod-alg1-worst": False,
+    "unmod-combined-best": False,
+}
+
+#: The same claims judged with the extension's projected runs of Figs. 7, 11, 12, 16 (beyond the
+#: paper). The direct and combined laws survive every η, but the claims still do not hold: VSA
+#: Algorithm 2 tracks better at η ≤ 0.15 and the direct law's error stays above 0.25 rad.
+EXPECTED_EXTENSION = {
     "dist-alg3-robust": False,
     "dist-combined-best": False,
     "unmod-direct": False,
@@ -80,13 +91,46 @@ def test_short_reproduction_writes_its_outputs(short_study):
     assert pa.results.Result.load(out / "runs" / "fig06_i").options["study"]["figure"] == 6
 
 
+def test_extension_rows_are_the_projected_paper_rows():
+    assert {s.figure for s in EXTENSION} == {7, 11, 12, 16}
+    paper = {s.key: s for s in STUDY}
+    for spec in EXTENSION:
+        assert spec.key.startswith("ext") and spec.key not in paper
+        orig = paper[spec.paper_key]
+        assert dict(spec.options) == {**dict(orig.options), "adaptation": "projection"}
+        assert (spec.law, spec.scenario, spec.eta) == (orig.law, orig.scenario, orig.eta)
+        assert pa.make_controller(spec.law, "two-link", **spec.kwargs()).rule.kind == "projection"
+
+
 def test_unmodelled_dynamics_claims_in_short_form(tmp_path):
     """Figs. 12-16 need the reference step at t = 10 s: 11 s runs, one η."""
-    study = reproduce(None, T=11.0, figures=[12, 13, 14, 15, 16], jobs=2, progress=False)
+    study = reproduce(
+        tmp_path, T=11.0, figures=[12, 13, 14, 15, 16], jobs=2, progress=False, plots=False
+    )
     direct, combined = study.results["fig12_ii"], study.results["fig16_ii"]
     assert direct.status == "diverged"  # η = 0.15: the paper's "unacceptable" — here it diverges
     assert combined.status == "diverged"  # and, unlike the paper, so does the combined law
     assert study.results["fig14_i"].status == "ok"  # VSA Algorithm 2 survives η = 0.1
+    # beyond the paper: with projection both survive every η, through the step at t = 10 s
+    for v in ("i", "ii", "iii"):
+        assert study.results[f"ext12_{v}"].status == "ok"
+        assert study.results[f"ext16_{v}"].status == "ok"
+    # the paper's verdicts come from the paper's runs only
+    paper = {k: r for k, r in study.results.items() if k.startswith("fig")}
+
+    def verdicts(claims):
+        return [(c.id, c.holds, c.detail) for c in claims]
+
+    assert verdicts(study.claims) == verdicts(evaluate_claims(paper))
+    ext = {c.id: c for c in study.extension_claims}
+    assert set(ext) == set(EXPECTED_EXTENSION)
+    assert ext["unmod-combined-best"].holds is False  # VSA Algorithm 2 still tracks better
+    report = (tmp_path / "report.md").read_text()
+    section = report.split("## Extension: bounded adaptation (beyond the paper)")[1]
+    assert "| 16 (combined) | η = 0.15 | diverged at t = " in section
+    assert "η = 0.21: the paper's laws: none; with projection also: Fig. 12" in section
+    claims = json.loads((tmp_path / "claims.json").read_text())
+    assert {c["id"] for c in claims["extension_claims"]} == set(EXPECTED_EXTENSION)
 
 
 def test_a_run_that_raises_is_recorded_and_the_study_goes_on(tmp_path, monkeypatch):
@@ -117,3 +161,5 @@ def test_full_reproduction_matches_the_recorded_verdicts(tmp_path):
     study = reproduce(tmp_path, T=20.0, progress=False)
     assert not study.failures
     assert {c.id: c.holds for c in study.claims} == EXPECTED
+    assert {c.id: c.holds for c in study.extension_claims} == EXPECTED_EXTENSION
+    assert all(study.results[k].ok for k in study.results if k.startswith(("ext12", "ext16")))

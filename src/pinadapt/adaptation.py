@@ -328,12 +328,13 @@ def _face_project(y, S, lo, hi, off):
         si = np.where(hold, 0.0, 1.0 / S)
         if w[0] >= 0.0:  # the cone does not bind: x is the box projection
             x, om, a = base, 0.0, np.zeros(10)
-        elif w[1] < 0.0:  # two directions violated: a face of higher rank (general solver)
-            return None
-        else:
+        else:  # (with more than one eigenvalue < 0 the face may still be of rank one)
             sol = _face_newton(Y, w, V, _face_map(si))
             if sol is None or sol[0] < 0.0:
-                return None
+                if not hold.any():
+                    return None
+                hold_lo, hold_hi = hold_lo & False, hold_hi & False  # retry with the box free
+                continue
             om, v = sol
             a = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())
             x = base + (om * si) * a
@@ -408,7 +409,8 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
     V_bᵀ P_b(x − f_b) V_b = 0 (f_b the floor body). Newton's method on these equations, with the curvature of
     the eigenspace (eigenvalue perturbation: ∂²/∂x² ⟨Ω, VᵀPV⟩ = 2 Σ_{j∉face} C_j Ω C_jᵀ /
     (ε − λ_j), C_j = Mᵀ vec(v_j V_bᵀ)), converges quadratically. r starts at the number of
-    eigenvalues below ε at y and grows while the iterate shows a larger face. Returns None
+    eigenvalues below ε at y and grows while the iterate shows a larger face, or when the solve on
+    the smaller face fails its checks (y near a face of higher rank). Returns None
     unless every optimality condition holds at the end (Ω_b ⪰ 0, every bound and LMI), so the
     caller can fall back to the interior-point solve; a returned x is the exact projection
     (the problem is convex, so these conditions are sufficient).
@@ -492,12 +494,16 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
             lam = lam + d[n + k :]
         if regrow:
             continue
-        if not converged:
-            return None
-        for (Vr, _), Zj in zip(faces, Z, strict=True):  # Ω ⪰ 0 (the dual of each active LMI)
-            Om = Vr.T.dot(Zj).dot(Vr)
-            if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
+        dual_ok = converged and all(  # Ω ⪰ 0 (the dual of each active LMI)
+            np.linalg.eigvalsh(Vr.T.dot(Zj).dot(Vr))[0]
+            >= -1e-10 * max(1.0, float(np.abs(Vr.T.dot(Zj).dot(Vr)).max()))
+            for (Vr, _), Zj in zip(faces, Z, strict=True)
+        )
+        if not dual_ok or _cone_violated(x, lmis):
+            if min(ranks) >= 3:
                 return None
+            ranks = [min(3, r + 1) for r in ranks]  # a face of higher rank: y sat near one
+            continue
         if (x < lo).any() or (x > hi).any():
             return None
         tol = 1e-10 * (1.0 + float(np.abs(lam).max(initial=0.0)))
@@ -506,11 +512,14 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
             if release is not None:
                 release.extend(int(k) for k in fix[wrong])
             return None
-        for idx, off in lmis:
-            if dpotrf(PSEUDO_MAP.dot(x[idx] - off).reshape(4, 4), lower=1, clean=0)[1]:
-                return None
         return x
     return None
+
+
+def _cone_violated(x, lmis) -> bool:
+    return any(
+        dpotrf(PSEUDO_MAP.dot(x[idx] - off).reshape(4, 4), lower=1, clean=0)[1] for idx, off in lmis
+    )
 
 
 def _barrier_project(y, S, lo, hi, lmis, inside, *, rtol=1e-7, mu=20.0):

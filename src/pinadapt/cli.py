@@ -181,15 +181,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments import reproduce
 
     study = reproduce(
-        args.out, T=args.T, figures=args.figures, jobs=args.jobs, plots=not args.no_plots
+        args.out,
+        T=args.T,
+        figures=args.figures,
+        jobs=args.jobs,
+        plots=not args.no_plots,
+        extension=not args.no_extension,
     )
     held = sum(c.holds is True for c in study.claims)
     print(
         f"{len(study.results)} runs, {len(study.failures)} raised; {held} of {len(study.claims)} claims hold"
     )
+    marks = {True: "holds", False: "does not hold", None: "not checked"}
     for c in study.claims:
-        mark = {True: "holds", False: "does not hold", None: "not checked"}[c.holds]
-        print(f"  [{mark:13s}] {c.statement}")
+        print(f"  [{marks[c.holds]:13s}] {c.statement}")
+    if study.extension_claims:
+        print('beyond the paper, with adaptation="projection" (Figs. 7, 11, 12, 16 re-run):')
+        for c in study.extension_claims:
+            print(f"  [{marks[c.holds]:13s}] {c.statement}")
     print(
         f"report: {args.out}/report.md, claims: {args.out}/claims.json, figures: {args.out}/figures/"
     )
@@ -342,6 +351,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", type=int, nargs="*", help="only these figures, e.g. 3 5 6")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default all cores)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--no-extension",
+        action="store_true",
+        help="skip the re-runs of Figs. 7, 11, 12, 16 with adaptation=projection (not the paper's)",
+    )
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(

@@ -1,9 +1,10 @@
 """The paper's study (§6) as data, and its reproduction."""
 
-from .paper import FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
+from .paper import EXTENSION, FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
 from .runner import StudyResult, reproduce
 
 __all__ = [
+    "EXTENSION",
     "FIGURES",
     "STUDY",
     "Claim",

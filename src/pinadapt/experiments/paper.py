@@ -29,7 +29,7 @@ from ..factory import make_controller
 from ..results import Result, windowed
 from ..sim import paper_scenario, simulate
 
-__all__ = ["FIGURES", "STUDY", "RunSpec", "run_spec"]
+__all__ = ["EXTENSION", "FIGURES", "STUDY", "RunSpec", "run_spec"]
 
 Q0 = (-math.pi / 2, 0.57)
 BOUNDS = {
@@ -68,9 +68,17 @@ class RunSpec:
     scenario: str = "ideal"
     eta: float = 0.0
     options: tuple[tuple[str, object], ...] = field(default_factory=tuple)
+    extension: str = ""  # beyond the paper: the adaptation rule that replaces the paper's
 
     @property
     def key(self) -> str:
+        if self.extension:
+            return f"ext{self.figure:02d}_{self.variant}"
+        return f"fig{self.figure:02d}_{self.variant}"
+
+    @property
+    def paper_key(self) -> str:
+        """The key of the paper's run this one re-runs (itself for a paper run)."""
         return f"fig{self.figure:02d}_{self.variant}"
 
     def kwargs(self) -> dict:
@@ -85,6 +93,7 @@ class RunSpec:
             "scenario": self.scenario,
             "eta": self.eta,
             "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
+            "extension": self.extension,
         }
 
 
@@ -154,6 +163,37 @@ def _study() -> list[RunSpec]:
 
 #: Every run of the study, one row per variant of each figure.
 STUDY: tuple[RunSpec, ...] = tuple(_study())
+
+#: Figures whose law adapts physical parameters under disturbances (83) or lag (84): the direct
+#: law (Figs. 7, 12) and the combined law (Figs. 11, 16). Figs. 8–10 and 13–15 are VSA laws,
+#: whose switching gains are not physical parameters.
+EXTENSION_FIGURES = (7, 11, 12, 16)
+
+
+def _extension() -> list[RunSpec]:
+    rows = []
+    for spec in STUDY:
+        if spec.figure in EXTENSION_FIGURES:
+            opts = tuple(sorted((*spec.options, ("adaptation", "projection"))))
+            rows.append(
+                RunSpec(
+                    spec.figure,
+                    spec.variant,
+                    f"{spec.label}, projection",
+                    spec.law,
+                    spec.scenario,
+                    spec.eta,
+                    opts,
+                    extension="projection",
+                )
+            )
+    return rows
+
+
+#: Beyond the paper, labelled so in the report: the runs of :data:`EXTENSION_FIGURES` again with
+#: ``adaptation="projection"`` (the default bounds on the reference arm, 0 ≤ θ1, θ2, |θ3| ≤ 13 and
+#: Θ̂ ≤ Θ̄ = (32, 6, 13); the combined law's Θ̂_c projected and |Θ_s| bounded), same gains.
+EXTENSION: tuple[RunSpec, ...] = tuple(_extension())
 
 
 def run_spec(spec: RunSpec, T: float = 20.0) -> Result:

@@ -7,12 +7,21 @@ import math
 import traceback
 from collections.abc import Iterable
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..parallel import run_all
 from ..results import Result
-from .paper import FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
+from .paper import (
+    EXTENSION,
+    EXTENSION_FIGURES,
+    FIGURES,
+    STUDY,
+    Claim,
+    RunSpec,
+    evaluate_claims,
+    run_spec,
+)
 
 __all__ = ["StudyResult", "reproduce"]
 
@@ -23,6 +32,15 @@ class StudyResult:
     failures: dict[str, str]  # key -> traceback of a run that raised
     claims: list[Claim]
     out: Path | None
+    #: the claims on Figs. 7–16 judged again with the extension's projected runs in place of the
+    #: paper's (beyond the paper; empty without the extension)
+    extension_claims: list[Claim] = field(default_factory=list)
+
+    def paper_results(self) -> dict[str, Result]:
+        return {k: r for k, r in self.results.items() if k.startswith("fig")}
+
+    def extension_results(self) -> dict[str, Result]:
+        return {k: r for k, r in self.results.items() if k.startswith("ext")}
 
 
 def _run(
@@ -42,9 +60,12 @@ def _run(
     return spec.key, res, ""
 
 
-def select(figures: Iterable[int] | None = None) -> list[RunSpec]:
+def select(figures: Iterable[int] | None = None, extension: bool = False) -> list[RunSpec]:
+    """The study's runs of ``figures`` (all by default), and with ``extension`` the projected
+    re-runs of those among Figs. 7, 11, 12, 16."""
+    specs = list(STUDY) + (list(EXTENSION) if extension else [])
     if figures is None:
-        return list(STUDY)
+        return specs
     wanted = set(figures)
     bad = wanted - set(FIGURES)
     if bad:
@@ -53,7 +74,23 @@ def select(figures: Iterable[int] | None = None) -> list[RunSpec]:
         raise UnknownNameError(
             f"unknown figure(s) {sorted(bad)}; the study has Figs. {sorted(FIGURES)}"
         )
-    return [s for s in STUDY if s.figure in wanted]
+    return [s for s in specs if s.figure in wanted]
+
+
+def extension_claims(results: dict[str, Result]) -> list[Claim]:
+    """The claims on Figs. 7–16 that involve a projected figure, judged with the extension's
+    runs in place of the paper's runs of the direct and combined laws (the VSA runs unchanged)."""
+    swapped = {k: r for k, r in results.items() if k.startswith("fig")}
+    projected = {k: r for k, r in results.items() if k.startswith("ext")}
+    if not projected:
+        return []
+    for k, r in projected.items():
+        swapped["fig" + k[3:]] = r
+    return [
+        c
+        for c in evaluate_claims(swapped)
+        if set(c.figures) & set(EXTENSION_FIGURES) and min(c.figures) >= 7
+    ]
 
 
 def reproduce(
@@ -66,8 +103,13 @@ def reproduce(
     progress: bool = True,
     plots: bool = True,
     playback: bool = True,
+    extension: bool = True,
 ) -> StudyResult:
     """Run the study (all figures, or ``figures``) for ``T`` seconds per run.
+
+    With ``extension`` (default) the runs of Figs. 7, 11, 12 and 16 among them are also run with
+    ``adaptation="projection"`` (keys ``extNN_v``; beyond the paper, reported apart, the paper's
+    runs and verdicts unchanged).
 
     Runs go to a process pool of ``jobs`` workers (default: all cores), or to ``executor`` (any
     ``concurrent.futures.Executor``). With ``out`` set, writes ``runs/<key>/`` (each Result and
@@ -76,7 +118,7 @@ def reproduce(
     combined law of Fig. 6; a run that raises is recorded in ``failures.json`` and the study
     goes on.
     """
-    specs = select(figures)
+    specs = select(figures, extension)
     results: dict[str, Result] = {}
     failures: dict[str, str] = {}
     out_path = Path(out) if out is not None else None
@@ -98,8 +140,9 @@ def reproduce(
         desc="reproduce §6",
         progress=progress,
     )
-    claims = evaluate_claims(results)
-    study = StudyResult(results, failures, claims, out_path)
+    paper = {k: r for k, r in results.items() if k.startswith("fig")}
+    study = StudyResult(results, failures, evaluate_claims(paper), out_path)
+    study.extension_claims = extension_claims(results)
     if out_path is not None:
         write_outputs(study, T, plots=plots, playback=playback)
     return study
@@ -115,7 +158,13 @@ def write_outputs(
         (out / "failures.json").write_text(json.dumps(study.failures, indent=2))
     (out / "claims.json").write_text(
         json.dumps(
-            {"T": T, "claims": [c.to_dict() for c in study.claims]}, indent=2, allow_nan=True
+            {
+                "T": T,
+                "claims": [c.to_dict() for c in study.claims],
+                "extension_claims": [c.to_dict() for c in study.extension_claims],
+            },
+            indent=2,
+            allow_nan=True,
         )
     )
     figs = sorted({int(k[3:5]) for k in study.results})
@@ -123,14 +172,20 @@ def write_outputs(
         from ..plots import plot_figure
 
         for fig in figs:
-            keys = sorted(k for k in study.results if k.startswith(f"fig{fig:02d}_"))
-            rs = [study.results[k] for k in keys]
-            labels = [
-                f"{k.split('_')[1]}) {study.results[k].options['study']['label']}" for k in keys
-            ]
-            plot_figure(
-                rs, labels, f"Fig. {fig}. {FIGURES[fig]}", out / "figures" / f"fig{fig:02d}.png"
-            )
+            for prefix, title in (("fig", ""), ("ext", "Beyond the paper, projection: ")):
+                keys = sorted(k for k in study.results if k.startswith(f"{prefix}{fig:02d}_"))
+                if not keys:
+                    continue
+                rs = [study.results[k] for k in keys]
+                labels = [
+                    f"{k.split('_')[1]}) {study.results[k].options['study']['label']}" for k in keys
+                ]
+                plot_figure(
+                    rs,
+                    labels,
+                    f"{title}Fig. {fig}. {FIGURES[fig]}",
+                    out / "figures" / f"{prefix}{fig:02d}.png",
+                )
     if playback and "fig06_ii" in study.results:
         try:
             from ..playback import export_html
@@ -146,7 +201,7 @@ def _fmt(x) -> str:
         if math.isinf(x):
             return "diverged"
         return f"{x:.4g}"
-    return str(x)
+    return str(x).replace("|", "\\|")  # a table cell: | inside text would end it
 
 
 def render_report(study: StudyResult, T: float) -> str:
@@ -176,7 +231,7 @@ def render_report(study: StudyResult, T: float) -> str:
     ]
     for c in claims:
         verdict = {True: "**yes**", False: "**no**", None: "not checked"}[c.holds]
-        ev = "; ".join(f"{k}: {_fmt(v)}" for k, v in c.evidence.items())
+        ev = "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items())
         lines.append(f"| {c.statement} | {', '.join(map(str, c.figures))} | {verdict} | {ev} |")
     failing = [c for c in claims if c.holds is False]
     if failing:
@@ -195,7 +250,7 @@ def render_report(study: StudyResult, T: float) -> str:
     ]
     from ..results import windowed
 
-    for key in sorted(study.results):
+    for key in sorted(study.paper_results()):
         r = study.results[key]
         w1, w2 = windowed(r, 1.0, math.inf), windowed(r, 2.0, math.inf)
         lines.append(
@@ -207,8 +262,89 @@ def render_report(study: StudyResult, T: float) -> str:
         lines += ["", "## Runs that raised", ""] + [
             f"- {k}: see failures.json" for k in sorted(study.failures)
         ]
+    lines += _extension_section(study)
     lines += ["", "## Readings of the paper", "", _READINGS]
     return "\n".join(lines) + "\n"
+
+
+def _extension_section(study: StudyResult) -> list[str]:
+    """The report's section on the projected re-runs: not the paper's, and said so."""
+    from ..results import windowed
+
+    ext = study.extension_results()
+    if not ext:
+        return []
+    lines = [
+        "",
+        "## Extension: bounded adaptation (beyond the paper)",
+        "",
+        "Not part of the paper. The runs of the laws that adapt physical parameters under the "
+        "disturbances (83) and the lag (84) — the direct law (Figs. 7, 12) and the combined law "
+        '(Figs. 11, 16) — again with `adaptation="projection"`, same gains: Θ̂ projected onto '
+        "0 ≤ θ1 ≤ 32, 0 ≤ θ2 ≤ 6, |θ3| ≤ 13 (the paper's Θ̄ = (32, 6, 13) as bounds), for the "
+        "combined law the estimate Θ̂_c = Θ_d + F2 Θ_s the torque uses, with |Θ_s| bounded by "
+        "the width of those bounds. The paper's runs and verdicts above are unchanged.",
+        "",
+        "| figure | variant | paper: status | RMS [1,T) | max error [2,T) | chattering [2,T) "
+        "| projection: status | RMS [1,T) | max error [2,T) | chattering [2,T) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def cells(r: Result | None) -> list[str]:
+        if r is None:
+            return ["not run", "", "", ""]
+        w1, w2 = windowed(r, 1.0, math.inf), windowed(r, 2.0, math.inf)
+        if r.status != "ok":
+            return [f"{r.status} at t = {r.t[-1]:.2f} s", "", "", ""]
+        return [r.status, _fmt(w1["rms_error"]), _fmt(w2["max_error"]), _fmt(w2["chattering"])]
+
+    for key in sorted(ext):
+        r = ext[key]
+        spec = r.options["study"]
+        paper = study.results.get("fig" + key[3:])
+        lab = spec["label"].removesuffix(", projection")
+        row = [f"{spec['figure']} ({spec['law']})", lab, *cells(paper), *cells(r)]
+        lines.append("| " + " | ".join(row) + " |")
+    lag = [k for k in sorted(ext) if ext[k].options["study"]["scenario"] == "unmodelled"]
+    if lag:
+        lines += ["", "Laws that run the whole lagged (84) run, without and with projection:", ""]
+        for v in sorted({k.split("_")[1] for k in lag}):
+            eta = ext[f"ext12_{v}"].options["study"]["eta"] if f"ext12_{v}" in ext else None
+            paper = [
+                f"Fig. {f} ({study.results[f'fig{f}_{v}'].options['study']['law']})"
+                for f in range(12, 17)
+                if f"fig{f}_{v}" in study.results and study.results[f"fig{f}_{v}"].ok
+            ]
+            proj = paper + [
+                f"Fig. {k[3:5]} ({ext[k].options['study']['law']}, projection)"
+                for k in lag
+                if k.endswith(f"_{v}") and ext[k].ok
+            ]
+            head = f"η = {eta:g}" if eta is not None else f"variant {v}"
+            lines.append(
+                f"- {head}: the paper's laws: {', '.join(paper) or 'none'}; "
+                f"with projection also: {', '.join(proj[len(paper) :]) or 'none'}."
+            )
+    lines += [
+        "",
+        "### §6.2–6.3 claims judged again with the projected laws",
+        "",
+        "The same checks as above, with the projected runs in place of the paper's runs of "
+        "Figs. 7, 11, 12 and 16 (the VSA runs of Figs. 8–10 and 13–15, and the ideal-case runs "
+        "of Figs. 2–6 that the disturbance ratios divide by, as they are).",
+        "",
+        "| claim | paper's laws | projected laws | numbers (projected) |",
+        "|---|---|---|---|",
+    ]
+    paper_verdict = {c.id: c.holds for c in study.claims}
+    mark = {True: "**yes**", False: "**no**", None: "not checked"}
+    for c in study.extension_claims:
+        ev = "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items())
+        extra = f" ({c.detail})" if c.detail else ""
+        lines.append(
+            f"| {c.statement} | {mark[paper_verdict.get(c.id)]} | {mark[c.holds]}{extra} | {ev} |"
+        )
+    return lines
 
 
 _READINGS = """\

@@ -96,7 +96,7 @@ def test_example_robot_data_arms_load(name):
 
 def test_panda_arm_locks_the_fingers_and_keeps_the_hand_mass():
     full, arm = pa.load_robot("panda"), pa.load_robot("panda_arm")
-    assert (full.nv, arm.nv) == (9, 7)
+    assert (full.nv, arm.nv) == (8, 7)  # "panda": finger 2 (a mimic joint) locked
     assert arm.end_body == "panda_link7"
     total_full = sum(full.model.inertias[j].mass for j in range(1, full.model.njoints))
     total_arm = sum(arm.model.inertias[j].mass for j in range(1, arm.model.njoints))

@@ -8,6 +8,7 @@ energies, and a payload attach that returns a new robot (the "truth" of a simula
 from __future__ import annotations
 
 import importlib.metadata
+import math
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ __all__ = [
     "PARAMETER_COLUMNS",
     "Payload",
     "Robot",
+    "chain_urdf",
     "example_robot_data_dir",
     "load_robot",
     "reference_payload",
@@ -57,7 +59,11 @@ EXAMPLE_ROBOTS: dict[str, _ExampleRobot] = {
         "panda_description/urdf/panda.urdf",
         "panda_description/srdf/panda.srdf",
         "default",
-        description="Franka Panda, 7 DOF arm + 2 finger joints",
+        lock=("panda_finger_joint2",),
+        description=(
+            "Franka Panda, 7 DOF arm + finger joint 1 (finger 2 mimics it in the URDF and is "
+            "locked at its reference opening: Pinocchio's regressors do not support mimic joints)"
+        ),
     ),
     "panda_arm": _ExampleRobot(
         "panda_description/urdf/panda.urdf",
@@ -452,6 +458,47 @@ class Robot:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}{extra})"
 
 
+def chain_urdf(
+    n: int,
+    *,
+    length: float = 0.3,
+    mass: float = 1.0,
+    axes: object = None,
+    joint_type: str = "revolute",
+    links: dict[int, str] | None = None,
+    name: str = "chain",
+) -> str:
+    """URDF text of a serial chain of ``n`` links (``link1`` … ``link<n>``, joints ``joint1`` …),
+    each a rod of ``length`` [m] and ``mass`` [kg] with its centre of mass half-way, joint axes
+    cycling through ``axes`` (default z, y, y, x, …), for tests and benchmarks at any size.
+    ``links`` replaces the ``<inertial>`` element of link k with the given XML (or '' for none).
+    """
+    if int(n) < 1:
+        raise ParameterError(f"a chain has at least one link, got n = {n}")
+    axes = ["0 0 1", "0 1 0", "0 1 0", "1 0 0"] if axes is None else list(axes)  # type: ignore[arg-type]
+    links = links or {}
+    I_rod = mass * length**2 / 12.0
+    I_thin = max(1e-6 * mass, mass * 0.02**2 / 2.0)
+    parts = [f'<robot name="{name}">', '<link name="base"/>']
+    for k in range(1, int(n) + 1):
+        inertial = links.get(
+            k,
+            f'<inertial><origin xyz="0 0 {length / 2}"/><mass value="{mass}"/>'
+            f'<inertia ixx="{I_rod}" iyy="{I_rod}" izz="{I_thin}" ixy="0" ixz="0" iyz="0"/>'
+            "</inertial>",
+        )
+        parts.append(f'<link name="link{k}">{inertial}</link>')
+        parent = "base" if k == 1 else f"link{k - 1}"
+        z = 0.0 if k == 1 else length
+        parts.append(
+            f'<joint name="joint{k}" type="{joint_type}"><parent link="{parent}"/>'
+            f'<child link="link{k}"/><origin xyz="0 0 {z}"/><axis xyz="{axes[(k - 1) % len(axes)]}"/>'
+            '<limit lower="-3.14" upper="3.14" effort="100" velocity="3"/></joint>'
+        )
+    parts.append("</robot>")
+    return "\n".join(parts)
+
+
 def _check_model(model: pin.Model, name: str) -> None:
     if model.nv == 0:
         raise RobotLoadError(f"robot {name!r} has no actuated joint (nv = 0)")
@@ -463,6 +510,93 @@ def _check_model(model: pin.Model, name: str) -> None:
                 f"robot {name!r} has {what}: joint {model.names[j]!r} is {kind} with "
                 f"nv = {model.joints[j].nv}; pinadapt controls fixed-base arms whose joints each "
                 "have one degree of freedom (revolute, continuous or prismatic)"
+            )
+
+
+def _check_urdf(path: Path, name: str, locked: tuple[str, ...], check_inertia: bool) -> None:
+    """What Pinocchio's URDF import accepts silently but a controller cannot use: mimic joints
+    (imported as independent joints) and physically impossible links."""
+    from lxml import etree
+
+    root = etree.parse(str(path)).getroot()
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        jn = joint.get("name")
+        if mimic is not None and jn not in locked and joint.get("type") != "fixed":
+            raise RobotLoadError(
+                f"robot {name!r}: joint {jn!r} mimics joint {mimic.get('joint')!r} (a <mimic> "
+                "element); Pinocchio would import it as an independent joint, which the robot "
+                f"does not have. Lock it (load_robot(..., lock_joints=[{jn!r}])) or remove the "
+                "coupling from the URDF"
+            )
+    if not check_inertia:
+        return
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        ln = link.get("name")
+        try:
+            mass_el = inertial.find("mass")
+            m = float(mass_el.get("value")) if mass_el is not None else 0.0
+            el = inertial.find("inertia")
+            keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            v = {k: float(el.get(k, 0.0)) if el is not None else 0.0 for k in keys}
+        except (TypeError, ValueError) as exc:
+            raise RobotLoadError(
+                f"robot {name!r}: link {ln!r} has an <inertial> value that is not a number ({exc})"
+            ) from None
+        Ic = np.array(
+            [
+                [v["ixx"], v["ixy"], v["ixz"]],
+                [v["ixy"], v["iyy"], v["iyz"]],
+                [v["ixz"], v["iyz"], v["izz"]],
+            ]
+        )
+        why = _inertia_problem(m, Ic)
+        if why:
+            raise RobotLoadError(
+                f"robot {name!r}: link {ln!r} is not physically consistent: {why} (URDF "
+                f"{str(path)!r}; load_robot(..., check_inertia=False) skips this check)"
+            )
+
+
+def _inertia_problem(m: float, Ic: np.ndarray) -> str:
+    """Why (mass, inertia about the centre of mass) is not a mass distribution, or ''."""
+    if not math.isfinite(m) or not np.isfinite(Ic).all():
+        return f"mass {m!r} or inertia {Ic.tolist()} is not finite"
+    if m < 0:
+        return f"mass {m:g} kg < 0"
+    lam = np.linalg.eigvalsh(Ic)
+    tol = 1e-9 * max(float(np.abs(lam).max()), 1e-12)
+    if lam[0] < -tol:
+        return f"a principal moment of inertia is negative: {lam.tolist()} kg m²"
+    a, b, c = lam
+    if c > a + b + tol:
+        return (
+            f"principal moments {lam.tolist()} kg m² break the triangle inequality "
+            f"({c:.6g} > {a:.6g} + {b:.6g})"
+        )
+    if m == 0 and lam[2] > tol:
+        return f"mass 0 with a non-zero inertia {lam.tolist()} kg m²"
+    return ""
+
+
+def _check_moving_bodies(model: pin.Model, name: str) -> None:
+    """Every body a joint moves (its links fixed to it merged, as Pinocchio does) has mass."""
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        if not inertia.mass > 0.0:
+            child = next(
+                (f.name for f in model.frames if f.parentJoint == j and f.type == pin.BODY),
+                model.names[j],
+            )
+            raise RobotLoadError(
+                f"robot {name!r}: the body moved by joint {model.names[j]!r} (link {child!r} and "
+                f"the links fixed to it) has mass {inertia.mass:g} kg: a missing or zero <inertial>. "
+                "A massless link between two joints is legal in a URDF but leaves the inertia "
+                "matrix singular unless the next body fills it; give the link its mass, or "
+                "load_robot(..., check_inertia=False) to skip this check"
             )
 
 
@@ -499,6 +633,7 @@ def load_robot(
     *,
     lock_joints: tuple[str, ...] | list[str] = (),
     package_dirs: tuple[str, ...] | list[str] = (),
+    check_inertia: bool = True,
 ) -> Robot:
     """Load an arm.
 
@@ -512,6 +647,14 @@ def load_robot(
         Joint names to lock at the robot's reference configuration (e.g. Panda's fingers).
     package_dirs
         Extra folders where ``package://`` mesh paths resolve (only the visuals use meshes).
+    check_inertia
+        Check at load that every link's inertial values describe a mass distribution (finite,
+        m ≥ 0, principal moments ≥ 0 with the triangle inequality: a positive semi-definite
+        pseudo-inertia) and that every moving body has mass; a failure names the link and the
+        condition. ``False`` skips both (e.g. for massless virtual links between two joints).
+
+    A joint with a ``<mimic>`` element is refused unless it is locked (Pinocchio would import it
+    as an independent degree of freedom).
     """
     if isinstance(source, Robot):
         if lock_joints:
@@ -566,6 +709,7 @@ def load_robot(
         )
 
     model = _build(path, name)
+    _check_urdf(path, name, lock, check_inertia)
     q_ref = pin.neutral(model)
     if srdf is not None and srdf.is_file():
         pin.loadReferenceConfigurations(model, str(srdf), False)
@@ -587,6 +731,8 @@ def load_robot(
             else np.zeros(0)
         )
         model = pin.buildReducedModel(model, ids, q_full)
+    if check_inertia:
+        _check_moving_bodies(model, name)
     robot = Robot(
         model,
         name=name,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import abc
 import math
+import operator
 from typing import ClassVar
 
 import numpy as np
@@ -57,6 +58,10 @@ class Controller(abc.ABC):
     signal_names: ClassVar[tuple[str, ...]] = ("e", "de", "s", "tau")
     #: the rule that moves Θ̂ (:mod:`pinadapt.adaptation`); None for laws without a Θ̂
     rule: Gradient | None = None
+    #: the prediction-error filters of the composite and indirect laws (None otherwise)
+    predictor: object | None = None
+    #: True for a law whose τ does not depend on q̈_d (its finiteness is then checked apart)
+    _dv_unused: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -93,6 +98,14 @@ class Controller(abc.ABC):
         self.dv = np.zeros(self.nv)
         self.s = np.zeros(self.nv)
         self.tau = np.zeros(self.nv)
+        # the signals a step overwrites before it can fail: restored when it does
+        names = ("e", "de", "s", "dv", "v", *self.signal_names)
+        self._scratch = tuple(
+            n
+            for n in dict.fromkeys(names)
+            if not isinstance(getattr(type(self), n, None), property)
+        )
+        self._snapshot = operator.attrgetter(*self._scratch)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -183,8 +196,12 @@ class Controller(abc.ABC):
         """Torque for the sample at time ``t`` [s]; advances the adaptive state by ``dt``.
 
         ``q``, ``q_d`` have size nq; ``dq``, ``dq_d``, ``ddq_d`` size nv. Returns τ (nv,), a
-        fresh array. Inputs are checked; on a non-finite input or output nothing is advanced.
+        fresh array. Inputs are checked; a step that raises (a bad or non-finite input, a
+        non-finite torque, a law's own error) advances nothing: the adaptive state, ``t``, the
+        step count and the last step's signals are as before the call.
         """
+        if type(t) is not float or not math.isfinite(t):
+            t = as_finite_scalar(t, "t")
         nq, nv = self.nq, self.nv
         # float64 vectors of the right size pass at the cost of a few comparisons
         if not (
@@ -204,6 +221,36 @@ class Controller(abc.ABC):
             q, dq = as_vector(q, nq, "q"), as_vector(dq, nv, "dq")
             q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
             ddq_d = as_vector(ddq_d, nv, "ddq_d")
+        before = self._snapshot(self)
+        pred = self.predictor
+        pred_before = None if pred is None else pred.__dict__.copy()
+        try:
+            tau, increments = self._step(q, dq, q_d, dq_d, ddq_d)
+            # a non-finite input or state reaches τ, so one dot product checks it (q̈_d too,
+            # through v̇, for a law whose τ does not use it); the increments are checked too
+            # every 64 steps (one can overflow while τ is finite)
+            if (
+                not math.isfinite(tau.dot(tau))
+                or (self._dv_unused and not math.isfinite(self.dv.dot(self.dv)))
+                or (self.steps_ % 64 == 0 and not self._all_finite(increments))
+            ):
+                self._diagnose(t, q, dq, q_d, dq_d, ddq_d, tau)
+        except Exception:
+            for name, value in zip(self._scratch, before, strict=True):
+                setattr(self, name, value)
+            if pred_before is not None:  # its last prediction error (a signal) as it was
+                pred.__dict__.clear()
+                pred.__dict__.update(pred_before)
+            raise
+        for x, dx in zip(self._states, increments, strict=True):
+            x += dx
+        self._commit(tau)
+        self.t = t
+        self.steps_ += 1
+        self.tau = tau
+        return tau
+
+    def _step(self, q, dq, q_d, dq_d, ddq_d):
         # errors of §3.1: q̃, v = q̇_d − Λ q̃, s = q̇ − v
         e = q - q_d if self._euclidean else pin.difference(self._model, q_d, q)
         de = dq - dq_d
@@ -217,20 +264,7 @@ class Controller(abc.ABC):
             dv = ddq_d - L.dot(de)
         self.e, self.de, self.s, self.dv = e, de, s, dv
         self.v = dq - s
-        tau, increments = self._compute(q, dq, q_d, dq_d, ddq_d)
-        # a non-finite input or state reaches τ, so one dot product checks it; the increments
-        # are checked too every 64 steps (one can overflow while τ is still finite)
-        if not math.isfinite(tau.dot(tau)) or (
-            self.steps_ % 64 == 0 and not self._all_finite(increments)
-        ):
-            self._diagnose(t, q, dq, q_d, dq_d, ddq_d, tau)
-        for x, dx in zip(self._states, increments, strict=True):
-            x += dx
-        self._commit(tau)
-        self.t = float(t)
-        self.steps_ += 1
-        self.tau = tau
-        return tau
+        return self._compute(q, dq, q_d, dq_d, ddq_d)
 
     @staticmethod
     def _all_finite(arrays) -> bool:

@@ -15,6 +15,7 @@ class PD(Controller):
     name = "pd"
     section = "baseline"
     summary = "PD (the linear feedback (10)) with nominal gravity compensation; not adaptive"
+    _dv_unused = True
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat = theta_hat

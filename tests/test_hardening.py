@@ -1,0 +1,125 @@
+"""Bad input at the public boundary: a clear error naming what is wrong, and nothing corrupted."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import pinadapt as pa
+from pinadapt.robot import chain_urdf
+
+
+def _state(c):
+    """Everything a step may change: the adaptive state, t, the step count, the signals."""
+    out = {"t": c.t, "steps": c.steps_}
+    for k, v in vars(c).items():
+        if k.endswith("_") and isinstance(v, np.ndarray):
+            out[k] = v.copy()
+    for k, v in c.signals().items():
+        out["signal " + k] = v
+    return out
+
+
+def _same(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        if isinstance(a[k], np.ndarray):
+            assert np.array_equal(a[k], b[k], equal_nan=True), k
+        else:
+            assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), k
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")  # numpy on the inf input
+@pytest.mark.parametrize("law", [name for name, _, _ in pa.list_laws()])
+def test_a_failing_step_advances_nothing(law):
+    c = pa.make_controller(law, "two-link")
+    rng = np.random.default_rng(1)
+    z = np.zeros(2)
+    for k in range(5):
+        c.step(0.002 * k, 0.1 * rng.normal(size=2), 0.1 * rng.normal(size=2), z, z, z)
+    q, dq = 0.1 * rng.normal(size=2), 0.1 * rng.normal(size=2)
+    before = _state(c)
+    for bad_t, err in ((None, pa.ShapeError), (math.nan, pa.NonFiniteError), ("x", pa.ShapeError)):
+        with pytest.raises(err, match="t must be"):
+            c.step(bad_t, q, dq, z, z, z)
+        _same(before, _state(c))
+    with pytest.raises(pa.NonFiniteError, match="ddq_d contains a non-finite value at index 1"):
+        c.step(0.01, q, dq, z, z, np.array([0.0, np.inf]))
+    _same(before, _state(c))
+    with pytest.raises(pa.ShapeError, match=r"dq has the wrong shape: expected \(2,\), got \(3,\)"):
+        c.step(0.01, q, np.zeros(3), z, z, z)
+    _same(before, _state(c))
+    # and the next good step is the one an untouched controller would take
+    twin = pa.make_controller(law, "two-link")
+    rng = np.random.default_rng(1)
+    for k in range(5):
+        twin.step(0.002 * k, 0.1 * rng.normal(size=2), 0.1 * rng.normal(size=2), z, z, z)
+    np.testing.assert_array_equal(c.step(0.01, q, dq, z, z, z), twin.step(0.01, q, dq, z, z, z))
+
+
+def _urdf(tmp_path, text, name="arm.urdf"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_a_mimic_joint_is_refused_unless_locked(tmp_path):
+    text = chain_urdf(3).replace(
+        '<joint name="joint3" type="revolute">',
+        '<joint name="joint3" type="revolute"><mimic joint="joint2" multiplier="1"/>',
+    )
+    path = _urdf(tmp_path, text)
+    with pytest.raises(
+        pa.RobotLoadError, match=r"joint 'joint3' mimics joint 'joint2'.*lock_joints"
+    ):
+        pa.load_robot(path)
+    assert pa.load_robot(path, lock_joints=["joint3"]).nv == 2
+    # the example arm whose fingers are coupled loads with the mimicking finger locked
+    assert "panda_finger_joint2" in pa.load_robot("panda").locked_joints
+
+
+I_OK = '<inertia ixx="0.1" iyy="0.1" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+
+
+@pytest.mark.parametrize(
+    ("inertial", "message"),
+    [
+        (f'<inertial><mass value="-1"/>{I_OK}</inertial>', r"link 'link2' .*mass -1 kg < 0"),
+        (f'<inertial><mass value="nan"/>{I_OK}</inertial>', r"link 'link2' .*not finite"),
+        (
+            '<inertial><mass value="1"/><inertia ixx="-0.1" iyy="0.1" izz="0.01" ixy="0" '
+            'ixz="0" iyz="0"/></inertial>',
+            r"link 'link2' .*principal moment of inertia is negative",
+        ),
+        (
+            '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.1" ixy="0" '
+            'ixz="0" iyz="0"/></inertial>',
+            r"link 'link2' .*triangle inequality",
+        ),
+        (f'<inertial><mass value="abc"/>{I_OK}</inertial>', r"link 'link2' .*not a number"),
+        ("", r"joint 'joint2' \(link 'link2'.*has mass 0 kg"),
+        (
+            '<inertial><mass value="0"/><inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" '
+            'iyz="0"/></inertial>',
+            r"joint 'joint2' \(link 'link2'.*has mass 0 kg",
+        ),
+    ],
+)
+def test_an_impossible_link_fails_at_load_naming_it(tmp_path, inertial, message):
+    path = _urdf(tmp_path, chain_urdf(3, links={2: inertial}))
+    with pytest.raises(pa.RobotLoadError, match=message):
+        pa.load_robot(path)
+
+
+def test_the_inertia_check_has_a_documented_opt_out(tmp_path):
+    # a massless virtual link between two joints: legal, and D stays positive definite here
+    path = _urdf(tmp_path, chain_urdf(3, links={2: ""}))
+    robot = pa.load_robot(path, check_inertia=False)
+    assert np.linalg.eigvalsh(robot.D(robot.random_configuration(np.random.default_rng(0))))[0] > 0
+
+
+def test_every_example_arm_loads():
+    for name in ["two-link", *pa.EXAMPLE_ROBOTS]:
+        assert pa.load_robot(name).nv >= 2

@@ -123,3 +123,81 @@ def test_the_inertia_check_has_a_documented_opt_out(tmp_path):
 def test_every_example_arm_loads():
     for name in ["two-link", *pa.EXAMPLE_ROBOTS]:
         assert pa.load_robot(name).nv >= 2
+
+
+# --------------------------------------------------------------------------- saved results
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    from pinadapt.sim import simulate
+
+    res = simulate(pa.make_controller("direct", "two-link"), T=0.2)
+    return res, res.save(tmp_path_factory.mktemp("run") / "run")
+
+
+def _copy(saved, tmp_path):
+    import shutil
+
+    dst = tmp_path / "copy"
+    shutil.copytree(saved[1], dst)
+    return dst
+
+
+def _rewrite(folder, **arrays):
+    z = dict(np.load(folder / "arrays.npz"))
+    z.update(arrays)
+    np.savez(folder / "arrays.npz", **z)
+
+
+def _with_nan(a):
+    a = a.copy()
+    a[7] = np.nan
+    return a
+
+
+def test_a_saved_result_loads_as_saved(saved):
+    res, folder = saved
+    back = pa.results.Result.load(folder)
+    np.testing.assert_array_equal(back.q, res.q)
+    assert back.status == res.status
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (lambda f: _rewrite(f, q=np.load(f / "arrays.npz")["q"][:-3]), r"arrays\.npz: q has shape"),
+        (
+            lambda f: _rewrite(f, tau=_with_nan(np.load(f / "arrays.npz")["tau"])),
+            r"arrays\.npz: tau has 2 NaN/inf values where the saved run had 0",
+        ),
+        (
+            lambda f: (f / "arrays.npz").write_bytes((f / "arrays.npz").read_bytes()[:500]),
+            r"arrays\.npz cannot be read .*truncated or damaged",
+        ),
+        (
+            lambda f: (f / "result.json").write_text('{"format": "pinadapt-result/1", '),
+            r"result\.json is not valid JSON",
+        ),
+        (
+            lambda f: (f / "result.json").write_text('{"format": "pinadapt-result/1"}'),
+            r"result\.json lacks the entries",
+        ),
+        (
+            lambda f: (f / "result.json").write_bytes(b"\x89PNG\x00\xff"),
+            r"result\.json is not valid JSON",
+        ),
+    ],
+)
+def test_a_damaged_result_is_one_clear_error(saved, tmp_path, damage, message):
+    folder = _copy(saved, tmp_path)
+    damage(folder)
+    with pytest.raises(pa.ResultError, match=message):
+        pa.results.Result.load(folder)
+
+
+def test_a_bit_flip_in_the_arrays_is_caught(saved, tmp_path):
+    folder = _copy(saved, tmp_path)
+    data = bytearray((folder / "arrays.npz").read_bytes())
+    data[len(data) // 3] ^= 0x10
+    (folder / "arrays.npz").write_bytes(bytes(data))
+    with pytest.raises(pa.ResultError, match=r"arrays\.npz"):
+        pa.results.Result.load(folder)

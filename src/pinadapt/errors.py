@@ -46,3 +46,8 @@ def known_names_message(kind: str, name: object, known: list[str] | tuple[str, .
 class ControllerError(PinadaptError, RuntimeError):
     """A law cannot go on: a non-finite torque, or an estimated inertia that is not positive
     definite where the law needs its inverse (indirect law, Theorem 3)."""
+
+
+class ResultError(PinadaptError, FileNotFoundError):
+    """A folder holds no readable Result: a file missing, truncated, damaged or inconsistent.
+    The message names the file and what is wrong."""

@@ -11,21 +11,18 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import PinadaptError
+from .errors import ResultError
 
-__all__ = ["Result", "compute_metrics"]
+__all__ = ["Result", "ResultError", "compute_metrics"]
 
 _ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "e", "tau", "tau_joint", "tau_dist")
 FORMAT = "pinadapt-result/1"
-
-
-class ResultError(PinadaptError, FileNotFoundError):
-    """A folder holds no (readable) Result."""
 
 
 @dataclass
@@ -80,6 +77,9 @@ class Result:
         np.savez(folder / "arrays.npz", **arrays)
         meta = {
             "format": FORMAT,
+            "samples": int(self.t.size),
+            # where the run itself had NaN/inf: load() refuses arrays that differ from this
+            "nonfinite": {k: int(np.size(v) - np.isfinite(v).sum()) for k, v in arrays.items()},
             "status": self.status,
             "message": self.message,
             "options": self.options,
@@ -94,17 +94,32 @@ class Result:
 
     @classmethod
     def load(cls, folder: str | Path) -> Result:
+        """Read a saved Result, checking it: a broken, truncated or inconsistent folder raises
+        :class:`ResultError` naming the file and what is wrong."""
         folder = Path(folder)
         meta_path, arr_path = folder / "result.json", folder / "arrays.npz"
         if not meta_path.is_file() or not arr_path.is_file():
             raise ResultError(
                 f"no pinadapt Result in {str(folder)!r}: expected result.json and arrays.npz"
             )
-        meta = json.loads(meta_path.read_text())
-        if meta.get("format") != FORMAT:
-            raise ResultError(f"{meta_path} is not a {FORMAT} file (format {meta.get('format')!r})")
-        with np.load(arr_path) as z:
-            arrays = {k: z[k] for k in z.files}
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ResultError(f"{meta_path} is not valid JSON: {exc}") from None
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise ResultError(f"{meta_path} is not a {FORMAT} file (format {got!r})")
+        missing = [k for k in ("status", "message", "options", "metrics", "wall_time") if k not in meta]
+        if missing:
+            raise ResultError(f"{meta_path} lacks the entries {missing}")
+        try:
+            with np.load(arr_path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (zipfile.BadZipFile, EOFError, ValueError, OSError, KeyError) as exc:
+            raise ResultError(
+                f"{arr_path} cannot be read ({type(exc).__name__}: {exc}): truncated or damaged"
+            ) from None
+        _check_arrays(arrays, meta, arr_path)
         signals = {k[len("signal.") :]: v for k, v in arrays.items() if k.startswith("signal.")}
         return cls(
             **{k: arrays[k] for k in _ARRAYS},
@@ -126,6 +141,37 @@ class Result:
             f"rms error {m.get('rms_error', math.nan):.4g} rad, max {m.get('max_error', math.nan):.4g} rad, "
             f"chattering {m.get('chattering', math.nan):.4g} N·m/s"
         )
+
+
+def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, path: Path) -> None:
+    """Every series present, one row per sample, vectors of one width, and NaN/inf only where
+    the saved run had them."""
+    missing = [k for k in _ARRAYS if k not in arrays]
+    if missing:
+        raise ResultError(f"{path} lacks the arrays {missing}")
+    t = arrays["t"]
+    if t.ndim != 1:
+        raise ResultError(f"{path}: t has shape {t.shape}, expected one dimension")
+    n = t.size
+    if "samples" in meta and meta["samples"] != n:
+        raise ResultError(f"{path}: t has {n} samples, result.json says {meta['samples']}")
+    for k, v in arrays.items():
+        if v.ndim == 0 or v.shape[0] != n:
+            raise ResultError(
+                f"{path}: {k} has shape {v.shape}, expected {n} rows (one per sample of t)"
+            )
+    for group in (("q", "q_d"), ("dq", "dq_d", "ddq_d", "e", "tau", "tau_joint", "tau_dist")):
+        widths = {k: arrays[k].shape[1:] for k in group}
+        if len(set(widths.values())) > 1:
+            raise ResultError(f"{path}: inconsistent widths {widths}")
+    recorded = meta.get("nonfinite")
+    for k, v in arrays.items():
+        bad = int(np.size(v) - np.isfinite(v).sum())
+        expected = (recorded or {}).get(k, 0 if recorded is not None or meta["status"] == "ok" else bad)
+        if bad != expected:
+            raise ResultError(
+                f"{path}: {k} has {bad} NaN/inf values where the saved run had {expected}"
+            )
 
 
 def _jsonable(x):

@@ -201,3 +201,118 @@ def test_a_bit_flip_in_the_arrays_is_caught(saved, tmp_path):
     (folder / "arrays.npz").write_bytes(bytes(data))
     with pytest.raises(pa.ResultError, match=r"arrays\.npz"):
         pa.results.Result.load(folder)
+
+
+# --------------------------------------------------------------------------- the CLI
+def _cli(capsys, *argv):
+    from pinadapt.cli import main
+
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return code, err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "--out", "{tmp}/r", "--gain", "K_d=abc"], "gain K_d must be a number"),
+        (
+            ["simulate", "--out", "{tmp}/r", "--gain", "dt=0.01"],
+            r"--gain cannot set dt \(use --dt\)",
+        ),
+        (["simulate", "--out", "{tmp}/r", "--T", "2", "--payload-time", "5"], "outside the run"),
+        (["simulate", "--out", "{tmp}/r", "--T", "1e12"], "GiB of recorded arrays"),
+        (
+            ["simulate", "--out", "{tmp}/r", "--T", "-1"],
+            "simulate: argument --T: expected a positive",
+        ),
+        (["simulate", "--out", "{tmp}/file"], "is a file, not a folder"),
+        (["reproduce", "--out", "{tmp}/s", "--jobs", "0"], "positive whole number"),
+        (["reproduce", "--out", "{tmp}/s", "--T", "-1"], "expected a positive number"),
+        (["play", "{tmp}/nothing"], "no pinadapt Result in"),
+        (["play", "{tmp}/nothing", "--fps", "nan"], "expected a finite number"),
+        (["sweep", "{tmp}/bad.toml", "--out", "{tmp}/w"], "is not a valid TOML file"),
+        (["sweep", "{tmp}/binary.toml", "--out", "{tmp}/w"], "is not a valid TOML file"),
+        (["sweep", "{tmp}/scalar.toml", "--out", "{tmp}/w"], "must be a list of values"),
+        (["sweep", "{tmp}/kd.toml", "--out", "{tmp}/w"], r"gains \['Kd'\] are not options"),
+        (["sweep", "{tmp}/scalar.toml", "--out", "{tmp}/file"], "is a file, not a folder"),
+        (["simulate", "--out", "{tmp}/r", "--robot", "nosuch"], "unknown robot 'nosuch'"),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "bad.toml").write_text("[grid\nx = 1")
+    (tmp_path / "binary.toml").write_bytes(b"\x00\xff\xfe binary")
+    (tmp_path / "scalar.toml").write_text('[base]\nlaw = "direct"\n[grid]\n"gains.K_d" = 3\n')
+    (tmp_path / "kd.toml").write_text('[base]\nlaw = "direct"\n[grid]\n"gains.Kd" = [1, 2]\n')
+    code, err = _cli(capsys, *[a.format(tmp=tmp_path) for a in argv])
+    assert code == 2
+    assert "pinadapt: error:" in err
+    import re
+
+    assert re.search(message, err), err
+
+
+def test_cli_refuses_to_overwrite_a_result_without_force(tmp_path, capsys):
+    out = str(tmp_path / "r")
+    assert _cli(capsys, "simulate", "--out", out, "--T", "0.2")[0] == 0
+    code, err = _cli(capsys, "simulate", "--out", out, "--T", "0.2")
+    assert code == 2 and "already exists and is not empty" in err and "--force" in err
+    assert _cli(capsys, "simulate", "--out", out, "--T", "0.3", "--force")[0] == 0
+    assert pa.results.Result.load(out).t[-1] == pytest.approx(0.298)
+
+
+def test_cli_sweep_whose_runs_all_fail_exits_non_zero(tmp_path, capsys):
+    cfg = tmp_path / "neg.toml"
+    cfg.write_text('[base]\nlaw = "direct"\nT = 0.2\n[grid]\n"gains.K_d" = [-1, -2]\n')
+    code, err = _cli(capsys, "sweep", str(cfg), "--out", str(tmp_path / "w"), "--jobs", "1")
+    assert code == 1 and "every run raised" in err and "GainError" in err
+
+
+def test_a_rerun_study_keeps_nothing_stale_and_says_whether_it_finished(tmp_path):
+    import json
+
+    from pinadapt.experiments import reproduce
+
+    reproduce(tmp_path, T=0.5, figures=[5], jobs=1, progress=False, plots=False, playback=False)
+    (tmp_path / "failures.json").write_text("{}")  # as an earlier failing study left it
+    (tmp_path / "mine.txt").write_text("a user's file")
+    reproduce(tmp_path, T=0.5, figures=[3], jobs=1, progress=False, plots=False, playback=False)
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
+        "fig03_i",
+        "fig03_ii",
+        "fig03_iii",
+    ]
+    assert not (tmp_path / "failures.json").exists() and (tmp_path / "mine.txt").exists()
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["finished"] == [
+        "fig03_i",
+        "fig03_ii",
+        "fig03_iii",
+    ]
+    assert "report.md" in manifest["files"]
+
+
+def test_an_interrupted_study_is_marked(tmp_path, monkeypatch):
+    import json
+
+    from pinadapt.experiments import reproduce, runner
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "write_outputs", boom)
+    with pytest.raises(KeyboardInterrupt):
+        reproduce(tmp_path, T=0.2, figures=[5], jobs=1, progress=False)
+    assert json.loads((tmp_path / "manifest.json").read_text())["status"] == "interrupted"
+
+
+def test_reproduce_refuses_a_non_positive_duration():
+    from pinadapt.experiments import reproduce
+
+    with pytest.raises(pa.ParameterError, match="T must be positive"):
+        reproduce(None, T=-1, figures=[5], progress=False)

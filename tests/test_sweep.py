@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -60,12 +61,55 @@ def test_dask_local_cluster_gives_the_same_table(one_process, tmp_path):
 
 def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     s = sweep(
-        {"T": 1.0}, grid={"law": ["direct", "no-such-law"]}, out=tmp_path, workers=1, progress=False
+        {"T": 1.0, "law": "direct"},
+        grid={"gains.K_d": [4.0, -1.0]},
+        out=tmp_path,
+        workers=1,
+        progress=False,
     )
-    rows = {r["law"]: r for r in s.rows()}
-    assert rows["direct"]["status"] == "ok"
-    assert rows["no-such-law"]["status"] == "error"
-    assert "unknown law 'no-such-law'" in rows["no-such-law"]["message"]
+    rows = {
+        json.loads(r["gains.K_d"]) if isinstance(r["gains.K_d"], str) else r["gains.K_d"]: r
+        for r in s.rows()
+    }
+    assert rows[4.0]["status"] == "ok"
+    assert rows[-1.0]["status"] == "error"
+    assert "GainError" in rows[-1.0]["message"]
+
+
+def test_what_every_run_would_meet_is_an_error_before_the_runs(tmp_path):
+    with pytest.raises(pa.UnknownNameError, match=r"unknown law 'no-such-law'"):
+        sweep({"T": 1.0}, grid={"law": ["direct", "no-such-law"]}, out=tmp_path, progress=False)
+    with pytest.raises(
+        pa.UnknownNameError, match=r"gains \['Kd'\] are not options of law 'direct'"
+    ):
+        sweep({"T": 1.0, "law": "direct"}, grid={"gains.Kd": [1, 2]}, progress=False)
+    assert not (tmp_path / "table").exists()  # no run started
+
+
+@pytest.mark.parametrize(
+    ("grid", "samples", "message"),
+    [
+        ({"gains.K_d": 3}, None, r"grid 'gains.K_d' must be a list of values"),
+        ({"gains.K_d": []}, None, r"grid 'gains.K_d' is empty"),
+        (
+            None,
+            {"n": -2, "payload_mass": ("uniform", 1, 2)},
+            r"samples n must be a whole number >= 0",
+        ),
+        (
+            None,
+            {"n": 3, "payload_mass": ("uniform", 5, 2)},
+            r"uniform needs lo < hi, got lo = 5, hi = 2",
+        ),
+        (None, {"n": 3, "payload_mass": ("loguniform", 0, 2)}, r"loguniform needs lo > 0"),
+        (None, {"n": 3, "payload_mass": ("normal", 1, -1)}, r"standard deviation >= 0"),
+        (None, {"n": 3, "payload_mass": ("choice", [])}, r"choice takes one non-empty list"),
+        (None, {"payload_mass": ("uniform", 1, 2)}, r"but n = 0"),
+    ],
+)
+def test_bad_grids_and_samples_are_clear_errors(grid, samples, message):
+    with pytest.raises(pa.ParameterError, match=message):
+        expand({"law": "direct"}, grid=grid, samples=samples)
 
 
 def test_samples_are_reproducible_run_by_run():

@@ -1,5 +1,6 @@
 """pinadapt: adaptive and robust adaptive control of robot manipulators, on Pinocchio."""
 
+from . import physical, results
 from .errors import (
     ControllerError,
     GainError,
@@ -52,5 +53,7 @@ __all__ = [
     "list_laws",
     "load_robot",
     "make_controller",
+    "physical",
     "reference_payload",
+    "results",
 ]

@@ -9,12 +9,19 @@ import numpy as np
 from .errors import NonFiniteError, ShapeError
 
 
+def _floats(x: object, name: str) -> np.ndarray:
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name} must be an array of real numbers, got {x!r}") from None
+
+
 def as_vector(x: object, size: int, name: str) -> np.ndarray:
     """Return ``x`` as a float64 vector of length ``size``, or raise a clear error.
 
     A scalar is not broadcast: a wrong size is almost always a bug in the caller.
     """
-    a = np.asarray(x, dtype=np.float64)
+    a = _floats(x, name)
     if a.shape != (size,):
         raise ShapeError(f"{name} has the wrong shape: expected ({size},), got {a.shape}")
     # a plain float sum is finite for every finite vector except those whose sum overflows,
@@ -27,7 +34,7 @@ def as_vector(x: object, size: int, name: str) -> np.ndarray:
 
 def as_matrix(x: object, shape: tuple[int, int], name: str) -> np.ndarray:
     """Return ``x`` as a float64 matrix of the given shape, or raise a clear error."""
-    a = np.asarray(x, dtype=np.float64)
+    a = _floats(x, name)
     if a.shape != shape:
         raise ShapeError(f"{name} has the wrong shape: expected {shape}, got {a.shape}")
     if not np.isfinite(a).all():

@@ -3,13 +3,75 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from .errors import PinadaptError
 from .parameters import Parameters
 from .robot import EXAMPLE_ROBOTS, load_robot, reference_payload
+
+
+def _number(kind: str):
+    """An argparse type: a finite float, ``kind`` "positive" (> 0) or "nonnegative" (≥ 0)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        if kind == "positive" and v <= 0:
+            raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+        if kind == "nonnegative" and v < 0:
+            raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
+    return v
+
+
+def _prepare_out(text: str, force: bool, what: str, outputs: tuple[str, ...] = ()) -> Path:
+    """Check ``--out`` before any long work: not a file, writable, and not an earlier result
+    unless ``--force`` (which then removes the earlier ``outputs``, never other files)."""
+    import shutil
+    import tempfile
+
+    out = Path(text).expanduser()
+    if out.exists() and not out.is_dir():
+        raise PinadaptError(f"--out {text!r} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise PinadaptError(
+                f"--out {text!r} already exists and is not empty (an earlier {what}?): "
+                "pass --force to replace it, or choose another folder"
+            )
+        for name in outputs:
+            old = out / name
+            if old.is_dir():
+                shutil.rmtree(old)
+            elif old.exists():
+                old.unlink()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise PinadaptError(f"--out {text!r} is not writable: {exc.strerror or exc}") from None
+    return out
 
 
 def _fmt(a: np.ndarray) -> str:
@@ -134,16 +196,24 @@ def _estimate_table(result, event) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    import math
-    from pathlib import Path
-
     from .factory import make_controller
     from .plots import plot_run
     from .reference import MultiSine, ReferenceModel
     from .sim import PayloadEvent, paper_scenario, simulate
 
-    robot = load_robot(args.robot, lock_joints=args.lock or ())
     gains = dict(args.gain or [])
+    flags = {"dt": "--dt", "unknown": "--unknown", "friction": "--friction"}
+    clash = [f"{k} (use {flags[k]})" for k in gains if k in flags]
+    if clash:
+        raise PinadaptError(f"--gain cannot set {', '.join(clash)}")
+    if args.payload_time is None:
+        args.payload_time = 1.0  # the §6 pickup (after the end of a shorter run: no pickup)
+    elif not args.payload_time <= args.T:
+        raise PinadaptError(
+            f"--payload-time {args.payload_time:g} is outside the run [0, {args.T:g}] s"
+        )
+    out_dir = _prepare_out(args.out, args.force, "result", ("arrays.npz", "result.json", "run.png"))
+    robot = load_robot(args.robot, lock_joints=args.lock or ())
     if args.adaptation != "gradient":
         gains["adaptation"] = args.adaptation
     ctrl = make_controller(
@@ -166,7 +236,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = simulate(
         ctrl, reference, scenario=scenario, T=args.T, q0=q0, label=f"{args.law} on {robot.name}"
     )
-    out = result.save(args.out)
+    out = result.save(out_dir)
     plot_run(result, Path(out) / "run.png")
     adapt = "" if args.adaptation == "gradient" else f", adaptation {args.adaptation}"
     print(f"{args.law} on {robot.name}, scenario {scenario.name}{adapt}, {args.T:g} s:")
@@ -179,7 +249,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments import reproduce
+    from .experiments.runner import OUTPUTS
 
+    _prepare_out(args.out, args.force, "study", OUTPUTS)
     study = reproduce(
         args.out,
         T=args.T,
@@ -202,13 +274,29 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     print(
         f"report: {args.out}/report.md, claims: {args.out}/claims.json, figures: {args.out}/figures/"
     )
+    if study.failures:
+        print(
+            f"pinadapt: error: {len(study.failures)} run(s) raised: {', '.join(sorted(study.failures))} "
+            f"(tracebacks in {args.out}/failures.json)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
 def cmd_play(args: argparse.Namespace) -> int:
     from .playback import export_html, play
+    from .results import Result
 
+    Result.load(args.dir)  # a clear error for a folder without a readable Result
     if args.html:
+        html = Path(args.html).expanduser()
+        if html.is_dir():
+            raise PinadaptError(
+                f"--html {args.html!r} is a folder; give a file name, e.g. run.html"
+            )
+        if not html.parent.is_dir():
+            raise PinadaptError(f"--html {args.html!r}: folder {str(html.parent)!r} does not exist")
         path = export_html(args.dir, args.html, fps=args.fps)
         print(f"wrote {path} (open it in any browser, offline)")
         return 0
@@ -232,13 +320,17 @@ def _executor_for(address: str | None):
         raise PinadaptError(
             "--scheduler needs Dask's distributed: pip install 'pinadapt[dask]'"
         ) from None
-    client = Client(address)
+    try:
+        client = Client(address, timeout=10)
+    except (OSError, TimeoutError) as exc:
+        raise PinadaptError(
+            f"--scheduler {address!r} did not answer within 10 s ({type(exc).__name__}: {exc})"
+        ) from None
     return client, client.get_executor()
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     import tomllib
-    from pathlib import Path
 
     from .plots import plot_sweep
     from .sweep import sweep
@@ -246,8 +338,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     path = Path(args.config)
     if not path.is_file():
         raise PinadaptError(f"sweep config not found: {str(path)!r}")
-    with open(path, "rb") as f:
-        cfg = tomllib.load(f)
+    try:
+        with open(path, "rb") as f:
+            cfg = tomllib.load(f)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise PinadaptError(f"{path} is not a valid TOML file: {exc}") from None
+    for section in ("base", "grid", "samples", "plot"):
+        if section in cfg and not isinstance(cfg[section], dict):
+            raise PinadaptError(f"[{section}] in {path} must be a table, got {cfg[section]!r}")
+    out = _prepare_out_sweep(args.out)
     unknown = set(cfg) - {"base", "grid", "samples", "plot"}
     if unknown:
         raise PinadaptError(
@@ -262,7 +361,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             cfg.get("base", {}),
             grid=cfg.get("grid"),
             samples=samples or None,
-            out=args.out,
+            out=out,
             executor=executor,
             workers=args.jobs,
         )
@@ -275,6 +374,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         f"{len(rows)} of {len(result.runs)} runs in {args.out}/table "
         f"({len(result.new_rows)} new, {len(failed)} not ok)"
     )
+    errors = [r for r in result.new_rows if r["status"] == "error"]
+    if result.new_rows and len(errors) == len(result.new_rows):
+        first = errors[0]["message"].splitlines()[0]
+        print(f"pinadapt: error: every run raised; the first: {first}", file=sys.stderr)
+        return 1
     plot = cfg.get("plot")
     if plot:
         out = plot_sweep(
@@ -288,8 +392,29 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _prepare_out_sweep(text: str) -> Path:
+    """A sweep folder may hold the same sweep (it resumes); it must be a writable folder."""
+    out = Path(text).expanduser()
+    if out.is_dir() and any(out.iterdir()) and not (out / "sweep.json").is_file():
+        raise PinadaptError(
+            f"--out {text!r} is a non-empty folder that holds no sweep (no sweep.json): choose "
+            "another folder (a sweep folder is reused to resume its sweep)"
+        )
+    return _prepare_out(text, True, "sweep")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments end like every other error: ``pinadapt: error: ...``, exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        verb = self.prog.removeprefix("pinadapt").strip()
+        where = f"{verb}: " if verb else ""
+        self.exit(2, f"pinadapt: error: {where}{message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pinadapt",
         description="Adaptive and robust adaptive control of robot manipulators on Pinocchio.",
     )
@@ -316,12 +441,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="two-link", help="URDF path or robot name (default two-link)")
     p.add_argument("--law", default="combined", help="law name (pinadapt list); default combined")
     p.add_argument("--scenario", default="ideal", choices=["ideal", "disturbance", "unmodelled"])
-    p.add_argument("--eta", type=float, default=0.1, help="actuator time constant for 'unmodelled'")
+    p.add_argument(
+        "--eta",
+        type=_number("positive"),
+        default=0.1,
+        help="actuator time constant for 'unmodelled'",
+    )
     p.add_argument("--payload", type=_parse_payload, help="MASS or MASS,X,Y,Z: a point payload")
     p.add_argument("--payload-body", default=None, help="link that picks it up (default end body)")
-    p.add_argument("--payload-time", type=float, default=1.0, help="pickup time [s] (default 1)")
-    p.add_argument("--T", type=float, default=20.0, help="duration [s] (default 20)")
-    p.add_argument("--dt", type=float, default=0.002, help="sample time [s] (default 0.002)")
+    p.add_argument(
+        "--payload-time",
+        type=_number("nonnegative"),
+        default=None,
+        help="pickup time [s] (default 1)",
+    )
+    p.add_argument("--T", type=_number("positive"), default=20.0, help="duration [s] (default 20)")
+    p.add_argument(
+        "--dt", type=_number("positive"), default=0.002, help="sample time [s] (default 0.002)"
+    )
     p.add_argument("--unknown", default=None, help="unknown parameters: a link name or 'base'")
     p.add_argument("--friction", action="store_true", help="adapt viscous and Coulomb friction")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
@@ -340,6 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a gain or option, e.g. --gain K_d=4 --gain 'theta_bar=[32,6,13]'",
     )
     p.add_argument("--out", required=True, help="folder for the Result")
+    p.add_argument("--force", action="store_true", help="replace a Result already in --out")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser(
@@ -347,10 +485,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the paper's study (Figs. 2-16): results, figures, report.md, claims.json",
     )
     p.add_argument("--out", default="results", help="output folder (default results/)")
-    p.add_argument("--T", type=float, default=20.0, help="seconds per run (default 20, the paper)")
+    p.add_argument(
+        "--T",
+        type=_number("positive"),
+        default=20.0,
+        help="seconds per run (default 20, the paper)",
+    )
     p.add_argument("--figures", type=int, nargs="*", help="only these figures, e.g. 3 5 6")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default all cores)")
+    p.add_argument(
+        "--jobs", type=_positive_int, default=None, help="worker processes (default all cores)"
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--force", action="store_true", help="replace an earlier study in --out (its outputs only)"
+    )
     p.add_argument(
         "--no-extension",
         action="store_true",
@@ -366,8 +514,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("dir", help="a folder written by Result.save / pinadapt simulate")
     p.add_argument("--html", metavar="FILE", help="write one self-contained HTML file instead")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per simulated second")
+    p.add_argument(
+        "--speed", type=_number("positive"), default=1.0, help="playback speed (1 = real time)"
+    )
+    p.add_argument(
+        "--fps", type=_number("positive"), default=30.0, help="frames per simulated second"
+    )
     p.add_argument("--port", type=int, default=None, help="ZMQ port of the meshcat server to start")
     p.add_argument("--zmq-url", default=None, help="connect to a running meshcat server")
     p.add_argument("--no-wait", action="store_true", help="do not wait for a browser to connect")
@@ -382,7 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="the sweep's TOML file (see examples/sweep_combined.toml)")
     p.add_argument("--out", required=True, help="output folder (the table and each run)")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default all cores)")
+    p.add_argument(
+        "--jobs", type=_positive_int, default=None, help="worker processes (default all cores)"
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")
@@ -403,6 +557,21 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args))
     except PinadaptError as exc:
         print(f"pinadapt: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pinadapt: interrupted", file=sys.stderr)
+        return 130
+    except (OSError, MemoryError) as exc:  # the file system or the machine, not the input
+        print(f"pinadapt: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: say so in one line (PINADAPT_TRACEBACK=1 shows it)
+        if os.environ.get("PINADAPT_TRACEBACK"):
+            raise
+        print(
+            f"pinadapt: error: internal error ({type(exc).__name__}: {exc}); this is a bug, "
+            "please report it with the command (PINADAPT_TRACEBACK=1 prints the traceback)",
+            file=sys.stderr,
+        )
         return 2
 
 

@@ -36,7 +36,12 @@ def gain_matrix(
     ``allow_zero`` accepts a positive semi-definite gain (e.g. Γ1 = 0 turns Algorithm 3 into
     Algorithm 1, Remark 9).
     """
-    a = np.asarray(value, dtype=float)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GainError(
+            f"gain {name} must be a number, a vector of {n} or a {n}x{n} matrix, got {value!r}"
+        ) from None
     if a.ndim == 0:
         a = float(a) * np.eye(n)
     elif a.ndim == 1:

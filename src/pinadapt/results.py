@@ -109,7 +109,9 @@ class Result:
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
             got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
             raise ResultError(f"{meta_path} is not a {FORMAT} file (format {got!r})")
-        missing = [k for k in ("status", "message", "options", "metrics", "wall_time") if k not in meta]
+        missing = [
+            k for k in ("status", "message", "options", "metrics", "wall_time") if k not in meta
+        ]
         if missing:
             raise ResultError(f"{meta_path} lacks the entries {missing}")
         try:
@@ -167,7 +169,9 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, path: Path) -> None
     recorded = meta.get("nonfinite")
     for k, v in arrays.items():
         bad = int(np.size(v) - np.isfinite(v).sum())
-        expected = (recorded or {}).get(k, 0 if recorded is not None or meta["status"] == "ok" else bad)
+        expected = (recorded or {}).get(
+            k, 0 if recorded is not None or meta["status"] == "ok" else bad
+        )
         if bad != expected:
             raise ResultError(
                 f"{path}: {k} has {bad} NaN/inf values where the saved run had {expected}"

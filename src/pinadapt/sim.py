@@ -28,6 +28,7 @@ Besides the law's own signals, a Result records ``V``, the Lyapunov function (5)
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import asdict, dataclass
 
@@ -254,6 +255,24 @@ class _Plant:
         return None
 
 
+def _check_memory(n: int, controller, T: float, dt: float) -> None:
+    """Refuse a run whose recorded arrays cannot fit in this machine's memory."""
+    robot = getattr(controller, "robot", None)
+    nv = robot.nv if robot is not None else 1
+    p = getattr(getattr(controller, "params", None), "p", 0)
+    need = n * 8.0 * (14 * nv + 4 * p + 2)  # the series of a Result, signals and V
+    try:
+        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system
+        return
+    if need > 0.8 * free:
+        raise ParameterError(
+            f"T = {T:g} s at dt = {dt:g} s is {n} samples, about {need / 2**30:.1f} GiB of "
+            f"recorded arrays; this machine has {free / 2**30:.1f} GiB free: shorten T or split "
+            "the run"
+        )
+
+
 def simulate(
     controller,
     reference=None,
@@ -299,6 +318,7 @@ def simulate(
     n = round(T / dt)
     if n <= 0:
         raise ParameterError(f"T = {T} s is shorter than one sample of {dt} s")
+    _check_memory(n, controller, T, dt)
     if reference is None:
         reference = ReferenceModel() if robot.nv == 2 else MultiSine()
     times = np.arange(n) * dt

@@ -146,11 +146,32 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-def _draw(spec: Any, rng: np.random.Generator, key: str) -> Any:
+def _check_distribution(spec: Any, key: str) -> None:
+    """A clear error for a distribution that cannot be drawn from."""
     if not isinstance(spec, (list, tuple)) or not spec or spec[0] not in DISTRIBUTIONS:
         raise ParameterError(
             f"sample {key!r} must be (distribution, ...) with a distribution of {DISTRIBUTIONS}, got {spec!r}"
         )
+    kind, args = spec[0], list(spec[1:])
+    if kind == "choice":
+        if len(args) != 1 or not isinstance(args[0], (list, tuple)) or not args[0]:
+            raise ParameterError(f"sample {key!r}: choice takes one non-empty list, got {spec!r}")
+        return
+    if len(args) != 2 or not all(
+        isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args
+    ):
+        raise ParameterError(f"sample {key!r}: {kind} takes two finite numbers, got {spec!r}")
+    lo, hi = args
+    if kind in ("uniform", "loguniform", "randint") and not lo < hi:
+        raise ParameterError(f"sample {key!r}: {kind} needs lo < hi, got lo = {lo}, hi = {hi}")
+    if kind == "loguniform" and lo <= 0:
+        raise ParameterError(f"sample {key!r}: loguniform needs lo > 0, got {lo}")
+    if kind == "normal" and hi < 0:
+        raise ParameterError(f"sample {key!r}: normal needs a standard deviation >= 0, got {hi}")
+
+
+def _draw(spec: Any, rng: np.random.Generator, key: str) -> Any:
+    _check_distribution(spec, key)
     kind, args = spec[0], spec[1:]
     if kind == "uniform":
         return float(rng.uniform(args[0], args[1]))
@@ -179,16 +200,32 @@ def expand(
     for k, v in (base or {}).items():
         _set(opts0, k, _jsonable(v))
     grid = dict(grid or {})
-    for k in grid:
+    for k, values in grid.items():
         _check_key(k)
+        if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, Sequence):
+            raise ParameterError(
+                f"grid {k!r} must be a list of values to sweep, got {values!r} (a single value "
+                "goes in the base)"
+            )
+        if len(values) == 0:
+            raise ParameterError(f"grid {k!r} is empty: give at least one value")
     points = [
         dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())
     ] or [{}]
     samples = dict(samples or {})
-    n = int(samples.pop("n", 0))
-    seed = int(samples.pop("seed", 0))
-    for k in samples:
+    n_raw, seed_raw = samples.pop("n", 0), samples.pop("seed", 0)
+    if isinstance(n_raw, bool) or not isinstance(n_raw, (int, np.integer)) or n_raw < 0:
+        raise ParameterError(f"samples n must be a whole number >= 0, got {n_raw!r}")
+    if isinstance(seed_raw, bool) or not isinstance(seed_raw, (int, np.integer)) or seed_raw < 0:
+        raise ParameterError(f"samples seed must be a whole number >= 0, got {seed_raw!r}")
+    n, seed = int(n_raw), int(seed_raw)
+    for k, spec in samples.items():
         _check_key(k)
+        _check_distribution(spec, k)
+    if samples and n == 0:
+        raise ParameterError(
+            f"samples {sorted(samples)} are given but n = 0: set n, the number of draws"
+        )
     runs = []
     for point in points:
         draws = range(n) if n > 0 else [None]
@@ -304,6 +341,33 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
     return row, res
 
 
+def _preflight(runs: list[dict]) -> None:
+    """Errors that every run would meet, before any runs: an unknown law or robot, a gain the
+    law does not take (each distinct law and set of gain names is checked once)."""
+    from .factory import LAWS
+
+    seen = set()
+    for r in runs:
+        o = r["options"]
+        key = (str(o["robot"]), str(o["law"]), tuple(sorted(o["gains"])))
+        if key in seen:
+            continue
+        seen.add(key)
+        if o["law"] not in LAWS:
+            raise UnknownNameError(known_names_message("law", o["law"], list(LAWS)))
+        allowed = set(LAWS[o["law"]].options)
+        bad = [g for g in o["gains"] if g not in allowed]
+        if bad:
+            raise UnknownNameError(
+                f"gains {bad} are not options of law {o['law']!r} (sweep key 'gains.{bad[0]}'); "
+                f"its options are: {', '.join(sorted(allowed))}"
+            )
+    from .robot import load_robot
+
+    for robot in {str(r["options"]["robot"]) for r in runs}:
+        load_robot(robot)  # raises a clear RobotLoadError / UnknownNameError
+
+
 @dataclass
 class SweepResult:
     out: Path | None
@@ -376,6 +440,7 @@ def sweep(
     all cores); for a cluster, ``distributed.Client(address).get_executor()``.
     """
     runs = expand(base, grid, samples)
+    _preflight(runs)
     out_path = Path(out) if out is not None else None
     done = _done(out_path) if out_path is not None else set()
     todo = [r for r in runs if r["run_id"] not in done]

@@ -116,12 +116,23 @@ def reproduce(
     its ``run.png``: errors, torques, Θ̂ against Θ, Θ_s), ``figures/figNN.png`` (the paper's
     panels), ``report.md``, ``claims.json`` and the playback ``fig06_combined.html`` of the
     combined law of Fig. 6; a run that raises is recorded in ``failures.json`` and the study
-    goes on.
+    goes on. The folder gets a clean state first (an earlier study's outputs, and only those, are
+    removed) and ``manifest.json`` says whether the study is running, complete or was
+    interrupted, with every run it finished and every file it wrote.
     """
+    from .._validation import as_finite_scalar
+    from ..errors import ParameterError
+
+    T = as_finite_scalar(T, "T")
+    if T <= 0:
+        raise ParameterError(f"T must be positive (seconds per run), got {T:g}")
     specs = select(figures, extension)
     results: dict[str, Result] = {}
     failures: dict[str, str] = {}
     out_path = Path(out) if out is not None else None
+    if out_path is not None:
+        _clean(out_path)
+        _manifest(out_path, "running", T, specs)
 
     def on_result(value) -> str:
         key, res, err = value
@@ -131,21 +142,75 @@ def reproduce(
         results[key] = res
         return res.status
 
-    run_all(
-        _run,
-        [(s, T, out_path, plots) for s in specs],
-        on_result,
-        executor=executor,
-        workers=jobs,
-        desc="reproduce §6",
-        progress=progress,
-    )
-    paper = {k: r for k, r in results.items() if k.startswith("fig")}
-    study = StudyResult(results, failures, evaluate_claims(paper), out_path)
-    study.extension_claims = extension_claims(results)
+    try:
+        run_all(
+            _run,
+            [(s, T, out_path, plots) for s in specs],
+            on_result,
+            executor=executor,
+            workers=jobs,
+            desc="reproduce §6",
+            progress=progress,
+        )
+        paper = {k: r for k, r in results.items() if k.startswith("fig")}
+        study = StudyResult(results, failures, evaluate_claims(paper), out_path)
+        study.extension_claims = extension_claims(results)
+        if out_path is not None:
+            write_outputs(study, T, plots=plots, playback=playback)
+    except BaseException:
+        if out_path is not None:  # what is on disk is an unfinished study, and says so
+            _manifest(out_path, "interrupted", T, specs, results, failures)
+        raise
     if out_path is not None:
-        write_outputs(study, T, plots=plots, playback=playback)
+        _manifest(out_path, "complete", T, specs, results, failures)
     return study
+
+
+#: what a study writes into its folder; a new study removes the earlier one's first
+OUTPUTS = (
+    "runs",
+    "figures",
+    "report.md",
+    "claims.json",
+    "failures.json",
+    "fig06_combined.html",
+    "manifest.json",
+)
+
+
+def _clean(out: Path) -> None:
+    """Remove an earlier study's outputs (only those), so nothing stale survives a rerun."""
+    import shutil
+
+    for name in OUTPUTS:
+        p = out / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+
+
+def _manifest(out: Path, status: str, T: float, specs, results=None, failures=None) -> None:
+    """``manifest.json``: the study's settings, whether it finished, and every file it made."""
+    import time
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = sorted(
+        str(p.relative_to(out))
+        for name in OUTPUTS[:-1]
+        for p in ([out / name] if (out / name).is_file() else (out / name).rglob("*"))
+        if p.is_file()
+    )
+    data = {
+        "status": status,  # running, complete or interrupted
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "T": T,
+        "runs": [s.key for s in specs],
+        "finished": sorted(results or {}),
+        "raised": sorted(failures or {}),
+        "files": files,
+    }
+    (out / "manifest.json").write_text(json.dumps(data, indent=2))
 
 
 def write_outputs(

@@ -31,6 +31,7 @@ __all__ = ["Controller"]
 
 _ndarray = np.ndarray
 _f64 = np.dtype(np.float64)
+_f64_scalar = np.float64
 
 
 def _diag_or_none(A: np.ndarray) -> np.ndarray | None:
@@ -200,8 +201,8 @@ class Controller(abc.ABC):
         non-finite torque, a law's own error) advances nothing: the adaptive state, ``t``, the
         step count and the last step's signals are as before the call.
         """
-        if type(t) is not float or not math.isfinite(t):
-            t = as_finite_scalar(t, "t")
+        if (type(t) is not float and type(t) is not _f64_scalar) or t - t != 0.0:
+            t = as_finite_scalar(t, "t")  # not a real number, NaN or infinite: raises
         nq, nv = self.nq, self.nv
         # float64 vectors of the right size pass at the cost of a few comparisons
         if not (
@@ -245,7 +246,7 @@ class Controller(abc.ABC):
         for x, dx in zip(self._states, increments, strict=True):
             x += dx
         self._commit(tau)
-        self.t = t
+        self.t = float(t)
         self.steps_ += 1
         self.tau = tau
         return tau

@@ -400,3 +400,34 @@ def test_regressor_shape_and_nan_errors(paper_params):
     assert np.isfinite(pi).all() and pi.max() == 1e308
     with pytest.raises(pa.ShapeError, match=r"theta has the wrong shape: expected \(3,\)"):
         paper_params.inertial_from_theta(np.zeros(4))
+
+
+@pytest.mark.parametrize(
+    ("robot", "unknown"),
+    [("ur5", None), ("panda_arm", None), ("ur5", "wrist_2_link"), ("chain9", ["link3", "link7"])],
+)
+@pytest.mark.parametrize("friction", [False, True])
+def test_passive_form_by_bodies_equals_the_whole_robot_regressor(
+    tmp_path, robot, unknown, friction
+):
+    """The O(n) passive form (RNEA of the known part + each unknown body's wrench regressor)
+    against the two whole-robot regressor calls it replaces, on random states."""
+    if robot == "chain9":
+        path = tmp_path / "chain9.urdf"
+        path.write_text(pa.robot.chain_urdf(9))
+        robot = str(path)
+    r = pa.load_robot(robot)
+    P = pa.Parameters(r, unknown, friction=friction)
+    assert P._model_known is not None  # the fast path is the one in use
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = r.random_configuration(rng)
+        dq, v, dv = (rng.normal(size=r.nv) for _ in range(3))
+        W, w0 = P._passive(q, dq, v, dv)
+        known, P._model_known = P._model_known, None
+        try:
+            W_full, w0_full = P._passive(q, dq, v, dv)
+        finally:
+            P._model_known = known
+        np.testing.assert_allclose(W, W_full, atol=1e-12 * (1 + np.abs(W_full).max()))
+        np.testing.assert_allclose(w0, w0_full, atol=1e-12 * (1 + np.abs(w0_full).max()))

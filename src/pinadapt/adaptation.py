@@ -362,7 +362,10 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8):
     delta = 1e-12 * max(float(w[3]), 1e-300)
     Gv = Gt.dot(v)
     gv = Gv.dot(v)  # G(v vᵀ)
-    om = (delta - float(w[0])) / float(v.dot(gv).dot(v))  # the linearised step
+    curv = float(v.dot(gv).dot(v))
+    if not curv > 0.0 or not math.isfinite(curv):
+        return None
+    om = (delta - float(w[0])) / curv  # the linearised step
     J = np.zeros((5, 5))
     F = np.zeros(5)
     Yd = Y - delta * _I4
@@ -641,8 +644,17 @@ class _SetRule(Gradient):
         return theta + 1e-6 * (self._inside - theta)
 
     def project(self, y: np.ndarray, theta: np.ndarray, S: np.ndarray | None = None):
+        if not math.isfinite(float(np.abs(y).sum())):
+            # a non-finite step (an overflowing input or gain): returned as it is, so that the
+            # law's step sees it in τ and raises, advancing nothing
+            return np.full_like(y, math.nan)
         self.active_ += 1
-        return self.set.project(y, self.S if S is None else S, lambda: self._start(theta))
+        try:
+            return self.set.project(y, self.S if S is None else S, lambda: self._start(theta))
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+            if np.isfinite(y).all() and float(np.abs(y).max()) < 1e150:
+                raise  # a failure on sensible numbers is a bug: do not hide it
+            return np.full_like(y, math.nan)  # y overflows the solvers: the step raises
 
     def constrain(self, theta: np.ndarray) -> np.ndarray:
         if self.set.contains(theta):
@@ -708,6 +720,8 @@ class Bregman(_SetRule):
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
         S = self.S if S is None else S
         u = S * inc if S.ndim == 1 else S.dot(inc)  # u = K⁻¹ ΔΘ̂ = −dt g
+        if not math.isfinite(float(np.abs(u).sum())):
+            return np.full_like(inc, math.nan)  # the law's step sees it and raises
         out = np.empty_like(inc)
         for idx, inv_gamma, mlo, mhi in self._bodies:
             P = PSEUDO_MAP.dot(theta[idx]).reshape(4, 4)

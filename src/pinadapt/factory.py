@@ -10,9 +10,14 @@ On any other arm the paper's numbers do not transfer (they act on a 6 kg m² sho
 defaults are derived from the robot, keeping the paper's ratios:
 
 - linear part: Λ = 4 I as in the paper; K = P_ll + P_cc Γ⁻¹ P_cc = k_s · diag(D(q_ref)) with
-  k_s = 10 s⁻¹ (each joint's damping scaled by its own inertia at the reference posture, a
-  closed-loop rate far below the 2 ms sampling), P_cc = 0.2 Λ K, P_ll = 0.8 K, Γ = Λ P_cc —
-  on the paper's arm these ratios give back P_ll = P_cc = 10, Γ = 40 from K = 12.5;
+  k_s = 10 s⁻¹ (each joint's damping scaled by its own inertia at the reference posture),
+  P_cc = 0.2 Λ K, P_ll = 0.8 K, Γ = Λ P_cc — on the paper's arm these ratios give back
+  P_ll = P_cc = 10, Γ = 40 from K = 12.5. Scaled by diag(D) alone, a long chain's fastest
+  mode (a light distal link pushed by a joint whose D_ii the whole chain makes large) would be
+  far beyond the sample rate, so K is then scaled down until λ_max(D(q)⁻¹ K) · dt ≤ 0.5
+  (:data:`SAMPLED_MARGIN`) at q_ref and 8 postures within ±0.3 rad of it — the held-torque
+  loop s⁺ ≈ (I − dt D⁻¹ K) s is stable below 2. No arm of example-robot-data needs it at
+  dt = 2 ms (the largest, xArm7, is at 0.47); a 7-link chain of 0.3 m, 1 kg rods does (2.9);
 - adaptation gains: the parameter-error rate of Θ̃̇ = −K_d Wᵀ s with s ≈ K⁻¹ W Θ̃ is about
   K_d E[Wᵀ K⁻¹ W]; K_d = γ_a / E[W_jᵀ K⁻¹ W_j] per column (γ_a = 2 s⁻¹), expectations over 64
   random states near q_ref (unit-variance velocities and accelerations). P_s = K_d as in the
@@ -60,9 +65,16 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from .adaptation import ADAPTATIONS, Adaptation
-from .errors import GainError, ParameterError, UnknownNameError, known_names_message
+from .errors import (
+    GainError,
+    ParameterError,
+    PinadaptError,
+    UnknownNameError,
+    known_names_message,
+)
 from .gains import LinearGains
 from .laws.base import Controller
 from .laws.baselines import PD, ComputedTorque
@@ -215,8 +227,35 @@ def _kind(col: str) -> str:
     return "m" if col == "m" else ("mc" if col.startswith("mc") else "I")
 
 
-def default_options(params: Parameters, law: str | None = None) -> dict[str, Any]:
-    """The default options of every law for ``params`` (see the module docstring)."""
+#: the largest λ_max(D(q)⁻¹ K) · dt the default feedback may reach (the held-torque loop
+#: s⁺ ≈ (I − dt D⁻¹ K) s is stable below 2; 0.5 leaves room for the position loop and lag)
+SAMPLED_MARGIN = 0.5
+
+
+def _sampled_limit(robot, K: np.ndarray, dt: float, n: int = 8, seed: int = 1):
+    """(scale ≤ 1 for K, joint, λ dt): the factor that keeps λ_max(D(q)⁻¹ K) dt ≤ SAMPLED_MARGIN
+    at q_ref and ``n`` postures within ±0.3 rad of it, and the joint that the fastest mode
+    moves most (for the docs and tests)."""
+    rng = np.random.default_rng(seed)
+    worst, joint = 0.0, 0
+    qs = [robot.q_reference] + [
+        robot.integrate(robot.q_reference, rng.uniform(-0.3, 0.3, robot.nv)) for _ in range(n)
+    ]
+    Kd = np.diag(K)
+    for q in qs:
+        D = robot.D(q)
+        w, V = scipy.linalg.eigh(np.diag(Kd), D)  # K v = λ D v
+        if w[-1] > worst:
+            worst, joint = float(w[-1]), int(np.argmax(np.abs(V[:, -1])))
+    ratio = worst * dt
+    return min(1.0, SAMPLED_MARGIN / ratio) if ratio > 0 else 1.0, joint, ratio
+
+
+def default_options(
+    params: Parameters, law: str | None = None, dt: float = 0.002
+) -> dict[str, Any]:
+    """The default options of every law for ``params`` at sample time ``dt`` (see the module
+    docstring)."""
     if _is_paper_setup(params):
         lam = 4.0
         out: dict[str, Any] = {
@@ -237,6 +276,7 @@ def default_options(params: Parameters, law: str | None = None) -> dict[str, Any
         theta = params.theta()
         D = params._inertia_matrix(robot.q_reference, theta)
         K = 10.0 * np.diag(D)
+        K = K * _sampled_limit(robot, np.diag(K), dt)[0]
         P_cc = 0.2 * lam * K
         out = {"P_ll": 0.8 * K, "P_cc": P_cc, "Gamma": lam * P_cc}
         c_w, r_w = _regressor_scales(params, K)
@@ -470,7 +510,24 @@ def make_controller(
     if params is None:
         robot = load_robot("two-link" if urdf is None else urdf)
         params = Parameters(robot, unknown, friction=friction)
-    defaults = default_options(params, name)
+    try:
+        return _build(name, entry, params, allowed, options)
+    except PinadaptError:
+        raise
+    except (TypeError, ValueError, ArithmeticError) as exc:  # a wrong kind of value, deep down
+        given = ", ".join(f"{k}={v!r}" for k, v in sorted(options.items()))
+        raise GainError(
+            f"law {name!r}: an option has a value of the wrong kind ({exc}); given: {given}"
+        ) from None
+
+
+def _build(name, entry, params, allowed, options):
+    from ._validation import as_finite_scalar
+
+    dt = as_finite_scalar(options.get("dt", 0.002), "dt")
+    if dt <= 0:
+        raise GainError(f"dt (the sample time) must be positive, got {dt!r}")
+    defaults = default_options(params, name, dt)
     opts = {k: options.get(k, defaults.get(k)) for k in allowed if k in options or k in defaults}
     gains = LinearGains.create(
         params.nv, opts.pop("P_ll"), opts.pop("P_cc"), opts.pop("Gamma"), options.get("mu", 0.0)

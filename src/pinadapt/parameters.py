@@ -193,6 +193,9 @@ class Parameters:
                     if not np.any(pi0[10 * b : 10 * b + 10]):
                         mk.inertias[b + 1] = pin.Inertia.Zero()
                 self._model_known, self._data_known = mk, mk.createData()
+                mkn = mk.copy()
+                mkn.gravity = pin.Motion.Zero()
+                self._model_known_ng, self._data_known_ng = mkn, mkn.createData()
         # hot-path helpers: a contiguous column range selects by a view, buffers avoid allocations
         contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))
         self._slice = slice(int(cols[0]), int(cols[0]) + cols.size) if contiguous else None
@@ -402,10 +405,36 @@ class Parameters:
         np.add(dq, v, out=x0)
         np.subtract(dq, v, out=x1)
         self._xbuf *= 0.5
+        if self._model_known is not None:
+            return self._passive_by_bodies(q, dq, x0, x1, dv)
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, x0, dv)
         Y -= pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, x1, self._zero_nv)
         W = Y[:, self._slice] if self._slice is not None else Y[:, self.cols]
         w0 = Y.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
+        if self.friction:
+            W = np.hstack([W, *self._friction_blocks(dq)])
+        return W, w0
+
+    def _passive_by_bodies(self, q, dq, x0, x1, dv):
+        """The passive form when a model of the known part exists (whole bodies unknown), in
+        O(n) per unknown body: w0 = rnea_known(q, x0, v̇) − rnea_known,no g(q, x1, 0) and, per
+        unknown body j, W_j = J_jᵀ (Φ_j(x0, v̇) − Φ_j,no g(x1, 0)) with Φ_j its wrench regressor
+        from the same RNEA passes and J_j its Jacobian in the joint frame — no regressor of the
+        whole robot (whose size and cost grow with n²)."""
+        mk, dk = self._model_known, self._data_known
+        mn, dn = self._model_known_ng, self._data_known_ng
+        w0 = pin.rnea(mk, dk, q, x0, dv)
+        w0 -= pin.rnea(mn, dn, q, x1, self._zero_nv)
+        nb = self._bodies.size
+        B = np.empty((self.nv, 10 * nb))
+        phis = [
+            pin.jointBodyRegressor(mk, dk, int(j)) - pin.jointBodyRegressor(mn, dn, int(j))
+            for j in self._bodies
+        ]
+        pin.computeJointJacobians(mk, dk, q)
+        for k, (j, phi) in enumerate(zip(self._bodies, phis, strict=True)):
+            B[:, 10 * k : 10 * k + 10] = pin.getJointJacobian(mk, dk, int(j), pin.LOCAL).T.dot(phi)
+        W = self._unknown_of(B)
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])
         return W, w0

@@ -39,7 +39,12 @@ class Switching:
             raise UnknownNameError(
                 known_names_message("switching function", self.kind, SMOOTHING_KINDS)
             )
-        delta = np.asarray(self.delta, dtype=float)
+        try:
+            delta = np.asarray(self.delta, dtype=float)
+        except (TypeError, ValueError):
+            raise GainError(
+                f"delta must be a positive number or vector, got {self.delta!r}"
+            ) from None
         if self.kind != "sgn" and (not np.all(np.isfinite(delta)) or np.any(delta <= 0)):
             raise GainError(
                 f"delta must be positive for the {self.kind!r} switching, got {self.delta}"

@@ -418,16 +418,14 @@ def test_passive_form_by_bodies_equals_the_whole_robot_regressor(
         robot = str(path)
     r = pa.load_robot(robot)
     P = pa.Parameters(r, unknown, friction=friction)
-    assert P._model_known is not None  # the fast path is the one in use
+    assert P._model_known is not None  # the by-bodies path is available
     rng = np.random.default_rng(3)
     for _ in range(5):
         q = r.random_configuration(rng)
         dq, v, dv = (rng.normal(size=r.nv) for _ in range(3))
+        P._passive_bodies = True
         W, w0 = P._passive(q, dq, v, dv)
-        known, P._model_known = P._model_known, None
-        try:
-            W_full, w0_full = P._passive(q, dq, v, dv)
-        finally:
-            P._model_known = known
+        P._passive_bodies = False
+        W_full, w0_full = P._passive(q, dq, v, dv)
         np.testing.assert_allclose(W, W_full, atol=1e-12 * (1 + np.abs(W_full).max()))
         np.testing.assert_allclose(w0, w0_full, atol=1e-12 * (1 + np.abs(w0_full).max()))

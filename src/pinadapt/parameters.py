@@ -53,6 +53,11 @@ from .robot import PARAMETER_COLUMNS, Robot, load_robot
 
 __all__ = ["FRICTION_KINDS", "Parameters"]
 
+#: from this many joints on, the passive form with whole bodies unknown is computed body by body
+#: (RNEA of the known part + each unknown body's wrench regressor, O(n)) instead of from two
+#: regressors of the whole robot (O(n²)); both agree to rounding (tests/test_parameters.py)
+PASSIVE_BY_BODIES_NV = 9
+
 #: Friction columns per joint (Property 4): viscous f_v q̇ and Coulomb f_c sgn(q̇).
 FRICTION_KINDS = ("viscous", "coulomb")
 
@@ -196,6 +201,9 @@ class Parameters:
                 mkn = mk.copy()
                 mkn.gravity = pin.Motion.Zero()
                 self._model_known_ng, self._data_known_ng = mkn, mkn.createData()
+        # the passive form by bodies costs O(n) but has a larger constant than the two
+        # whole-robot regressor calls (O(n²)): measured equal at about 9 joints
+        self._passive_bodies = self._model_known is not None and self.nv >= PASSIVE_BY_BODIES_NV
         # hot-path helpers: a contiguous column range selects by a view, buffers avoid allocations
         contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))
         self._slice = slice(int(cols[0]), int(cols[0]) + cols.size) if contiguous else None
@@ -405,7 +413,7 @@ class Parameters:
         np.add(dq, v, out=x0)
         np.subtract(dq, v, out=x1)
         self._xbuf *= 0.5
-        if self._model_known is not None:
+        if self._passive_bodies:
             return self._passive_by_bodies(q, dq, x0, x1, dv)
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, x0, dv)
         Y -= pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, x1, self._zero_nv)

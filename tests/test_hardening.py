@@ -316,3 +316,13 @@ def test_reproduce_refuses_a_non_positive_duration():
 
     with pytest.raises(pa.ParameterError, match="T must be positive"):
         reproduce(None, T=-1, figures=[5], progress=False)
+
+
+def test_a_scheduler_that_does_not_answer_is_a_clear_error(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[base]\nlaw = "direct"\nT = 0.02\n[grid]\n"gains.K_d" = [1, 2]\n')
+    code, err = _cli(
+        capsys, "sweep", str(cfg), "--out", str(tmp_path / "w"), "--scheduler", "tcp://127.0.0.1:9"
+    )
+    assert code == 2 and "did not answer within 10 s" in err

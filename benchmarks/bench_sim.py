@@ -1,4 +1,5 @@
-"""Wall time of one 20 s §6 run (10 000 control steps) per law, and of the whole reproduction.
+"""Wall time of one 20 s §6 run (10 000 control steps) per law on both engines (Pinocchio and,
+when installed, MuJoCo), and of the whole reproduction.
 
 Run: python benchmarks/bench_sim.py
 """
@@ -17,17 +18,44 @@ from pinadapt.sim import paper_scenario, simulate
 
 
 def main() -> None:
+    try:
+        import mujoco  # noqa: F401
+
+        engines = ("pinocchio", "mujoco")
+    except ImportError:
+        engines = ("pinocchio",)
     rows = []
+    ratios = []
     for law, _, _ in pa.list_laws():
         ctrl = pa.make_controller(law, "two-link")
-        best = math.inf
-        for _ in range(3):
-            ctrl.reset()
-            t0 = time.perf_counter()
-            r = simulate(ctrl, scenario=paper_scenario("ideal"), T=20.0, q0=(-math.pi / 2, 0.57))
-            best = min(best, time.perf_counter() - t0)
-        rows.append([law, r.status, str(r.t.size), f"{best:.3f}"])
-    print_table(["law", "status", "steps", "20 s run, wall s (best of 3)"], rows)
+        times = {}
+        for engine in engines:
+            best = math.inf
+            for _ in range(3):
+                ctrl.reset()
+                t0 = time.perf_counter()
+                r = simulate(
+                    ctrl,
+                    scenario=paper_scenario("ideal"),
+                    T=20.0,
+                    q0=(-math.pi / 2, 0.57),
+                    engine=engine,
+                )
+                best = min(best, time.perf_counter() - t0)
+            times[engine] = best
+        row = [law, r.status, str(r.t.size), f"{times['pinocchio']:.3f}"]
+        if "mujoco" in times:
+            ratios.append(times["mujoco"] / times["pinocchio"])
+            row.append(f"{times['mujoco']:.3f} ({ratios[-1]:.2f}x)")
+        rows.append(row)
+    header = ["law", "status", "steps", "pinocchio engine, s (best of 3)"]
+    print_table(header + (["mujoco engine, s"] if len(engines) > 1 else []), rows)
+    if ratios:
+        worst = max(ratios)
+        print(
+            f"\nMuJoCo engine / Pinocchio engine: {min(ratios):.2f}x to {worst:.2f}x "
+            f"(target <= 1.5x): {'met' if worst <= 1.5 else 'NOT met'}"
+        )
     print()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

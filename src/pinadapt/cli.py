@@ -234,7 +234,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         reference, q0 = MultiSine(), None
     result = simulate(
-        ctrl, reference, scenario=scenario, T=args.T, q0=q0, label=f"{args.law} on {robot.name}"
+        ctrl,
+        reference,
+        scenario=scenario,
+        T=args.T,
+        q0=q0,
+        label=f"{args.law} on {robot.name}",
+        engine=args.engine,
     )
     out = result.save(out_dir)
     plot_run(result, Path(out) / "run.png")
@@ -259,6 +265,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         plots=not args.no_plots,
         extension=not args.no_extension,
+        engine=args.engine,
     )
     held = sum(c.holds is True for c in study.claims)
     print(
@@ -403,6 +410,16 @@ def _prepare_out_sweep(text: str) -> Path:
     return _prepare_out(text, True, "sweep")
 
 
+def _engine_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--engine",
+        default="pinocchio",
+        choices=["pinocchio", "mujoco"],
+        help="what integrates the plant: Pinocchio (default) or MuJoCo on the same URDF "
+        "(pip install 'pinadapt[mujoco]')",
+    )
+
+
 class _Parser(argparse.ArgumentParser):
     """Bad arguments end like every other error: ``pinadapt: error: ...``, exit 2."""
 
@@ -478,6 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, help="folder for the Result")
     p.add_argument("--force", action="store_true", help="replace a Result already in --out")
+    _engine_arg(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser(
@@ -504,6 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="skip the re-runs of Figs. 7, 11, 12, 16 with adaptation=projection (not the paper's)",
     )
+    _engine_arg(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(

@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import as_finite_scalar, as_vector
+from .engines import Engine, make_engine
 from .errors import (
     ControllerError,
     ParameterError,
@@ -215,46 +216,6 @@ def paper_scenario(
     return Scenario(pickup, actuator_eta=eta, name=f"unmodelled (eta={eta:g})")
 
 
-class _Plant:
-    """The truth: robot models before/after each payload event, disturbances, actuator."""
-
-    def __init__(self, robot: Robot, scenario: Scenario) -> None:
-        nv = robot.nv
-        self.robot = robot
-        events = sorted(scenario.payloads, key=lambda e: e.time)
-        self.switch_times = [e.time for e in events]
-        models = [robot]
-        for e in events:
-            models.append(models[-1].with_payload(e.payload, e.body))
-        self.models = [(m.model, m.model.createData()) for m in models]
-        self.robots = models
-        self.phases = sorted(scenario.disturbances, key=lambda p: p.start)
-        self.phase_arrays = [p.arrays(nv) for p in self.phases]
-        eta = np.asarray(scenario.actuator_eta, dtype=float)
-        eta = np.full(nv, float(eta)) if eta.ndim == 0 else eta
-        if eta.shape != (nv,) or np.any(eta < 0) or not np.all(np.isfinite(eta)):
-            raise ParameterError(
-                f"actuator_eta must be >= 0, scalar or {nv} values, got {eta.tolist()}"
-            )
-        self.eta = eta
-        self.has_actuator = bool(np.any(eta > 0))
-        self.limit = robot.effort_limit if scenario.saturate else None
-        self.euclidean = robot.nq == robot.nv
-
-    def index(self, t: float) -> int:
-        k = 0
-        for ts in self.switch_times:
-            if t >= ts - 1e-12:
-                k += 1
-        return k
-
-    def phase(self, t: float):
-        for p, arr in zip(self.phases, self.phase_arrays, strict=True):
-            if p.start - 1e-12 <= t < p.end - 1e-12:
-                return arr
-        return None
-
-
 def _check_memory(n: int, controller, T: float, dt: float) -> None:
     """Refuse a run whose recorded arrays cannot fit in this machine's memory."""
     robot = getattr(controller, "robot", None)
@@ -286,6 +247,7 @@ def simulate(
     max_velocity: float = 1e3,
     record_signals: bool = True,
     label: str = "",
+    engine: str | Engine | None = None,
 ) -> Result:
     """Run ``controller`` against ``plant`` for ``T`` seconds and return a :class:`Result`.
 
@@ -303,6 +265,10 @@ def simulate(
         Payload events, disturbances, actuator dynamics, saturation, noise.
     q0, dq0
         Initial state; default q_d(0) and 0 (the §6 study passes q(0) = (−π/2, 0.57)).
+    engine
+        What integrates the plant: ``"pinocchio"`` (default), ``"mujoco"`` (the same URDF
+        compiled by MuJoCo, ``pinadapt[mujoco]``) or an :class:`~pinadapt.engines.Engine`
+        (:mod:`pinadapt.engines`); ``substeps`` RK4 steps per sample either way.
     """
     dt = as_finite_scalar(getattr(controller, "dt", None), "controller.dt")
     robot = plant if plant is not None else getattr(controller, "robot", None)
@@ -326,9 +292,9 @@ def simulate(
     nq, nv = robot.nq, robot.nv
     q = Qd[0].copy() if q0 is None else as_vector(q0, nq, "q0").copy()
     dq = np.zeros(nv) if dq0 is None else as_vector(dq0, nv, "dq0").copy()
-    pl = _Plant(robot, scenario)
+    eng = make_engine(engine, substeps)
+    eng.start(robot, scenario, dt)
     rng = np.random.default_rng(scenario.seed)
-    Z = np.zeros(nv)  # actuator state (84)
 
     rec = {
         "q": np.full((n, nq), np.nan),
@@ -339,7 +305,6 @@ def simulate(
     }
     sig_rec: dict[str, np.ndarray] = {}
     status, message = "ok", ""
-    h = dt / int(substeps)
     gains = getattr(controller, "gains", None)
     lyapunov = record_signals and gains is not None and hasattr(controller, "s")
     P_cc = gains.P_cc if lyapunov else None
@@ -361,14 +326,10 @@ def simulate(
         except PinadaptError as exc:
             status, message = "failed", f"at t = {t:.4f} s: {exc}"
             break
-        U = np.asarray(U, dtype=float)
-        if pl.limit is not None:
-            U = np.clip(U, -pl.limit, pl.limit)
-        model, data = pl.models[pl.index(t)]
-        phase = pl.phase(t)
+        U = eng.saturate(np.asarray(U, dtype=float))
         rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
-        rec["tau_joint"][k] = Z if pl.has_actuator else U
-        rec["tau_dist"][k] = _disturbance(phase, t, dq)
+        rec["tau_joint"][k] = eng.joint_torque(U)
+        rec["tau_dist"][k] = eng.disturbance_at(t, dq)
         if record_signals and hasattr(controller, "signals"):
             for name, val in controller.signals().items():
                 if name in _IN_RESULT:
@@ -379,15 +340,12 @@ def simulate(
             if lyapunov:
                 # V of (5) with the plant's true inertia: ½ sᵀ D(q) s + ½ q̃ᵀ P_cc q̃
                 s_k, e_k = controller.s, controller.e
-                D = pin.crba(model, data, q)
+                D = eng.mass_matrix(t, q)
                 sig_rec.setdefault("V", np.full((n, 1), np.nan))[k, 0] = 0.5 * (
                     s_k @ D @ s_k
                 ) + 0.5 * (e_k @ P_cc @ e_k)
         k_done = k + 1
-        # integrate the plant over [t, t + dt] with U held
-        for j in range(int(substeps)):
-            ts = t + j * h
-            q, dq, Z = _rk4(model, data, pl, phase, q, dq, Z, U, ts, h)
+        q, dq = eng.advance(t, q, dq, U)  # the plant over [t, t + dt] with U held
         if (
             not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq)))
             or np.abs(dq).max() > max_velocity
@@ -403,8 +361,8 @@ def simulate(
     truth = None
     params = getattr(controller, "params", None)
     if params is not None:
-        thetas = [params.theta(r) for r in pl.robots]
-        truth = np.array([thetas[pl.index(t)] for t in times[:m]])
+        thetas = [params.theta(r) for r in eng.robots]
+        truth = np.array([thetas[eng.index(t)] for t in times[:m]])
     options = {
         "controller": controller.options()
         if hasattr(controller, "options")
@@ -416,7 +374,8 @@ def simulate(
         "scenario": scenario.to_dict(),
         "T": T,
         "dt": dt,
-        "substeps": int(substeps),
+        "substeps": eng.substeps,
+        "engine": eng.to_dict(),
         "q0": (Qd[0] if q0 is None else np.asarray(q0, float)).tolist(),
         "dq0": (np.zeros(nv) if dq0 is None else np.asarray(dq0, float)).tolist(),
         "label": label,
@@ -449,7 +408,7 @@ def simulate(
         },
     )
     result.metrics = compute_metrics(
-        result, payload_time=pl.switch_times[0] if pl.switch_times else None
+        result, payload_time=eng.switch_times[0] if eng.switch_times else None
     )
     result.estimate = _final_estimate(controller)
     return result
@@ -470,53 +429,3 @@ def _final_estimate(controller) -> dict | None:
 _IN_RESULT = frozenset({"e", "de", "tau"})  # signals the Result already holds as arrays
 
 
-def _disturbance(phase, t: float, dq: np.ndarray) -> np.ndarray:
-    if phase is None:
-        return np.zeros_like(dq)
-    kv, kc, b, sa, ca = phase
-    return kv * dq + kc * np.sign(dq) + b + sa * math.sin(t) + ca * math.cos(t)
-
-
-def _rk4(model, data, pl: _Plant, phase, q, dq, Z0, U, t0, h):
-    """One RK4 step of D q̈ + C q̇ + G + τ_d = Z, Z from (84) exact for a held U."""
-    act = pl.has_actuator
-    if act:
-        eta = pl.eta
-        lag = eta > 0
-
-        def Zt(tau_s):  # actuator torque at time t0 + tau_s
-            z = U.copy()
-            z[lag] = U[lag] + (Z0[lag] - U[lag]) * np.exp(-tau_s / eta[lag])
-            return z
-    else:
-
-        def Zt(tau_s):
-            return U
-
-    def acc(qx, vx, s):
-        tau = Zt(s)
-        if phase is not None:
-            tau = tau - _disturbance(phase, t0 + s, vx)
-        return pin.aba(model, data, qx, vx, tau)
-
-    if pl.euclidean:
-        a1 = acc(q, dq, 0.0)
-        v2 = dq + 0.5 * h * a1
-        a2 = acc(q + 0.5 * h * dq, v2, 0.5 * h)
-        v3 = dq + 0.5 * h * a2
-        a3 = acc(q + 0.5 * h * v2, v3, 0.5 * h)
-        v4 = dq + h * a3
-        a4 = acc(q + h * v3, v4, h)
-        q_new = q + (h / 6.0) * (dq + 2.0 * (v2 + v3) + v4)
-    else:
-        a1 = acc(q, dq, 0.0)
-        v2 = dq + 0.5 * h * a1
-        a2 = acc(pin.integrate(model, q, 0.5 * h * dq), v2, 0.5 * h)
-        v3 = dq + 0.5 * h * a2
-        a3 = acc(pin.integrate(model, q, 0.5 * h * v2), v3, 0.5 * h)
-        v4 = dq + h * a3
-        a4 = acc(pin.integrate(model, q, h * v3), v4, h)
-        q_new = pin.integrate(model, q, (h / 6.0) * (dq + 2.0 * (v2 + v3) + v4))
-    dq_new = dq + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-    Z_new = Zt(h) if act else Z0
-    return q_new, dq_new, Z_new

@@ -28,6 +28,8 @@ Options of a run (the base, then the grid point, then the random sample):
 ``adaptation``         ``"gradient"`` (the paper's, default), ``"projection"`` or
                        ``"bregman"`` (see :mod:`pinadapt.adaptation`); its bounds are
                        gains: ``gains.theta_max``, ``gains.payload_max`` …
+``engine``             ``"pinocchio"`` (default) or ``"mujoco"``: what integrates the
+                       plant (:mod:`pinadapt.engines`)
 =====================  =============================================================
 
 ``samples`` draws N runs from distributions — ``("uniform", lo, hi)``, ``("loguniform", lo,
@@ -83,10 +85,11 @@ KEYS = (
     "dt",
     "seed",
     "adaptation",
+    "engine",
 )
 #: keys with a default that is left out of a run's options (and so of its id) unless set, so
 #: that adding them kept the ids of earlier sweeps
-OPTIONAL = {"adaptation": "gradient"}
+OPTIONAL = {"adaptation": "gradient", "engine": "pinocchio"}
 DEFAULTS: dict[str, Any] = {
     "robot": "two-link",
     "law": "combined",
@@ -324,7 +327,13 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         else:
             ref, q0 = MultiSine(seed=int(opts["seed"])), None
         res = simulate(
-            ctrl, ref, scenario=_scenario(opts, robot), T=opts["T"], q0=q0, label=run["run_id"]
+            ctrl,
+            ref,
+            scenario=_scenario(opts, robot),
+            T=opts["T"],
+            q0=q0,
+            label=run["run_id"],
+            engine=opts.get("engine", OPTIONAL["engine"]),
         )
         row.update(status=res.status, message=res.message)
         for m in METRICS:
@@ -362,10 +371,13 @@ def _preflight(runs: list[dict]) -> None:
                 f"gains {bad} are not options of law {o['law']!r} (sweep key 'gains.{bad[0]}'); "
                 f"its options are: {', '.join(sorted(allowed))}"
             )
+    from .engines import make_engine
     from .robot import load_robot
 
     for robot in {str(r["options"]["robot"]) for r in runs}:
         load_robot(robot)  # raises a clear RobotLoadError / UnknownNameError
+    for engine in {str(r["options"].get("engine", OPTIONAL["engine"])) for r in runs}:
+        make_engine(engine)  # an unknown engine, or MuJoCo not installed
 
 
 @dataclass

@@ -196,8 +196,9 @@ def _extension() -> list[RunSpec]:
 EXTENSION: tuple[RunSpec, ...] = tuple(_extension())
 
 
-def run_spec(spec: RunSpec, T: float = 20.0) -> Result:
-    """Run one row of the study (reference arm, §6 scenario) and return its Result."""
+def run_spec(spec: RunSpec, T: float = 20.0, engine: str = "pinocchio") -> Result:
+    """Run one row of the study (reference arm, §6 scenario) on ``engine`` and return its
+    Result."""
     ctrl = make_controller(spec.law, "two-link", **spec.kwargs())
     res = simulate(
         ctrl,
@@ -205,6 +206,7 @@ def run_spec(spec: RunSpec, T: float = 20.0) -> Result:
         T=T,
         q0=Q0,
         label=f"Fig. {spec.figure} {spec.variant}) {spec.label}",
+        engine=engine,
     )
     res.options["study"] = spec.to_dict()
     return res

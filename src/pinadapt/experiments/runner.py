@@ -44,11 +44,11 @@ class StudyResult:
 
 
 def _run(
-    spec: RunSpec, T: float, out: Path | None = None, plots: bool = True
+    spec: RunSpec, T: float, out: Path | None = None, plots: bool = True, engine: str = "pinocchio"
 ) -> tuple[str, Result | None, str]:
     """One run in a worker: simulate, and with ``out`` save the Result and its run.png there."""
     try:
-        res = run_spec(spec, T)
+        res = run_spec(spec, T) if engine == "pinocchio" else run_spec(spec, T, engine)
     except Exception:  # one failing run must not lose the others
         return spec.key, None, traceback.format_exc()
     if out is not None:
@@ -104,12 +104,14 @@ def reproduce(
     plots: bool = True,
     playback: bool = True,
     extension: bool = True,
+    engine: str = "pinocchio",
 ) -> StudyResult:
     """Run the study (all figures, or ``figures``) for ``T`` seconds per run.
 
     With ``extension`` (default) the runs of Figs. 7, 11, 12 and 16 among them are also run with
     ``adaptation="projection"`` (keys ``extNN_v``; beyond the paper, reported apart, the paper's
-    runs and verdicts unchanged).
+    runs and verdicts unchanged). ``engine``: ``"pinocchio"`` or ``"mujoco"`` integrates every
+    run's plant (:mod:`pinadapt.engines`).
 
     Runs go to a process pool of ``jobs`` workers (default: all cores), or to ``executor`` (any
     ``concurrent.futures.Executor``). With ``out`` set, writes ``runs/<key>/`` (each Result and
@@ -126,6 +128,9 @@ def reproduce(
     T = as_finite_scalar(T, "T")
     if T <= 0:
         raise ParameterError(f"T must be positive (seconds per run), got {T:g}")
+    from ..engines import make_engine
+
+    make_engine(engine)  # an unknown engine, or MuJoCo not installed: an error before any run
     specs = select(figures, extension)
     results: dict[str, Result] = {}
     failures: dict[str, str] = {}
@@ -145,7 +150,7 @@ def reproduce(
     try:
         run_all(
             _run,
-            [(s, T, out_path, plots) for s in specs],
+            [(s, T, out_path, plots, engine) for s in specs],
             on_result,
             executor=executor,
             workers=jobs,

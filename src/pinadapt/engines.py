@@ -264,10 +264,13 @@ class MujocoEngine(Engine):
         self._vidx = np.array(self._vadr)
         self._ident = self._qadr == list(range(len(self._qadr))) and not any(self._cont)
         self._forward = mj.mj_forward
+        self._M = np.zeros((m.nv, m.nv))
         # nothing but the rigid-body dynamics: no contacts, limits, springs or dampers to solve
         dis = mj.mjtDisableBit
         m.opt.disableflags |= int(dis.mjDSBL_CONTACT) | int(dis.mjDSBL_CONSTRAINT)
-        m.opt.disableflags |= int(dis.mjDSBL_SPRING) | int(dis.mjDSBL_DAMPER) | int(dis.mjDSBL_SENSOR)
+        m.opt.disableflags |= (
+            int(dis.mjDSBL_SPRING) | int(dis.mjDSBL_DAMPER) | int(dis.mjDSBL_SENSOR)
+        )
         self._base_inertia = {}
         self.check(self.robots[0], "at load")
 
@@ -289,12 +292,14 @@ class MujocoEngine(Engine):
         if k != self._k:
             self._switch(k)
             self._k = k
-        mj, d = self.mj, self.d
-        self._load(q, np.zeros(self.robot.nv))
-        mj.mj_forward(self.m, d)
-        M = np.zeros((self.m.nv, self.m.nv))
-        mj.mj_fullM(self.m, d, M)
-        return M[np.ix_(self._vidx, self._vidx)]
+        mj, m, d = self.mj, self.m, self.d
+        d.qpos[:] = q if self._ident else self._mj_q(q)
+        mj.mj_kinematics(m, d)  # only what the inertia needs: kinematics, com, CRB
+        mj.mj_comPos(m, d)
+        mj.mj_crb(m, d)
+        M = self._M
+        mj.mj_fullM(m, d, M)
+        return M.copy() if self._ident else M[np.ix_(self._vidx, self._vidx)]
 
     def check(self, truth: Robot, when: str, states: int = 4) -> None:
         """Compare MuJoCo's mass matrix and bias forces with Pinocchio's (model ``truth``) at
@@ -363,7 +368,9 @@ class MujocoEngine(Engine):
             m.body_iquat[body] = quat
         mj.mj_setConst(m, self.d)
         if k > 0:
-            self.check(self.robots[k], f"after the payload event at t = {self.switch_times[k - 1]:g} s")
+            self.check(
+                self.robots[k], f"after the payload event at t = {self.switch_times[k - 1]:g} s"
+            )
 
     def _body_of_joint(self, j: int) -> int:
         mj, m = self.mj, self.m

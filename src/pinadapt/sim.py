@@ -427,5 +427,3 @@ def _final_estimate(controller) -> dict | None:
 
 
 _IN_RESULT = frozenset({"e", "de", "tau"})  # signals the Result already holds as arrays
-
-

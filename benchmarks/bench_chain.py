@@ -13,12 +13,11 @@ Run: python benchmarks/bench_chain.py
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from _timing import per_call_us, print_table
+from _timing import per_call_us, print_table, record_states, replay_us
 
 import pinadapt as pa
 
@@ -28,21 +27,17 @@ LAWS = (("direct", {}), ("direct", {"feedforward": "nonpassive"}), ("combined", 
 
 
 def record(robot):
-    c = pa.make_controller("pd", robot)
-    m, d = robot.model, robot.model.createData()
-    q, dq = robot.q_reference.copy(), np.zeros(robot.nv)
-    states = []
-    for k in range(N):
-        t = k * c.dt
-        q_d = robot.integrate(robot.q_reference, 0.05 * np.sin(t + np.arange(robot.nv)))
-        dq_d = 0.05 * np.cos(t + np.arange(robot.nv))
-        ddq_d = -0.05 * np.sin(t + np.arange(robot.nv))
-        states.append((t, q.copy(), dq.copy(), q_d, dq_d, ddq_d))
-        tau = c.step(t, q, dq, q_d, dq_d, ddq_d)
-        for _ in range(4):
-            dq = dq + 0.25 * c.dt * pin.aba(m, d, q, dq, tau)
-            q = pin.integrate(m, q, 0.25 * c.dt * dq)
-    return states
+    """The states of PD on the chain tracking a slow sinusoid on every joint."""
+    k = np.arange(robot.nv)
+
+    def ref(t):
+        return (
+            robot.integrate(robot.q_reference, 0.05 * np.sin(t + k)),
+            0.05 * np.cos(t + k),
+            -0.05 * np.sin(t + k),
+        )
+
+    return record_states(pa.make_controller("pd", robot), robot, robot.q_reference, ref, N)
 
 
 def main() -> None:
@@ -58,14 +53,7 @@ def main() -> None:
             states = record(robot)
             row = [str(n), f"{rnea:.2f}"]
             for law, opts in LAWS:
-                c = pa.make_controller(law, robot, **opts)
-                best = float("inf")
-                for _ in range(5):
-                    c.reset()
-                    t0 = time.perf_counter()
-                    for s in states:
-                        c.step(*s)
-                    best = min(best, (time.perf_counter() - t0) / N * 1e6)
+                best = replay_us(pa.make_controller(law, robot, **opts), states)
                 row.append(f"{best:.1f} ({best / rnea:.1f}x)")
             rows.append(row)
     header = ["links", "rnea us", "direct us", "direct non-passive us", "combined us"]

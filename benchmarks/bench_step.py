@@ -14,11 +14,9 @@ Run: python benchmarks/bench_step.py
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pinocchio as pin
-from _timing import per_call_us, print_table
+from _timing import per_call_us, print_table, record_states, replay_us
 
 import pinadapt as pa
 
@@ -28,18 +26,7 @@ ADAPTATIONS = ("gradient", "projection", "bregman")
 
 
 def record(c, robot, q0, ref):
-    m, d = robot.model, robot.model.createData()
-    q, dq = q0.copy(), np.zeros(robot.nv)
-    states = []
-    for k in range(N):
-        t = k * c.dt
-        q_d, dq_d, ddq_d = ref(t)
-        states.append((t, q.copy(), dq.copy(), q_d, dq_d, ddq_d))
-        tau = c.step(t, q, dq, q_d, dq_d, ddq_d)
-        for _ in range(4):
-            dq = dq + 0.25 * c.dt * pin.aba(m, d, q, dq, tau)
-            q = pin.integrate(m, q, 0.25 * c.dt * dq)
-    return states
+    return record_states(c, robot, q0, ref, N)
 
 
 def bench_robot(name: str) -> list[list[str]]:
@@ -68,25 +55,13 @@ def bench_robot(name: str) -> list[list[str]]:
                 c = pa.make_controller(law, robot, **opts)
             except pa.ParameterError:  # bregman on column unknowns (two-link arm)
                 continue
-            times[kind] = time_step(c, record(c, robot, q0, ref))
+            times[kind] = replay_us(c, record(c, robot, q0, ref))
         g = times["gradient"]
         row = [name, str(robot.nv), law, f"{g:.1f}"]
         for kind in ADAPTATIONS[1:]:
             row.append(f"{times[kind]:.1f} ({times[kind] / g:.2f}x)" if kind in times else "-")
         rows.append([*row, f"{raw:.2f}", f"{g / raw:.1f}x"])
     return rows
-
-
-def time_step(c, states) -> float:
-    """Best of five replays of the recorded states, microseconds per step()."""
-    best = float("inf")
-    for _ in range(5):
-        c.reset()
-        t0 = time.perf_counter()
-        for s in states:
-            c.step(*s)
-        best = min(best, (time.perf_counter() - t0) / N * 1e6)
-    return best
 
 
 def main() -> None:

@@ -47,7 +47,6 @@ def _positive_int(text: str) -> int:
 def _prepare_out(text: str, force: bool, what: str, outputs: tuple[str, ...] = ()) -> Path:
     """Check ``--out`` before any long work: not a file, writable, and not an earlier result
     unless ``--force`` (which then removes the earlier ``outputs``, never other files)."""
-    import shutil
     import tempfile
 
     out = Path(text).expanduser()
@@ -59,12 +58,9 @@ def _prepare_out(text: str, force: bool, what: str, outputs: tuple[str, ...] = (
                 f"--out {text!r} already exists and is not empty (an earlier {what}?): "
                 "pass --force to replace it, or choose another folder"
             )
-        for name in outputs:
-            old = out / name
-            if old.is_dir():
-                shutil.rmtree(old)
-            elif old.exists():
-                old.unlink()
+        from .results import remove_outputs
+
+        remove_outputs(out, outputs)
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out):

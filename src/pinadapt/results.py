@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import ResultError
 
-__all__ = ["Result", "ResultError", "compute_metrics"]
+__all__ = ["Result", "ResultError", "compute_metrics", "remove_outputs"]
 
 _ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "e", "tau", "tau_joint", "tau_dist")
 FORMAT = "pinadapt-result/1"
@@ -251,3 +251,15 @@ def windowed(r: Result, start: float, end: float) -> dict:
         "max_error": float(np.abs(r.e[w]).max()),
         "chattering": float(np.abs(np.diff(tau, axis=0)).sum() / dur) if tau.shape[0] > 1 else 0.0,
     }
+
+
+def remove_outputs(folder: Path, names) -> None:
+    """Delete the named files and folders of an earlier output in ``folder`` (only those)."""
+    import shutil
+
+    for name in names:
+        p = Path(folder) / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()

@@ -185,14 +185,9 @@ OUTPUTS = (
 
 def _clean(out: Path) -> None:
     """Remove an earlier study's outputs (only those), so nothing stale survives a rerun."""
-    import shutil
+    from ..results import remove_outputs
 
-    for name in OUTPUTS:
-        p = out / name
-        if p.is_dir():
-            shutil.rmtree(p)
-        elif p.exists():
-            p.unlink()
+    remove_outputs(out, OUTPUTS)
 
 
 def _manifest(out: Path, status: str, T: float, specs, results=None, failures=None) -> None:

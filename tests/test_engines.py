@@ -176,3 +176,22 @@ def test_cli_and_sweep_take_the_engine(tmp_path, capsys):
     assert abs(rows[0]["rms_error"] - rows[1]["rms_error"]) <= 1e-12
     with pytest.raises(pa.UnknownNameError, match="unknown engine"):
         sweep({"law": "direct", "T": 0.2, "engine": "bullet"}, progress=False)
+
+
+def test_without_mujoco_the_engine_says_how_to_install_it(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
+    with pytest.raises(pa.ParameterError, match=r"pip install 'pinadapt\[mujoco\]'"):
+        make_engine("mujoco")
+
+
+def test_a_mujoco_run_plays_back_and_plots(tmp_path):
+    from pinadapt.playback import export_html
+    from pinadapt.plots import plot_run
+
+    res = simulate(pa.make_controller("combined", "two-link"), T=1.5, engine="mujoco")
+    folder = res.save(tmp_path / "run")
+    assert plot_run(res, folder / "run.png").stat().st_size > 10_000
+    html = export_html(folder, tmp_path / "run.html")
+    assert html.stat().st_size > 100_000

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import pytest
 
@@ -11,32 +12,34 @@ import pinadapt as pa
 from pinadapt.experiments import EXTENSION, FIGURES, STUDY, evaluate_claims, reproduce
 from pinadapt.experiments import runner as reproduce_module
 
-#: What this implementation finds for each claim of §6 (the report explains the "False" ones).
+#: What this implementation finds for each claim of §6, as judged in
+#: pinadapt.experiments.claims (the report explains every verdict short of "holds").
 #: A change of behaviour that flips a verdict must show up here.
 EXPECTED = {
-    "ideal-kd": False,
-    "vsa1-delta": True,
-    "vsa2-bounds": True,
-    "vsa3-gamma": True,
-    "combined-gamma": True,
-    "combined-alg2": False,
-    "combined-best-ideal": False,
-    "dist-alg3-robust": False,
-    "dist-combined-best": False,
-    "unmod-direct": False,
-    "unmod-alg1-worst": False,
-    "unmod-combined-best": False,
+    "ideal-kd": "holds in part",  # K_d = 4I best in the reference-step peak, not by RMS
+    "vsa1-delta": "holds",
+    "vsa2-bounds": "holds",
+    "vsa3-gamma": "holds",
+    "combined-gamma": "holds",
+    "combined-alg2": "holds in part",  # better tracking, far worse chattering
+    "combined-best-ideal": "does not hold",
+    "dist-alg3-robust": "does not hold",
+    "dist-combined-best": "holds in part",  # good in steady state, not in transients
+    "unmod-direct": "does not hold",
+    "unmod-alg1-worst": "does not hold",
+    "unmod-combined-best": "does not hold",
 }
 
 #: The same claims judged with the extension's projected runs of Figs. 7, 11, 12, 16 (beyond the
-#: paper). The direct and combined laws survive every η, but the claims still do not hold: VSA
-#: Algorithm 2 tracks better at η ≤ 0.15 and the direct law's error stays above 0.25 rad.
+#: paper), each against its projected ideal twin: the direct law then becomes unacceptable
+#: exactly from η = 0.15 (by the twin ratio), VSA Algorithm 1 is the least robust law, and the
+#: combined law is best at η = 0.21 (VSA Algorithm 2 tracks better at η ≤ 0.15).
 EXPECTED_EXTENSION = {
-    "dist-alg3-robust": False,
-    "dist-combined-best": False,
-    "unmod-direct": False,
-    "unmod-alg1-worst": False,
-    "unmod-combined-best": False,
+    "dist-alg3-robust": "does not hold",
+    "dist-combined-best": "holds in part",
+    "unmod-direct": "holds in part",
+    "unmod-alg1-worst": "holds",
+    "unmod-combined-best": "holds in part",
 }
 
 
@@ -74,7 +77,13 @@ def test_short_reproduction_checks_the_ideal_case_claims(short_study):
         "combined-alg2",
         "combined-best-ideal",
     ):
-        assert claims[cid].holds is EXPECTED[cid], (cid, claims[cid].evidence)
+        # 8 s runs: a claim either gets its full-study verdict or says which window it lacks
+        c = claims[cid]
+        assert c.verdict == EXPECTED[cid] or (
+            c.verdict == "not checked" and "beyond the runs' duration" in c.detail
+        ), (cid, c.verdict, c.detail)
+    reached = {cid for cid in claims if claims[cid].verdict != "not checked"}
+    assert {"vsa1-delta", "vsa2-bounds", "vsa3-gamma", "combined-alg2"} <= reached
     # the disturbance and unmodelled claims need runs the short form skips
     assert claims["unmod-direct"].holds is None and "runs missing" in claims["unmod-direct"].detail
 
@@ -84,8 +93,17 @@ def test_short_reproduction_writes_its_outputs(short_study):
     data = json.loads((out / "claims.json").read_text())
     assert {c["id"] for c in data["claims"]} == set(EXPECTED)
     report = (out / "report.md").read_text()
-    assert "## Claims" in report and "Where the paper's claims do not hold here" in report
-    assert "VSA Algorithm 1: a smaller δ tracks better but chatters more | 3 | **yes**" in report
+    assert "## Claims" in report
+    assert (
+        "VSA Algorithm 1: a smaller δ tracks better but chatters more (6.2-2) | 3 | **holds**"
+        in report
+    )
+    # each claim quotes the paper and shows the metric table of the runs it used
+    assert "> Figure 3 shows that the smaller the value of δ is chosen" in report
+    assert "| fig03_ii | " in report and "| run | whole rms | whole peak | pickup rms" in report
+    vsa1 = next(c for c in data["claims"] if c["id"] == "vsa1-delta")
+    assert vsa1["runs"] == ["fig03_i", "fig03_ii", "fig03_iii"]
+    assert set(vsa1["metrics"]["fig03_i"]) >= {"whole", "pickup", "step", "steady", "chattering"}
     for fig in (2, 3, 4, 5, 6):
         assert (out / "figures" / f"fig{fig:02d}.png").stat().st_size > 10_000
     assert pa.results.Result.load(out / "runs" / "fig06_i").options["study"]["figure"] == 6
@@ -116,15 +134,17 @@ def test_unmodelled_dynamics_claims_in_short_form(tmp_path):
         assert study.results[f"ext12_{v}"].status == "ok"
         assert study.results[f"ext16_{v}"].status == "ok"
     # the paper's verdicts come from the paper's runs only
-    paper = {k: r for k, r in study.results.items() if k.startswith("fig")}
+    paper = {k: r for k, r in study.results.items() if k.startswith(("fig", "twin", "probe"))}
 
     def verdicts(claims):
-        return [(c.id, c.holds, c.detail) for c in claims]
+        return [(c.id, c.verdict, c.detail) for c in claims]
 
     assert verdicts(study.claims) == verdicts(evaluate_claims(paper))
     ext = {c.id: c for c in study.extension_claims}
     assert set(ext) == set(EXPECTED_EXTENSION)
-    assert ext["unmod-combined-best"].holds is False  # VSA Algorithm 2 still tracks better
+    # the probes of the reasons ran: the lagged loop with Θ̂ frozen, the combined law without VS
+    assert study.results["probe12_ii"].ok and study.results["probe16_i"].ok
+    assert "probe12_ii" in next(c for c in study.claims if c.id == "unmod-direct").reason
     report = (tmp_path / "report.md").read_text()
     section = report.split("## Extension: bounded adaptation (beyond the paper)")[1]
     assert "| 16 (combined) | η = 0.15 | diverged at t = " in section
@@ -136,7 +156,7 @@ def test_unmodelled_dynamics_claims_in_short_form(tmp_path):
 def test_a_run_that_raises_is_recorded_and_the_study_goes_on(tmp_path, monkeypatch):
     real = reproduce_module.run_spec
 
-    def flaky(spec, T):
+    def flaky(spec, T, engine="pinocchio"):
         if spec.key == "fig05_ii":
             raise RuntimeError("injected failure")
         return real(spec, T)
@@ -160,6 +180,65 @@ def test_unknown_figure_is_rejected():
 def test_full_reproduction_matches_the_recorded_verdicts(tmp_path):
     study = reproduce(tmp_path, T=20.0, progress=False)
     assert not study.failures
-    assert {c.id: c.holds for c in study.claims} == EXPECTED
-    assert {c.id: c.holds for c in study.extension_claims} == EXPECTED_EXTENSION
+    assert {c.id: c.verdict for c in study.claims} == EXPECTED
+    assert {c.id: c.verdict for c in study.extension_claims} == EXPECTED_EXTENSION
     assert all(study.results[k].ok for k in study.results if k.startswith(("ext12", "ext16")))
+    # every ratio is between runs whose saved options differ only in the effect
+    _check_twins(study.results)
+    # the README's table is the one this study's claims.json gives
+    from pinadapt.experiments import readme
+
+    block = readme.from_file(tmp_path / "claims.json")
+    assert readme.current(Path(__file__).parents[1] / "README.md") == block
+
+
+def _check_twins(results):
+    """Each disturbed or lagged run and its twin: the same law and controller options, the
+    scenario the only difference (both read from the runs' saved options)."""
+    from pinadapt.experiments.paper import TWIN_OF
+
+    checked = 0
+    for key, twin in TWIN_OF.items():
+        if key not in results or twin not in results:
+            continue
+        a, b = results[key].options, results[twin].options
+        assert a["controller"] == b["controller"], (key, twin)
+        assert a["study"]["law"] == b["study"]["law"]
+        assert a["study"]["options"] == b["study"]["options"]
+        assert b["scenario"]["disturbances"] == [] and b["scenario"]["actuator_eta"] == 0.0
+        assert a["scenario"] != b["scenario"]
+        checked += 1
+    return checked
+
+
+def test_ratios_use_twins_that_differ_only_in_the_effect(tmp_path):
+    study = reproduce(None, T=0.5, figures=[8, 13], jobs=2, progress=False)
+    assert _check_twins(study.results) == 6  # 3 disturbed runs, 3 lagged runs, each with a twin
+    assert {"twin08_i", "twin08_ii", "twin08_iii", "twin13_i"} <= set(study.results)
+
+
+def test_window_metrics_on_a_synthetic_result():
+    """q̃₁ = t on [0, 20) with dt = 0.5 s, q̃₂ = 0, τ a square wave of amplitude 2."""
+    import numpy as np
+
+    from pinadapt.experiments.paper import window_metrics
+    from pinadapt.results import Result
+
+    t = np.arange(0.0, 20.0, 0.5)
+    e = np.stack([t, np.zeros_like(t)], axis=1)
+    tau = np.stack([np.where(np.arange(t.size) % 2, 2.0, -2.0), np.zeros_like(t)], axis=1)
+    z = np.zeros_like(e)
+    r = Result(t, e, z, z, z, z, e, tau, tau, z, status="ok")
+    w = window_metrics(r)
+    pick = np.array([1.0, 1.5, 2.0, 2.5])  # the samples of [1, 3)
+    assert w["pickup"]["rms"] == pytest.approx(np.sqrt(np.mean(pick**2) / 2))  # both joints
+    assert w["pickup"]["peak"] == 2.5
+    steady = np.r_[np.arange(7.0, 10.0, 0.5), np.arange(17.0, 20.0, 0.5)]
+    assert w["steady"]["rms"] == pytest.approx(np.sqrt(np.mean(steady**2) / 2))
+    assert w["step"]["peak"] == 12.5
+    # τ₁ jumps by 4 at every sample of [2, 20): 35 jumps over 36 samples of 0.5 s
+    assert w["chattering"] == pytest.approx(35 * 4 / (36 * 0.5))
+    assert w["peak_torque"] == 2.0 and w["diverged_at"] is None
+    r.status = "diverged"
+    w = window_metrics(r)
+    assert w["diverged_at"] == 19.5 and w["whole"]["rms"] is None

@@ -263,17 +263,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         extension=not args.no_extension,
         engine=args.engine,
     )
-    held = sum(c.holds is True for c in study.claims)
+    held = sum(c.verdict == "holds" for c in study.claims)
+    part = sum(c.verdict == "holds in part" for c in study.claims)
     print(
-        f"{len(study.results)} runs, {len(study.failures)} raised; {held} of {len(study.claims)} claims hold"
+        f"{len(study.results)} runs, {len(study.failures)} raised; of {len(study.claims)} claims "
+        f"{held} hold, {part} hold in part"
     )
-    marks = {True: "holds", False: "does not hold", None: "not checked"}
     for c in study.claims:
-        print(f"  [{marks[c.holds]:13s}] {c.statement}")
+        print(f"  [{c.verdict:13s}] {c.statement}")
     if study.extension_claims:
         print('beyond the paper, with adaptation="projection" (Figs. 7, 11, 12, 16 re-run):')
         for c in study.extension_claims:
-            print(f"  [{marks[c.holds]:13s}] {c.statement}")
+            print(f"  [{c.verdict:13s}] {c.statement}")
     print(
         f"report: {args.out}/report.md, claims: {args.out}/claims.json, figures: {args.out}/figures/"
     )

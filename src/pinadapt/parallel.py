@@ -64,9 +64,11 @@ def run_all(
                 status = on_result(fut.result()) or "ok"
                 counts[status] = counts.get(status, 0) + 1
                 bar.update(1)
-                failed = sum(v for k, v in counts.items() if k != "ok")
+                # each outcome by its own word: a diverged run is not a failed one
                 bar.set_postfix(
-                    done=counts.get("ok", 0), failed=failed, remaining=len(futures) - bar.n
+                    {"ok": counts.get("ok", 0)}
+                    | {k: v for k, v in sorted(counts.items()) if k != "ok"}
+                    | {"remaining": len(futures) - bar.n}
                 )
     finally:
         if own:

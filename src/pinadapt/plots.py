@@ -28,6 +28,42 @@ def _every(r: Result, every: int) -> slice:
     return slice(None, None, max(1, every))
 
 
+def _blowup_limits(r: Result, values: np.ndarray) -> tuple[float, float] | None:
+    """For a diverged run: y-limits from the part before the blow-up (the samples up to the
+    last 5 % of the run, at least 0.1 s before it ended), so the reader sees what happened
+    before it; None for a finished run."""
+    if r.status == "ok" or values.size == 0 or r.t.size < 4:
+        return None
+    t_end = float(r.t[-1])
+    keep = r.t <= min(t_end - 0.1, r.t[0] + 0.95 * (t_end - r.t[0]))
+    if keep.sum() < 2:
+        return None
+    v = values[keep]
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return None
+    lo, hi = float(v.min()), float(v.max())
+    pad = 0.15 * (hi - lo) + 1e-9
+    return lo - pad, hi + pad
+
+
+def _mark_blowup(ax, r: Result, values: np.ndarray) -> None:
+    lim = _blowup_limits(r, values)
+    if lim is None:
+        return
+    ax.set_ylim(*lim)
+    ax.axvline(float(r.t[-1]), color="r", ls=":", lw=1.0)
+    ax.annotate(
+        f"{r.status} at {r.t[-1]:.2f} s (scaled to before)",
+        xy=(float(r.t[-1]), lim[1]),
+        xytext=(-4, -10),
+        textcoords="offset points",
+        ha="right",
+        fontsize=7,
+        color="r",
+    )
+
+
 def plot_figure(
     results: Sequence[Result], labels: Sequence[str], title: str, path: str | Path, every: int = 10
 ) -> Path:
@@ -51,6 +87,8 @@ def plot_figure(
             ax.legend(fontsize=7, loc="upper right")
         lim = np.percentile(np.abs(r.tau), 99.5) if r.tau.size else 1.0
         ax_u.set_ylim(-1.2 * lim - 1e-9, 1.2 * lim + 1e-9)
+        _mark_blowup(ax_e, r, r.e)
+        _mark_blowup(ax_u, r, r.tau)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(title, fontsize=11)
@@ -96,6 +134,8 @@ def plot_run(r: Result, path: str | Path, every: int = 5) -> Path:
             ax.set_ylabel("Θ_s")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", ncol=2)
+        shown = {"errors": r.e, "torques": r.tau, "theta": th, "theta_s": ts}[kind]
+        _mark_blowup(ax, r, shown)
     axes[-1].set_xlabel("t [s]")
     title = r.options.get("label") or r.law
     fig.suptitle(f"{title} ({r.status})", fontsize=10)

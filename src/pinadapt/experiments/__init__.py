@@ -1,6 +1,7 @@
 """The paper's study (§6) as data, and its reproduction."""
 
-from .paper import EXTENSION, FIGURES, STUDY, Claim, RunSpec, evaluate_claims, run_spec
+from .claims import Claim, evaluate_claims
+from .paper import EXTENSION, FIGURES, STUDY, RunSpec, run_spec
 from .runner import StudyResult, reproduce
 
 __all__ = [

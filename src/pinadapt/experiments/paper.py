@@ -19,17 +19,26 @@ Readings where the text is silent or ambiguous (also in the report):
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..factory import make_controller
-from ..results import Result, windowed
+from ..results import Result
 from ..sim import paper_scenario, simulate
 
-__all__ = ["EXTENSION", "FIGURES", "STUDY", "RunSpec", "run_spec"]
+__all__ = [
+    "EXTENSION",
+    "FIGURES",
+    "PROBES",
+    "STUDY",
+    "TWINS",
+    "TWIN_OF",
+    "RunSpec",
+    "run_spec",
+    "window_metrics",
+]
 
 Q0 = (-math.pi / 2, 0.57)
 BOUNDS = {
@@ -69,12 +78,14 @@ class RunSpec:
     eta: float = 0.0
     options: tuple[tuple[str, object], ...] = field(default_factory=tuple)
     extension: str = ""  # beyond the paper: the adaptation rule that replaces the paper's
+    role: str = ""  # "" a run of the figure; "twin" its ideal twin; "probe" a check of a reason
 
     @property
     def key(self) -> str:
+        prefix = {"": "fig", "twin": "twin", "probe": "probe"}[self.role]
         if self.extension:
-            return f"ext{self.figure:02d}_{self.variant}"
-        return f"fig{self.figure:02d}_{self.variant}"
+            prefix = "ext" if not self.role else "e" + prefix
+        return f"{prefix}{self.figure:02d}_{self.variant}"
 
     @property
     def paper_key(self) -> str:
@@ -94,6 +105,7 @@ class RunSpec:
             "eta": self.eta,
             "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
             "extension": self.extension,
+            "role": self.role,
         }
 
 
@@ -190,15 +202,120 @@ def _extension() -> list[RunSpec]:
     return rows
 
 
+def _twins(specs) -> tuple[list[RunSpec], dict[str, str]]:
+    """For every run with disturbances (83) or lag (84): the same law and options in the ideal
+    scenario — an existing run when one already is that twin (e.g. Fig. 7 i is Fig. 2 i with
+    the disturbances), else a new ``twinNN_v`` run. Returns (new runs, {run key: twin key})."""
+    ideal = {(s.law, s.options, s.extension): s.key for s in specs if s.scenario == "ideal"}
+    new: dict[tuple, RunSpec] = {}
+    twin_of = {}
+    for spec in specs:
+        if spec.scenario == "ideal":
+            continue
+        sig = (spec.law, spec.options, spec.extension)
+        if sig in ideal:
+            twin_of[spec.key] = ideal[sig]
+            continue
+        if sig not in new:
+            new[sig] = RunSpec(
+                spec.figure,
+                spec.variant,
+                f"{spec.label}, without the {spec.scenario} effect",
+                spec.law,
+                "ideal",
+                0.0,
+                spec.options,
+                extension=spec.extension,
+                role="twin",
+            )
+        twin_of[spec.key] = new[sig].key
+    return list(new.values()), twin_of
+
+
+#: The loaded arm's true Θ (the §6 payload on link 2), for the probe with frozen estimates
+THETA_LOADED = (31.36, 5.89792, 12.544)
+
+
+def _probes() -> list[RunSpec]:
+    """Runs that test the most likely reasons of the claims that do not hold (report, §6.3)."""
+    U = "unmodelled"
+    return [
+        # the lagged loop itself: Fig. 12's direct law at η = 0.15 with Θ̂ frozen at the truth
+        RunSpec(
+            12, "ii", "η = 0.15, Θ̂ frozen at the loaded arm's Θ (K_d = 1e-9 I)", "direct", U,
+            0.15, tuple(sorted({"K_d": 1e-9, "feedforward": "nonpassive",
+                                "theta0": THETA_LOADED}.items())), role="probe",
+        ),
+        # the combined law of Fig. 16 without its VS part (P_s → 0): the direct law
+        RunSpec(
+            16, "i", "η = 0.1, VS part off (P_s = 1e-9 I)", "combined", U, 0.1,
+            tuple(sorted({"K_d": 1.0, "P_s": 1e-9, "Gamma_1": 1.0, "delta": 0.001}.items())),
+            role="probe",
+        ),
+    ]  # fmt: skip
+
+
 #: Beyond the paper, labelled so in the report: the runs of :data:`EXTENSION_FIGURES` again with
 #: ``adaptation="projection"`` (the default bounds on the reference arm, 0 ≤ θ1, θ2, |θ3| ≤ 13 and
 #: Θ̂ ≤ Θ̄ = (32, 6, 13); the combined law's Θ̂_c projected and |Θ_s| bounded), same gains.
 EXTENSION: tuple[RunSpec, ...] = tuple(_extension())
 
+#: The ideal twins of the disturbed and lagged runs (new runs only), and the twin of every such
+#: run (paper's and extension's): a ratio "with the effect / without it" uses exactly these.
+_twin_list, TWIN_OF = _twins(list(STUDY) + list(EXTENSION))
+TWINS: tuple[RunSpec, ...] = tuple(_twin_list)
+#: Runs that test a reason given in the report (not figures of the paper).
+PROBES: tuple[RunSpec, ...] = tuple(_probes())
+
+#: The windows a claim may speak of (s): the pickup transient, the transient after the
+#: reference step at 10 s, the steady state before each change, the whole run after the pickup.
+WINDOWS: dict[str, tuple[tuple[float, float], ...]] = {
+    "pickup": ((1.0, 3.0),),
+    "step": ((10.0, 13.0),),
+    "steady": ((7.0, 10.0), (17.0, 20.0)),
+    "whole": ((1.0, 20.0),),
+}
+
+
+def window_metrics(result: Result) -> dict:
+    """Per window of :data:`WINDOWS`: the RMS and the peak of |q̃| (all joints), and over
+    [2, T) the chattering (total variation of τ per second) and the peak |τ|; the time of
+    divergence (None for a run that finished). A run shorter than 20 s has its "whole" window
+    cut at its end, and no value (None) for a window it did not reach."""
+    t = result.t
+    e = np.abs(result.e)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    T = float(t[-1]) + dt if t.size else 0.0
+    out: dict = {}
+    for name, spans in WINDOWS.items():
+        if name == "whole":
+            spans = ((spans[0][0], min(spans[0][1], T)),)
+        if not result.ok or spans[-1][1] > T + 1e-9:
+            out[name] = {"rms": None, "peak": None}
+            continue
+        mask = np.zeros(t.size, dtype=bool)
+        for a, b in spans:
+            mask |= (t >= a - 1e-9) & (t < b - 1e-9)
+        if not mask.any():
+            out[name] = {"rms": None, "peak": None}
+            continue
+        out[name] = {
+            "rms": float(np.sqrt(np.mean(e[mask] ** 2))),
+            "peak": float(e[mask].max()),
+        }
+    tau = result.tau[t >= 2.0]
+    if result.ok and tau.shape[0] > 1:
+        out["chattering"] = float(np.abs(np.diff(tau, axis=0)).sum() / (tau.shape[0] * dt))
+        out["peak_torque"] = float(np.abs(tau).max())
+    else:
+        out["chattering"] = out["peak_torque"] = None
+    out["diverged_at"] = None if result.ok else (float(t[-1]) if t.size else 0.0)
+    return out
+
 
 def run_spec(spec: RunSpec, T: float = 20.0, engine: str = "pinocchio") -> Result:
     """Run one row of the study (reference arm, §6 scenario) on ``engine`` and return its
-    Result."""
+    Result, with the window metrics of :func:`window_metrics` in ``metrics["windows"]``."""
     ctrl = make_controller(spec.law, "two-link", **spec.kwargs())
     res = simulate(
         ctrl,
@@ -209,426 +326,5 @@ def run_spec(spec: RunSpec, T: float = 20.0, engine: str = "pinocchio") -> Resul
         engine=engine,
     )
     res.options["study"] = spec.to_dict()
+    res.metrics["windows"] = window_metrics(res)
     return res
-
-
-# ---------------------------------------------------------------------------- claims
-@dataclass
-class Claim:
-    """A qualitative statement of §6 and whether the runs here confirm it."""
-
-    id: str
-    section: str
-    statement: str
-    figures: tuple[int, ...]
-    holds: bool | None = None  # None: the runs needed are missing
-    evidence: dict = field(default_factory=dict)
-    detail: str = ""
-    reason: str = ""  # the most likely reason when it does not hold
-
-    def to_dict(self) -> dict:
-        return {
-            "id": self.id,
-            "section": self.section,
-            "statement": self.statement,
-            "figures": list(self.figures),
-            "holds": self.holds,
-            "evidence": self.evidence,
-            "detail": self.detail,
-            "reason": self.reason,
-        }
-
-
-ACCEPTABLE_MAX_ERROR = 0.25  # rad, max |q̃| over [2, 20] s for "acceptable" tracking (§6.3)
-
-
-class _Metrics:
-    """Windowed metrics of the study's results, by run key."""
-
-    def __init__(self, results: dict[str, Result]) -> None:
-        self.results = results
-
-    def has(self, *keys: str) -> bool:
-        return all(k in self.results for k in keys)
-
-    def ok(self, key: str) -> bool:
-        return self.results[key].status == "ok"
-
-    def rms(self, key: str, start: float = 1.0, end: float = math.inf) -> float:
-        r = self.results[key]
-        if r.status != "ok":
-            return math.inf
-        return windowed(r, start, end)["rms_error"]
-
-    def chat(self, key: str, start: float = 2.0, end: float = math.inf) -> float:
-        r = self.results[key]
-        if r.status != "ok":
-            return math.inf
-        return windowed(r, start, end)["chattering"]
-
-    def max_err(self, key: str, start: float = 2.0) -> float:
-        r = self.results[key]
-        if r.status != "ok":
-            return math.inf
-        return windowed(r, start, math.inf)["max_error"]
-
-    def effort(self, key: str, start: float = 1.0) -> float:
-        r = self.results[key]
-        w = r.t >= start
-        return float(np.sqrt(np.mean(r.tau[w] ** 2))) if w.any() else math.nan
-
-    def two_windows(self, key: str, a: tuple[float, float], b: tuple[float, float]) -> float:
-        if self.results[key].status != "ok":
-            return math.inf
-        return float(np.sqrt(0.5 * (self.rms(key, *a) ** 2 + self.rms(key, *b) ** 2)))
-
-
-def _f(x: float) -> float | str:
-    return "diverged" if math.isinf(x) else round(float(x), 5)
-
-
-def _monotone(xs: list[float], increasing: bool) -> bool:
-    return all((b > a) if increasing else (b < a) for a, b in itertools.pairwise(xs))
-
-
-def evaluate_claims(results: dict[str, Result]) -> list[Claim]:
-    """Check every claim of §6 that the available runs allow (see the report for the windows):
-    tracking = RMS of q̃ over [1, 20) s (from the payload pickup on), chattering = total
-    variation of τ per second over [2, 20) s (after the initial transient)."""
-    M = _Metrics(results)
-    claims: list[Claim] = []
-
-    def add(c: Claim, keys: list[str], fn) -> None:
-        if M.has(*keys):
-            fn(c)
-        else:
-            c.detail = "runs missing: " + ", ".join(k for k in keys if k not in results)
-        claims.append(c)
-
-    # --- ideal case
-    def kd(c):
-        keys = ["fig02_i", "fig02_ii", "fig02_iii", "fig02_iv"]
-        rms = [M.rms(k) for k in keys]
-        c.evidence = {"rms K_d=1,4,10,20": [_f(x) for x in rms]}
-        best = keys[int(np.argmin(rms))]
-        c.holds = best == "fig02_ii" and rms[3] >= rms[1]
-        c.detail = f"lowest RMS at {best}"
-
-    add(
-        Claim(
-            "ideal-kd",
-            "6.2-1",
-            "Increasing K_d does not improve direct adaptive tracking; K_d = 4I tracks best",
-            (2,),
-        ),
-        ["fig02_i", "fig02_ii", "fig02_iii", "fig02_iv"],
-        kd,
-    )
-
-    def vsa1(c):
-        keys = ["fig03_i", "fig03_ii", "fig03_iii"]
-        rms, ch = [M.rms(k) for k in keys], [M.chat(k) for k in keys]
-        c.evidence = {
-            "rms δ=0.001,0.05,0.2": [_f(x) for x in rms],
-            "chattering": [_f(x) for x in ch],
-        }
-        c.holds = _monotone(rms, True) and _monotone(ch, False)
-
-    add(
-        Claim(
-            "vsa1-delta",
-            "6.2-2",
-            "VSA Algorithm 1: a smaller δ tracks better but chatters more",
-            (3,),
-        ),
-        ["fig03_i", "fig03_ii", "fig03_iii"],
-        vsa1,
-    )
-
-    def vsa2(c):
-        r = {v: M.rms(f"fig04_{v}") for v in ("i", "ii", "iii")}
-        h = {v: M.chat(f"fig04_{v}") for v in ("i", "ii", "iii")}
-        c.evidence = {
-            "rms i (32,6,13), ii (16,3,6.5), iii (48,9,19.5)": [
-                _f(r[v]) for v in ("i", "ii", "iii")
-            ],
-            "chattering": [_f(h[v]) for v in ("i", "ii", "iii")],
-        }
-        larger = r["iii"] <= 1.25 * r["i"] and h["iii"] > h["i"]
-        smaller = r["ii"] > r["i"] and h["ii"] < h["i"]
-        c.holds = larger and smaller
-        parts = ("holds" if larger else "fails", "holds" if smaller else "fails")
-        c.detail = f"larger bounds part {parts[0]}, smaller bounds part {parts[1]}"
-
-    add(
-        Claim(
-            "vsa2-bounds",
-            "6.2-3",
-            "VSA Algorithm 2: larger bounds keep the tracking and chatter more; "
-            "smaller bounds chatter less and track worse",
-            (4,),
-        ),
-        ["fig04_i", "fig04_ii", "fig04_iii"],
-        vsa2,
-    )
-
-    def vsa3(c):
-        keys = ["fig05_i", "fig05_ii", "fig05_iii"]
-        rms, ch = [M.rms(k) for k in keys], [M.chat(k) for k in keys]
-        c.evidence = {"rms Γ1=0.2,2,8": [_f(x) for x in rms], "chattering": [_f(x) for x in ch]}
-        c.holds = _monotone(rms, True) and _monotone(ch, False)
-
-    add(
-        Claim(
-            "vsa3-gamma",
-            "6.2-4",
-            "VSA Algorithm 3: a larger Γ1 chatters less but tracks worse",
-            (5,),
-        ),
-        ["fig05_i", "fig05_ii", "fig05_iii"],
-        vsa3,
-    )
-
-    def comb_g(c):
-        r1, r2 = M.rms("fig06_i"), M.rms("fig06_ii")
-        h1, h2 = M.chat("fig06_i"), M.chat("fig06_ii")
-        c.evidence = {"rms Γ1=I, 2I": [_f(r1), _f(r2)], "chattering": [_f(h1), _f(h2)]}
-        c.holds = h2 < h1 and r2 >= r1
-
-    add(
-        Claim(
-            "combined-gamma",
-            "6.2-5",
-            "Combined law: a larger Γ1 smooths the inputs at a slight cost in tracking",
-            (6,),
-        ),
-        ["fig06_i", "fig06_ii"],
-        comb_g,
-    )
-
-    def comb_a2(c):
-        r = [M.rms(f"fig06_{v}") for v in ("i", "ii", "iii")]
-        c.evidence = {"rms i (Alg.3 Γ1=I), ii (Alg.3 Γ1=2I), iii (Alg.2)": [_f(x) for x in r]}
-        c.holds = r[2] >= min(r[0], r[1])
-
-    add(
-        Claim(
-            "combined-alg2",
-            "6.2-5",
-            "Combining direct adaptive control with VSA Algorithm 2 gives no benefit over Algorithm 3",
-            (6,),
-        ),
-        ["fig06_i", "fig06_ii", "fig06_iii"],
-        comb_a2,
-    )
-
-    def best_ideal(c):
-        best = {}
-        for fig in (2, 3, 4, 5, 6):
-            keys = [k for k in results if k.startswith(f"fig{fig:02d}_")]
-            best[fig] = min(M.rms(k) for k in keys)
-        comb = min(M.rms("fig06_i"), M.rms("fig06_ii"))
-        c.evidence = {f"best rms Fig. {f}": _f(v) for f, v in best.items()}
-        c.holds = all(comb <= best[f] for f in (2, 3, 4, 5))
-        order = sorted(best, key=best.get)
-        c.detail = "ranking by best variant: " + " < ".join(f"Fig. {f}" for f in order)
-
-    add(
-        Claim(
-            "combined-best-ideal",
-            "6.2",
-            "The combined direct + VSA (Algorithm 3) law performs best in the ideal case",
-            (2, 3, 4, 5, 6),
-        ),
-        [f"fig{f:02d}_i" for f in (2, 3, 4, 5, 6)] + ["fig06_ii"],
-        best_ideal,
-    )
-
-    # --- disturbances
-    pairs = {
-        "direct": ("fig02_ii", "fig07_ii"),
-        "vsa1": ("fig03_i", "fig08_i"),
-        "vsa2": ("fig04_i", "fig09_i"),
-        "vsa3": ("fig05_ii", "fig10_ii"),
-        "combined": ("fig06_ii", "fig11_ii"),
-    }
-
-    def robust_alg3(c):
-        ratio = {law: M.rms(b) / M.rms(a) for law, (a, b) in pairs.items()}
-        c.evidence = {f"rms(disturbed)/rms(ideal) {law}": _f(v) for law, v in ratio.items()}
-        c.holds = min(ratio, key=ratio.get) == "vsa3"
-        c.detail = "least degraded: " + min(ratio, key=ratio.get)
-
-    add(
-        Claim(
-            "dist-alg3-robust",
-            "6.2 (disturbances)",
-            "VSA Algorithm 3 is the most robust to the input disturbances",
-            (7, 8, 9, 10, 11),
-        ),
-        [k for pair in pairs.values() for k in pair],
-        robust_alg3,
-    )
-
-    def dist_best(c):
-        trans, steady = {}, {}
-        for fig in (7, 8, 9, 10, 11):
-            keys = [k for k in results if k.startswith(f"fig{fig:02d}_")]
-            trans[fig] = min(M.two_windows(k, (1.0, 3.0), (10.0, 12.0)) for k in keys)
-            steady[fig] = min(M.two_windows(k, (7.0, 10.0), (17.0, 20.0)) for k in keys)
-        c.evidence = {
-            "transient rms [1,3)+[10,12) best per figure": {
-                f"Fig. {f}": _f(v) for f, v in trans.items()
-            },
-            "steady rms [7,10)+[17,20) best per figure": {
-                f"Fig. {f}": _f(v) for f, v in steady.items()
-            },
-        }
-        t_ok = min(trans, key=trans.get) == 11
-        s_ok = min(steady, key=steady.get) == 11
-        c.holds = t_ok and s_ok
-        best_t, best_s = min(trans, key=trans.get), min(steady, key=steady.get)
-        c.detail = f"transient best: Fig. {best_t}, steady best: Fig. {best_s}"
-
-    add(
-        Claim(
-            "dist-combined-best",
-            "6.2 (disturbances)",
-            "The combined law is best under disturbances, in transient and in steady state",
-            (7, 8, 9, 10, 11),
-        ),
-        [f"fig{f:02d}_i" for f in (7, 8, 9, 10, 11)],
-        dist_best,
-    )
-
-    # --- unmodelled dynamics
-    def unmod_direct(c):
-        acc = {
-            eta: M.ok(f"fig12_{v}") and M.max_err(f"fig12_{v}") < ACCEPTABLE_MAX_ERROR
-            for v, eta in zip(ROMAN, ETAS, strict=False)
-        }
-        eff = {
-            eta: (M.effort(f"fig12_{v}"), M.effort(f"fig16_{v}"))
-            for v, eta in zip(ROMAN, ETAS, strict=False)
-        }
-        c.evidence = {
-            "acceptable (max |e| over [2,20] s < 0.25 rad) at η=0.1,0.15,0.21": [
-                acc[e] for e in ETAS
-            ],
-            "max error direct": [_f(M.max_err(f"fig12_{v}")) for v in ROMAN[:3]],
-            "rms torque direct vs combined": {str(e): [_f(a), _f(b)] for e, (a, b) in eff.items()},
-        }
-        threshold = acc[0.1] and not acc[0.15] and not acc[0.21]
-        larger = all(
-            M.ok(f"fig16_{v}") and eff[e][0] > eff[e][1]
-            for v, e in zip(ROMAN, ETAS, strict=False)
-            if e >= 0.15
-        )
-        c.holds = threshold and larger
-        stated = "as stated" if threshold else "differs"
-        c.detail = f"acceptability threshold {stated}; larger inputs than combined: {larger}"
-
-    add(
-        Claim(
-            "unmod-direct",
-            "6.3-1",
-            "Direct adaptive control becomes unacceptable for η ≥ 0.15 and uses larger inputs "
-            "than the combined law",
-            (12, 16),
-        ),
-        [f"fig12_{v}" for v in ROMAN[:3]] + [f"fig16_{v}" for v in ROMAN[:3]],
-        unmod_direct,
-    )
-
-    def unmod_rank(c, target_fig: int, worst: bool):
-        ok_all = True
-        ev = {}
-        for v, eta in zip(ROMAN, ETAS, strict=False):
-            vals = {fig: M.rms(f"fig{fig}_{v}") for fig in range(12, 17)}
-            ev[f"η={eta:g} rms Fig. 12..16"] = [_f(vals[f]) for f in range(12, 17)]
-            pick = max(vals, key=vals.get) if worst else min(vals, key=vals.get)
-            if worst:
-                ok_all &= vals[target_fig] == max(vals.values())
-            else:
-                ok_all &= pick == target_fig
-        c.evidence = ev
-        c.holds = ok_all
-
-    add(
-        Claim(
-            "unmod-alg1-worst",
-            "6.3-2",
-            "VSA Algorithm 1 is the least robust to unmodelled dynamics",
-            (12, 13, 14, 15, 16),
-        ),
-        [f"fig{f}_{v}" for f in range(12, 17) for v in ROMAN[:3]],
-        lambda c: unmod_rank(c, 13, worst=True),
-    )
-    add(
-        Claim(
-            "unmod-combined-best",
-            "6.3-5",
-            "The combined law performs best under unmodelled dynamics",
-            (12, 13, 14, 15, 16),
-        ),
-        [f"fig{f}_{v}" for f in range(12, 17) for v in ROMAN[:3]],
-        lambda c: unmod_rank(c, 16, worst=False),
-    )
-    for c in claims:
-        if c.holds is False:
-            c.reason = REASONS.get(c.id, "")
-    return claims
-
-
-#: The most likely reason when a claim does not hold here (written from the runs' numbers; the
-#: report shows it only for a claim that fails).
-REASONS: dict[str, str] = {
-    "ideal-kd": (
-        "The text does not give Fig. 2's four K_d (I, 4I, 10I, 20I are assumed here). In this "
-        "simulation the error after the pickup keeps shrinking up to K_d = 10I and only then grows "
-        '(20I adds input chattering), so the optimum sits higher than 4I; the paper\'s "best" may '
-        "also weigh the inputs, which grow with K_d."
-    ),
-    "combined-alg2": (
-        "With Algorithm 2 the bounds Θ_s settle near −Θ̄ = −(48, 9, 19.5) instead of decaying to 0, a "
-        "permanent switching gain: tracking improves, but the inputs chatter over 100 times more "
-        '(see the runs table). The paper\'s "no benefit" is best read as that trade, and its '
-        "argument (Θ_s does not converge to 0) is confirmed; in tracking terms alone it does not hold."
-    ),
-    "combined-best-ideal": (
-        "With Algorithm 3 the leakage Γ1 drives Θ_s to 0 after the transient, so the combined law "
-        "settles to the direct law with the same K_d; VSA Algorithm 2 with bounds close to the "
-        "true parameters (Fig. 4 i) and the direct law with a larger K_d track better, at the price "
-        "of more chattering. The combined law is best only counting its Algorithm 2 variant, or "
-        "when chattering is weighed in."
-    ),
-    "dist-alg3-robust": (
-        "The disturbances of (83) are a few N·m against about 100 N·m of payload torque, so every "
-        "law's tracking changes by a few percent at most and the ranking by degradation is decided "
-        "by noise-level differences; VSA Algorithm 3 also tracks poorly already in the ideal case "
-        '(its leakage leaves a steady error), which the paper\'s "robust" may have meant as '
-        '"unchanged".'
-    ),
-    "dist-combined-best": (
-        "As in the ideal case, after its transient the combined law behaves like the direct law "
-        "with K_d = 4I; VSA Algorithm 2 with near-true bounds (Fig. 9) has the smaller transient "
-        "error and the direct law (Fig. 7) the smaller steady error here."
-    ),
-    "unmod-direct": (
-        "The direct law diverges for η ≥ 0.15 as the paper says, but at η = 0.1 its error after "
-        "t = 2 s already goes well above the 0.25 rad taken as acceptable here; the input "
-        "comparison cannot be made because the combined law diverges too."
-    ),
-    "unmod-alg1-worst": (
-        "VSA Algorithm 1 with δ = 0.1 survives η = 0.1; the least robust law here is the combined "
-        "law, which diverges at every η."
-    ),
-    "unmod-combined-best": (
-        "The combined law diverges at every η (at the reference step at t ≈ 10.3 s for η = 0.1 and "
-        "0.15). Checked: a smoother switching (δ = 0.1 or 1) diverges the same way, while the same "
-        "law without its VS part (P_s → 0, i.e. the direct law) runs through at η = 0.1; so it is "
-        "the adaptive switching gain Θ_s, which grows with the lag-induced error, that destabilises "
-        "the lagged loop. The most robust law here is VSA Algorithm 2 with the bounds (32, 6, 13). "
-        "The paper gives no integration details for (84), which may explain the difference."
-    ),
-}

@@ -12,14 +12,16 @@ from pathlib import Path
 
 from ..parallel import run_all
 from ..results import Result
+from .claims import Claim, evaluate_claims
 from .paper import (
     EXTENSION,
     EXTENSION_FIGURES,
     FIGURES,
+    PROBES,
     STUDY,
-    Claim,
+    TWIN_OF,
+    TWINS,
     RunSpec,
-    evaluate_claims,
     run_spec,
 )
 
@@ -37,7 +39,8 @@ class StudyResult:
     extension_claims: list[Claim] = field(default_factory=list)
 
     def paper_results(self) -> dict[str, Result]:
-        return {k: r for k, r in self.results.items() if k.startswith("fig")}
+        """The paper's runs, their twins and the probes (what the paper's claims are judged on)."""
+        return {k: r for k, r in self.results.items() if k.startswith(("fig", "twin", "probe"))}
 
     def extension_results(self) -> dict[str, Result]:
         return {k: r for k, r in self.results.items() if k.startswith("ext")}
@@ -53,7 +56,7 @@ def _run(
         return spec.key, None, traceback.format_exc()
     if out is not None:
         folder = res.save(out / "runs" / spec.key)
-        if plots:
+        if plots and not spec.role:  # twins and probes feed the claims; no figure each
             from ..plots import plot_run
 
             plot_run(res, folder / "run.png")
@@ -62,33 +65,44 @@ def _run(
 
 def select(figures: Iterable[int] | None = None, extension: bool = False) -> list[RunSpec]:
     """The study's runs of ``figures`` (all by default), and with ``extension`` the projected
-    re-runs of those among Figs. 7, 11, 12, 16."""
+    re-runs of those among Figs. 7, 11, 12, 16; then the ideal twin of every disturbed or
+    lagged run among them (when it is not one of them already) and the probes of the figures."""
     specs = list(STUDY) + (list(EXTENSION) if extension else [])
-    if figures is None:
-        return specs
-    wanted = set(figures)
-    bad = wanted - set(FIGURES)
-    if bad:
-        from ..errors import UnknownNameError
+    if figures is not None:
+        wanted = set(figures)
+        bad = wanted - set(FIGURES)
+        if bad:
+            from ..errors import UnknownNameError
 
-        raise UnknownNameError(
-            f"unknown figure(s) {sorted(bad)}; the study has Figs. {sorted(FIGURES)}"
-        )
-    return [s for s in specs if s.figure in wanted]
+            raise UnknownNameError(
+                f"unknown figure(s) {sorted(bad)}; the study has Figs. {sorted(FIGURES)}"
+            )
+        specs = [s for s in specs if s.figure in wanted]
+    keys = {s.key for s in specs}
+    by_key = {s.key: s for s in (*STUDY, *EXTENSION, *TWINS)}
+    for s in list(specs):
+        twin = TWIN_OF.get(s.key)
+        if twin is not None and twin not in keys:
+            specs.append(by_key[twin])
+            keys.add(twin)
+    specs += [p for p in PROBES if p.figure in {s.figure for s in specs if not s.role}]
+    return specs
 
 
 def extension_claims(results: dict[str, Result]) -> list[Claim]:
     """The claims on Figs. 7–16 that involve a projected figure, judged with the extension's
     runs in place of the paper's runs of the direct and combined laws (the VSA runs unchanged)."""
-    swapped = {k: r for k, r in results.items() if k.startswith("fig")}
+    swapped = {k: r for k, r in results.items() if k.startswith(("fig", "twin", "etwin"))}
     projected = {k: r for k, r in results.items() if k.startswith("ext")}
     if not projected:
         return []
+    twin_of = dict(TWIN_OF)
     for k, r in projected.items():
         swapped["fig" + k[3:]] = r
+        twin_of["fig" + k[3:]] = TWIN_OF[k]  # the projected run's own twin (projected, ideal)
     return [
         c
-        for c in evaluate_claims(swapped)
+        for c in evaluate_claims(swapped, twin_of)
         if set(c.figures) & set(EXTENSION_FIGURES) and min(c.figures) >= 7
     ]
 
@@ -157,7 +171,7 @@ def reproduce(
             desc="reproduce §6",
             progress=progress,
         )
-        paper = {k: r for k, r in results.items() if k.startswith("fig")}
+        paper = {k: r for k, r in results.items() if k.startswith(("fig", "twin", "probe"))}
         study = StudyResult(results, failures, evaluate_claims(paper), out_path)
         study.extension_claims = extension_claims(results)
         if out_path is not None:
@@ -232,7 +246,7 @@ def write_outputs(
             allow_nan=True,
         )
     )
-    figs = sorted({int(k[3:5]) for k in study.results})
+    figs = sorted({int(k[3:5]) for k in study.results if k.startswith(("fig", "ext"))})
     if plots:
         from ..plots import plot_figure
 
@@ -269,44 +283,96 @@ def _fmt(x) -> str:
     return str(x).replace("|", "\\|")  # a table cell: | inside text would end it
 
 
+_VERDICT_MD = {
+    "holds": "**holds**",
+    "holds in part": "**holds in part**",
+    "does not hold": "**does not hold**",
+    "not checked": "not checked",
+}
+_WINDOW_COLS = (
+    ("whole", "rms"),
+    ("whole", "peak"),
+    ("pickup", "rms"),
+    ("pickup", "peak"),
+    ("step", "rms"),
+    ("step", "peak"),
+    ("steady", "rms"),
+    ("steady", "peak"),
+)
+
+
+def _metric_header() -> list[str]:
+    cols = [f"{w} {m}" for w, m in _WINDOW_COLS] + ["chattering", "peak τ", "diverged at"]
+    return ["| run | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+
+
+def _metric_row(key: str, win: dict | None) -> str:
+    win = win or {}
+    cells = [_fmt((win.get(w) or {}).get(m)) for w, m in _WINDOW_COLS]
+    cells += [_fmt(win.get("chattering")), _fmt(win.get("peak_torque"))]
+    div = win.get("diverged_at")
+    cells.append("" if div is None else f"{div:.2f} s")
+    return f"| {key} | " + " | ".join("—" if c == "None" else c for c in cells) + " |"
+
+
+def claims_table(claims: list[Claim]) -> list[str]:
+    """The summary table of claims (the report's and the README's)."""
+    lines = ["| claim (§) | figures | verdict | detail |", "|---|---|---|---|"]
+    for c in claims:
+        lines.append(
+            f"| {c.statement} ({c.section}) | {', '.join(map(str, c.figures))} | "
+            f"{_VERDICT_MD[c.verdict]} | {_fmt(c.detail)} |"
+        )
+    return lines
+
+
+def _claim_sections(claims: list[Claim], level: str = "###") -> list[str]:
+    lines = []
+    for c in claims:
+        lines += [
+            "",
+            f"{level} {c.statement} — {_VERDICT_MD[c.verdict]}",
+            "",
+            f"> {c.quote}",
+            "",
+            f"Judged by: {c.metric}.",
+        ]
+        if c.detail:
+            lines += ["", f"Result: {c.detail}."]
+        if c.evidence:
+            lines += ["", "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items()) + "."]
+        if c.reason and c.verdict != "holds":
+            lines += ["", f"Most likely reason: {c.reason}"]
+        if c.table:
+            lines += ["", *_metric_header()]
+            lines += [_metric_row(k, w) for k, w in c.table.items()]
+    return lines
+
+
 def render_report(study: StudyResult, T: float) -> str:
     claims = study.claims
-    n_hold = sum(c.holds is True for c in claims)
-    n_fail = sum(c.holds is False for c in claims)
+    count = {v: sum(c.verdict == v for c in claims) for v in _VERDICT_MD}
     lines = [
         "# Reproduction of the paper's simulation study (§6, Figs. 2–16)",
         "",
         f"{len(study.results)} runs of {T:g} s on the reference two-link arm (payload picked up at "
-        "t = 1 s, q̃(0) = (−1.57, 0.57), dt = 2 ms, the feed-forward of (82)). "
-        f"{n_hold} of {len(claims)} claims hold here, {n_fail} do not"
-        + (
-            f", {len(claims) - n_hold - n_fail} could not be checked."
-            if len(claims) - n_hold - n_fail
-            else "."
-        ),
+        "t = 1 s, q̃(0) = (−1.57, 0.57), dt = 2 ms, the feed-forward of (82)): the figures' runs, "
+        "the ideal twin of every disturbed or lagged run (the same law and options without the "
+        "effect), and probes that test the reasons given. Of the paper's "
+        f"{len(claims)} claims, {count['holds']} hold here, {count['holds in part']} hold in "
+        f"part, {count['does not hold']} do not"
+        + (f", {count['not checked']} could not be checked." if count["not checked"] else "."),
         "",
-        "Tracking is the RMS of q̃ (both joints) over [1, T) s, from the pickup on; chattering is the "
-        "total variation of τ per second over [2, T) s, after the initial transient. A diverged run "
-        "counts as the worst.",
+        "Each claim below quotes the paper, says which metric its wording implies, and shows every "
+        "window metric of every run it used: RMS and peak |q̃| over the whole run after the "
+        "pickup [1, 20), the pickup transient [1, 3), the reference-step transient [10, 13) and "
+        "the steady windows [7, 10) ∪ [17, 20); chattering (total variation of τ per second) and "
+        "peak |τ| over [2, 20); the time of divergence. A diverged run counts as the worst.",
         "",
         "## Claims",
         "",
-        "| claim | figures | holds here | numbers |",
-        "|---|---|---|---|",
-    ]
-    for c in claims:
-        verdict = {True: "**yes**", False: "**no**", None: "not checked"}[c.holds]
-        ev = "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items())
-        lines.append(f"| {c.statement} | {', '.join(map(str, c.figures))} | {verdict} | {ev} |")
-    failing = [c for c in claims if c.holds is False]
-    if failing:
-        lines += ["", "## Where the paper's claims do not hold here", ""]
-        for c in failing:
-            lines.append(
-                f"- **{c.statement}**{f' ({c.detail})' if c.detail else ''}. "
-                f"{c.reason or 'No explanation was found.'}"
-            )
-    lines += [
+        *claims_table(claims),
+        *_claim_sections(claims),
         "",
         "## Runs",
         "",
@@ -395,20 +461,19 @@ def _extension_section(study: StudyResult) -> list[str]:
         "### §6.2–6.3 claims judged again with the projected laws",
         "",
         "The same checks as above, with the projected runs in place of the paper's runs of "
-        "Figs. 7, 11, 12 and 16 (the VSA runs of Figs. 8–10 and 13–15, and the ideal-case runs "
-        "of Figs. 2–6 that the disturbance ratios divide by, as they are).",
+        "Figs. 7, 11, 12 and 16, each divided by its own ideal twin (projected too); the VSA runs "
+        "of Figs. 8–10 and 13–15 as they are.",
         "",
-        "| claim | paper's laws | projected laws | numbers (projected) |",
+        "| claim | paper's laws | projected laws | detail (projected) |",
         "|---|---|---|---|",
     ]
-    paper_verdict = {c.id: c.holds for c in study.claims}
-    mark = {True: "**yes**", False: "**no**", None: "not checked"}
+    paper_verdict = {c.id: c.verdict for c in study.claims}
     for c in study.extension_claims:
-        ev = "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items())
-        extra = f" ({c.detail})" if c.detail else ""
         lines.append(
-            f"| {c.statement} | {mark[paper_verdict.get(c.id)]} | {mark[c.holds]}{extra} | {ev} |"
+            f"| {c.statement} | {_VERDICT_MD[paper_verdict.get(c.id, 'not checked')]} | "
+            f"{_VERDICT_MD[c.verdict]} | {_fmt(c.detail)} |"
         )
+    lines += _claim_sections(study.extension_claims, "####")
     return lines
 
 

@@ -242,3 +242,21 @@ def test_window_metrics_on_a_synthetic_result():
     r.status = "diverged"
     w = window_metrics(r)
     assert w["diverged_at"] == 19.5 and w["whole"]["rms"] is None
+
+
+def test_a_diverged_runs_plot_is_scaled_to_before_the_blow_up(tmp_path):
+    import numpy as np
+
+    from pinadapt.plots import _blowup_limits, plot_figure
+    from pinadapt.results import Result
+
+    t = np.arange(0.0, 10.0, 0.01)
+    e = np.stack([np.sin(t), np.where(t > 9.8, np.exp(50 * (t - 9.8)), 0.1 * np.cos(t))], axis=1)
+    z = np.zeros_like(e)
+    r = Result(t, e, z, z, z, z, e, e, e, z, status="diverged")
+    lo, hi = _blowup_limits(r, r.e)
+    assert -1.5 < lo < -0.9 and 0.9 < hi < 1.5  # the blow-up (up to e^10) is left out
+    r.status = "ok"
+    assert _blowup_limits(r, r.e) is None
+    r.status = "diverged"
+    assert plot_figure([r], ["x"], "t", tmp_path / "f.png").stat().st_size > 10_000

@@ -396,6 +396,34 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import DEFAULT_SCENARIOS, bench
+
+    out = _prepare_out_sweep(args.out)
+    client, executor = _executor_for(args.scheduler)
+    try:
+        result = bench(
+            args.robot,
+            laws=args.laws,
+            scenarios=args.scenarios or DEFAULT_SCENARIOS,
+            seeds=args.seeds,
+            T=args.T,
+            engine=args.engine,
+            adaptation=args.adaptation,
+            out=out,
+            executor=executor,
+            jobs=args.jobs,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    print(f"{len(result.rows)} runs in {args.out}/table; report: {result.report_path}")
+    for i, (law, rank) in enumerate(result.ranking[:5], 1):
+        print(f"  {i}. {law} (mean rank {rank:.1f})")
+    print(result.recommendation)
+    return 0
+
+
 def _prepare_out_sweep(text: str) -> Path:
     """A sweep folder may hold the same sweep (it resumes); it must be a writable folder."""
     out = Path(text).expanduser()
@@ -554,6 +582,38 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs", type=_positive_int, default=None, help="worker processes (default all cores)"
     )
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "bench",
+        help="which law on my arm: every law x realistic scenario x seed, ranked (report.md)",
+        description="Run every law under the payload pickup plus each realistic effect (lag, "
+        "saturation, encoders, noise, delay, friction, model error, push) on an arm and rank "
+        "them; resumable (rerun the same command to finish a killed bench).",
+    )
+    p.add_argument("--robot", default="ur5", help="URDF path or robot name (default ur5)")
+    p.add_argument("--out", required=True, help="output folder (table, runs, report, figures)")
+    p.add_argument("--laws", nargs="*", default=None, help="laws to compare (default all)")
+    p.add_argument(
+        "--scenarios",
+        nargs="*",
+        default=None,
+        help="scenarios as effects joined by +, e.g. pickup pickup+lag (default: pickup and "
+        "pickup+each effect)",
+    )
+    p.add_argument(
+        "--T", type=_number("positive"), default=10.0, help="seconds per run (default 10)"
+    )
+    p.add_argument("--seeds", type=_positive_int, default=3, help="runs per law and scenario")
+    p.add_argument(
+        "--adaptation",
+        default=None,
+        choices=["gradient", "projection", "bregman"],
+        help="the rule of the laws that adapt physical parameters (default the paper's)",
+    )
+    p.add_argument("--jobs", type=_positive_int, default=None, help="worker processes")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
+    _engine_arg(p)
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")
     p.set_defaults(func=cmd_list)

@@ -90,6 +90,29 @@ class Engine:
         self.limit = robot.effort_limit if scenario.saturate else None
         self.euclidean = robot.nq == robot.nv
         self.Z = np.zeros(nv)  # actuator state (84)
+        self.fv = np.broadcast_to(np.asarray(scenario.friction_viscous, dtype=float), (nv,)).copy()
+        self.fc = np.broadcast_to(np.asarray(scenario.friction_coulomb, dtype=float), (nv,)).copy()
+        if not (np.isfinite(self.fv).all() and np.isfinite(self.fc).all()) or (
+            (self.fv < 0).any() or (self.fc < 0).any()
+        ):
+            raise ParameterError(
+                f"friction must be >= 0 per joint, got viscous {self.fv.tolist()}, coulomb "
+                f"{self.fc.tolist()}"
+            )
+        self.has_friction = bool(self.fv.any() or self.fc.any())
+        self.push = None
+        if scenario.push is not None:
+            t0, span, wrench, body = scenario.push
+            w = np.asarray(wrench, dtype=float)
+            if w.shape != (6,) or not np.isfinite(w).all() or not span > 0:
+                raise ParameterError(
+                    f"push is (start, duration > 0, 6 wrench values, body), got {scenario.push!r}"
+                )
+            name = body or robot.end_body
+            frame = robot.model.getFrameId(name)
+            if frame >= robot.model.nframes:
+                raise UnknownNameError(known_names_message("body", name, robot.body_names))
+            self.push = (float(t0), float(t0) + float(span), w, frame, robot.model.createData())
         self._k = -1
         self._setup()
 
@@ -118,8 +141,23 @@ class Engine:
         """The torque at the joints at the start of the sample (Z of (84), or U itself)."""
         return self.Z.copy() if self.has_actuator else U
 
-    def disturbance_at(self, t: float, dq: np.ndarray) -> np.ndarray:
-        return disturbance(self.phase(t), t, dq)
+    def disturbance_at(self, t: float, dq: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
+        """τ_d at time t: the disturbances (83), the plant's friction, minus the joint torque of
+        an external push (τ_d enters as D q̈ + C q̇ + G + τ_d = τ)."""
+        return self._tau_d(self.phase(t), t, q, dq)
+
+    def _tau_d(self, phase, t, q, dq) -> np.ndarray:
+        tau = disturbance(phase, t, dq)
+        if self.has_friction:
+            tau = tau + self.fv * dq + self.fc * np.sign(dq)
+        if self.push is not None and q is not None:
+            t0, t1, w, frame, data = self.push
+            if t0 - 1e-12 <= t < t1 - 1e-12:
+                J = pin.computeFrameJacobian(
+                    self.robot.model, data, q, frame, pin.LOCAL_WORLD_ALIGNED
+                )
+                tau = tau - J.T.dot(w)
+        return tau
 
     def mass_matrix(self, t: float, q: np.ndarray) -> np.ndarray:
         model, data = self.models[self.index(t)]
@@ -147,6 +185,7 @@ class Engine:
         """One RK4 step of D q̈ + C q̇ + G + τ_d = Z, Z from (84) exact for a held U."""
         Z0, eta, lag = self.Z, self.eta, self.lag
         act = self.has_actuator
+        extra = phase is not None or self.has_friction or self.push is not None
 
         def acc(qx, vx, s):
             if act:
@@ -154,8 +193,8 @@ class Engine:
                 tau[lag] = U[lag] + (Z0[lag] - U[lag]) * np.exp(-s / eta[lag])
             else:
                 tau = U
-            if phase is not None:
-                tau = tau - disturbance(phase, t0 + s, vx)
+            if extra:
+                tau = tau - self._tau_d(phase, t0 + s, qx, vx)
             return self._accel(qx, vx, tau)
 
         model = self.robot.model

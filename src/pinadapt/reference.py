@@ -185,6 +185,10 @@ def reference_from_dict(d: dict):
         return MultiSine(
             d["amplitudes"], d["frequencies"], d.get("phases"), d.get("seed", 0), d.get("base")
         )
+    if kind == "arm":
+        from .realism import ArmReference
+
+        return ArmReference(d["amplitudes"], d["frequencies"], d["base"])
     raise UnknownNameError(
-        known_names_message("reference kind", kind, ("reference-model", "multisine"))
+        known_names_message("reference kind", kind, ("reference-model", "multisine", "arm"))
     )

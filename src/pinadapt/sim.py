@@ -154,6 +154,19 @@ class Scenario:
     noise_dq: float = 0.0  # std of the measurement noise on q̇ [rad/s]
     seed: int = 0
     name: str = "custom"
+    #: position quantisation: counts per revolution (rad) or per metre (prismatic); 0: none
+    encoder_counts: int = 0
+    #: > 0: the controller's q̇ is a first-order filtered finite difference of the measured q with
+    #: this cut-off [rad/s] (the true q̇ never reaches it); 0: the (noisy) true q̇
+    velocity_cutoff: float = 0.0
+    #: the torque reaches the plant this many samples late (computation delay); 0: none
+    delay: int = 0
+    #: plant joint friction the controller does not model, τ_f = f_v q̇ + f_c sgn(q̇) [N·m s, N·m]
+    friction_viscous: object = 0.0
+    friction_coulomb: object = 0.0
+    #: an external wrench on a body: (start [s], duration [s], (f_x, f_y, f_z, m_x, m_y, m_z)
+    #: [N, N·m] in world axes at the body's origin, body name or None for the end body)
+    push: tuple | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -165,6 +178,19 @@ class Scenario:
             "noise_q": self.noise_q,
             "noise_dq": self.noise_dq,
             "seed": self.seed,
+            "encoder_counts": int(self.encoder_counts),
+            "velocity_cutoff": float(self.velocity_cutoff),
+            "delay": int(self.delay),
+            "friction_viscous": np.asarray(self.friction_viscous, dtype=float).tolist(),
+            "friction_coulomb": np.asarray(self.friction_coulomb, dtype=float).tolist(),
+            "push": None
+            if self.push is None
+            else [
+                float(self.push[0]),
+                float(self.push[1]),
+                list(map(float, self.push[2])),
+                self.push[3],
+            ],
         }
 
     @classmethod
@@ -191,6 +217,12 @@ class Scenario:
             d.get("noise_dq", 0.0),
             d.get("seed", 0),
             d.get("name", "custom"),
+            d.get("encoder_counts", 0),
+            d.get("velocity_cutoff", 0.0),
+            d.get("delay", 0),
+            d.get("friction_viscous", 0.0),
+            d.get("friction_coulomb", 0.0),
+            None if d.get("push") is None else tuple(d["push"]),
         )
 
 
@@ -214,6 +246,49 @@ def paper_scenario(
     if name == "disturbance":
         return Scenario(pickup, paper_disturbances(nv), name="disturbance")
     return Scenario(pickup, actuator_eta=eta, name=f"unmodelled (eta={eta:g})")
+
+
+class _Sensor:
+    """What the controller measures: q with noise and encoder quantisation, and q̇ either the
+    true one (with noise) or a first-order filtered finite difference of the measured q."""
+
+    def __init__(self, robot: Robot, scenario: Scenario, dt: float, rng) -> None:
+        self.robot, self.sc, self.dt, self.rng = robot, scenario, float(dt), rng
+        counts = int(scenario.encoder_counts)
+        if counts < 0:
+            raise ParameterError(f"encoder_counts must be >= 0, got {counts}")
+        self.res = 2.0 * math.pi / counts if counts else 0.0
+        self.cutoff = float(scenario.velocity_cutoff)
+        if not math.isfinite(self.cutoff) or self.cutoff < 0:
+            raise ParameterError(f"velocity_cutoff must be >= 0 rad/s, got {self.cutoff}")
+        if int(scenario.delay) < 0:
+            raise ParameterError(
+                f"delay must be a whole number of samples >= 0, got {scenario.delay}"
+            )
+        self.a = math.exp(-self.cutoff * self.dt) if self.cutoff else 0.0
+        self.neutral = pin.neutral(robot.model)
+        self.prev = None
+        self.v = np.zeros(robot.nv)
+
+    def measure(self, q: np.ndarray, dq: np.ndarray):
+        sc, model = self.sc, self.robot.model
+        qm = q
+        if sc.noise_q > 0:
+            qm = pin.integrate(model, q, self.rng.normal(0, sc.noise_q, self.robot.nv))
+        if self.res:  # each coordinate to the nearest count
+            x = pin.difference(model, self.neutral, qm)
+            qm = pin.integrate(model, self.neutral, np.round(x / self.res) * self.res)
+        if self.cutoff:
+            raw = (
+                np.zeros(self.robot.nv)
+                if self.prev is None
+                else pin.difference(model, self.prev, qm) / self.dt
+            )
+            self.v = self.a * self.v + (1.0 - self.a) * raw
+            self.prev = qm
+            return qm, self.v.copy()
+        dqm = dq + self.rng.normal(0, sc.noise_dq, self.robot.nv) if sc.noise_dq > 0 else dq
+        return qm, dqm
 
 
 def _check_memory(n: int, controller, T: float, dt: float) -> None:
@@ -310,14 +385,11 @@ def simulate(
     P_cc = gains.P_cc if lyapunov else None
     wall0 = time.perf_counter()
     k_done = 0
+    sensor = _Sensor(robot, scenario, dt, rng)
+    delayed = [np.zeros(nv)] * int(scenario.delay)  # torques on their way to the plant
     for k in range(n):
         t = times[k]
-        # measurement
-        qm, dqm = q, dq
-        if scenario.noise_q > 0:
-            qm = pin.integrate(robot.model, q, rng.normal(0, scenario.noise_q, nv))
-        if scenario.noise_dq > 0:
-            dqm = dq + rng.normal(0, scenario.noise_dq, nv)
+        qm, dqm = sensor.measure(q, dq)  # what the controller sees
         try:
             U = controller.step(t, qm, dqm, Qd[k], dQd[k], ddQd[k])
         except ControllerError as exc:
@@ -328,8 +400,11 @@ def simulate(
             break
         U = eng.saturate(np.asarray(U, dtype=float))
         rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
+        if delayed:  # the plant gets the torque computed ``delay`` samples ago
+            delayed.append(U)
+            U = delayed.pop(0)
         rec["tau_joint"][k] = eng.joint_torque(U)
-        rec["tau_dist"][k] = eng.disturbance_at(t, dq)
+        rec["tau_dist"][k] = eng.disturbance_at(t, dq, q)
         if record_signals and hasattr(controller, "signals"):
             for name, val in controller.signals().items():
                 if name in _IN_RESULT:

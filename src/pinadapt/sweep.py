@@ -30,6 +30,11 @@ Options of a run (the base, then the grid point, then the random sample):
                        gains: ``gains.theta_max``, ``gains.payload_max`` …
 ``engine``             ``"pinocchio"`` (default) or ``"mujoco"``: what integrates the
                        plant (:mod:`pinadapt.engines`)
+``realism``            scenario names of :data:`pinadapt.realism.REALISM` (a list, or one
+                       name, ``"ideal"`` for none) in place of ``scenario``/``payload_*``;
+                       ``seed`` seeds them (noise, the model error)
+``reference``          ``"arm"``: :func:`pinadapt.realism.arm_reference` (velocity-limited,
+                       from rest); default the §6 model on the reference arm, else a multi-sine
 =====================  =============================================================
 
 ``samples`` draws N runs from distributions — ``("uniform", lo, hi)``, ``("loguniform", lo,
@@ -86,10 +91,12 @@ KEYS = (
     "seed",
     "adaptation",
     "engine",
+    "realism",
+    "reference",
 )
 #: keys with a default that is left out of a run's options (and so of its id) unless set, so
 #: that adding them kept the ids of earlier sweeps
-OPTIONAL = {"adaptation": "gradient", "engine": "pinocchio"}
+OPTIONAL = {"adaptation": "gradient", "engine": "pinocchio", "realism": None, "reference": None}
 DEFAULTS: dict[str, Any] = {
     "robot": "two-link",
     "law": "combined",
@@ -309,10 +316,24 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         from .sim import simulate
 
         robot = load_robot(opts["robot"])
+        plant = robot
+        realism = opts.get("realism")
+        scenario = None
+        if realism is not None:
+            from .realism import perturbed_robot, realistic_scenario
+
+            scenario, model_error = realistic_scenario(
+                robot, realism, seed=int(opts["seed"]), T=float(opts["T"])
+            )
+            if model_error:
+                robot = perturbed_robot(robot, model_error, int(opts["seed"]))
         extra = {}
         adaptation = opts.get("adaptation", OPTIONAL["adaptation"])
-        if adaptation != "gradient":
-            extra["adaptation"] = adaptation
+        from .factory import LAWS
+
+        law_opts = LAWS[opts["law"]].options if opts["law"] in LAWS else ()
+        if adaptation != "gradient" and "adaptation" in law_opts:
+            extra["adaptation"] = adaptation  # laws without physical parameters ignore it
         ctrl = make_controller(
             opts["law"],
             robot,
@@ -322,14 +343,19 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
             **opts["gains"],
             **extra,
         )
-        if robot.name == "two-link":
+        if opts.get("reference") == "arm":
+            from .realism import arm_reference
+
+            ref, q0 = arm_reference(plant), None
+        elif robot.name == "two-link":
             ref, q0 = ReferenceModel(), (-math.pi / 2, 0.57)
         else:
             ref, q0 = MultiSine(seed=int(opts["seed"])), None
         res = simulate(
             ctrl,
             ref,
-            scenario=_scenario(opts, robot),
+            plant=plant,
+            scenario=scenario if scenario is not None else _scenario(opts, robot),
             T=opts["T"],
             q0=q0,
             label=run["run_id"],
@@ -339,6 +365,7 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         for m in METRICS:
             v = res.metrics.get(m)
             row[m] = float(v) if v is not None else math.nan
+        row.update(_bench_metrics(res, plant))
     except Exception as exc:  # a failing run is a row, not the end of the sweep
         res = None
         row.update(
@@ -346,6 +373,7 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         )
         for m in METRICS:
             row[m] = math.nan
+        row.update({k: math.nan for k in BENCH_METRICS}, worst_joint="")
     row["wall_time"] = time.perf_counter() - t0
     return row, res
 
@@ -378,6 +406,34 @@ def _preflight(runs: list[dict]) -> None:
         load_robot(robot)  # raises a clear RobotLoadError / UnknownNameError
     for engine in {str(r["options"].get("engine", OPTIONAL["engine"])) for r in runs}:
         make_engine(engine)  # an unknown engine, or MuJoCo not installed
+
+
+BENCH_METRICS = ("worst_joint_rms", "worst_joint", "effort_peak_ratio", "mass_error", "diverged_at")
+
+
+def _bench_metrics(res, plant) -> dict:
+    """Row entries a bench reads: the worst joint's RMS error after the pickup (and which), the
+    peak torque as a fraction of the effort limit, the payload-mass estimate's relative error
+    (when the law estimates the carrying body), the time of divergence."""
+    out: dict[str, Any] = {k: math.nan for k in BENCH_METRICS}
+    out["worst_joint"] = ""
+    t = res.t
+    after = t >= 1.0
+    if res.ok and after.any():
+        per = np.sqrt(np.mean(res.e[after] ** 2, axis=0))
+        j = int(np.argmax(per))
+        out["worst_joint_rms"], out["worst_joint"] = float(per[j]), plant.joint_names[j]
+    lim = plant.effort_limit
+    if res.tau.size and np.all(lim > 0):
+        out["effort_peak_ratio"] = float(np.max(np.abs(res.tau) / lim))
+    events = (res.options.get("scenario") or {}).get("payloads") or []
+    est = res.estimate or {}
+    if events and est:
+        truth = float(events[0]["payload"]["mass"])
+        body = next(iter(est.values()))
+        out["mass_error"] = abs(float(body["payload"]["mass"]) - truth) / truth
+    out["diverged_at"] = float(t[-1]) if (not res.ok and t.size) else math.nan
+    return out
 
 
 @dataclass

@@ -1,0 +1,326 @@
+"""``pinadapt bench``: which law to trust on my arm — every law under each realistic effect.
+
+```python
+from pinadapt.bench import bench
+b = bench("ur5", out="bench_ur5")          # every law × every scenario × 3 seeds × 10 s
+b.report_path, b.ranking[:3]
+```
+
+Each scenario is the payload pickup plus one effect of :mod:`pinadapt.realism` (``pickup``
+alone, ``pickup+lag``, ``pickup+encoders`` …), on the arm's own reference
+(:func:`pinadapt.realism.arm_reference`). Runs go through the sweep machinery
+(:func:`pinadapt.sweep.sweep`): one Parquet row per run in ``out/table/``, resumable after a
+kill, any ``concurrent.futures.Executor`` (Dask's for a cluster). ``out/report.md`` ranks the
+laws per scenario and overall with the numbers, and ends with a recommendation that follows
+from them; ``out/heatmap.png`` (law × scenario, diverged runs marked) and ``out/laws.png``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ParameterError, UnknownNameError, known_names_message
+from .realism import REALISM
+
+__all__ = ["DEFAULT_SCENARIOS", "BenchResult", "bench", "write_report"]
+
+#: the pickup alone, then the pickup with each other effect
+DEFAULT_SCENARIOS: tuple[str, ...] = ("pickup", *(f"pickup+{n}" for n in REALISM if n != "pickup"))
+SEVERE = "pickup+lag-severe"
+
+
+@dataclass
+class BenchResult:
+    out: Path | None
+    rows: list[dict]
+    ranking: list[tuple[str, float]]  # (law, mean rank over the scenarios), best first
+    recommendation: str
+    report_path: Path | None = None
+
+
+def _scenario_list(text: str) -> list[str]:
+    names = [n for n in text.split("+") if n]
+    for n in names:
+        if n not in REALISM and n != "ideal":
+            raise UnknownNameError(known_names_message("realism scenario", n, REALISM))
+    return names
+
+
+def bench(
+    robot: str = "ur5",
+    *,
+    laws: Sequence[str] | None = None,
+    scenarios: Sequence[str] | None = None,
+    seeds: int = 3,
+    T: float = 10.0,
+    engine: str = "pinocchio",
+    adaptation: str | None = None,
+    out: str | Path | None = None,
+    executor: Executor | None = None,
+    jobs: int | None = None,
+    progress: bool = True,
+) -> BenchResult:
+    """Run every law × scenario × seed on ``robot`` and rank the laws (see the module doc).
+
+    ``scenarios``: names like ``"pickup+lag"`` (effects joined by ``+``; default
+    :data:`DEFAULT_SCENARIOS`); ``adaptation``: the rule of the laws that adapt physical
+    parameters (the others ignore it); ``seeds``: runs per law and scenario (the seed drives
+    the noise and the model error).
+    """
+    from .factory import LAWS
+    from .sweep import sweep
+
+    laws = list(laws) if laws is not None else list(LAWS)
+    for law in laws:
+        if law not in LAWS:
+            raise UnknownNameError(known_names_message("law", law, list(LAWS)))
+    scenarios = list(scenarios) if scenarios is not None else list(DEFAULT_SCENARIOS)
+    realism = [_scenario_list(s) for s in scenarios]
+    if int(seeds) < 1:
+        raise ParameterError(f"seeds must be a whole number >= 1, got {seeds!r}")
+    if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 1.0):
+        raise ParameterError(f"T must be more than the pickup time 1 s, got {T!r}")
+    base: dict = {"robot": robot, "T": float(T), "reference": "arm", "engine": engine}
+    if adaptation is not None and adaptation != "gradient":
+        base["adaptation"] = adaptation
+    s = sweep(
+        base,
+        grid={"law": laws, "realism": realism, "seed": list(range(int(seeds)))},
+        out=out,
+        executor=executor,
+        workers=jobs,
+        progress=progress,
+    )
+    rows = s.rows()
+    out_path = Path(out) if out is not None else None
+    ranking, recommendation = _rank(rows, laws, ["+".join(r) for r in realism])
+    result = BenchResult(out_path, rows, ranking, recommendation)
+    if out_path is not None:
+        result.report_path = write_report(result, robot, float(T), int(seeds), engine, adaptation)
+    return result
+
+
+def _scenario_of(row: dict) -> str:
+    import json
+
+    v = row.get("realism")
+    names = json.loads(v) if isinstance(v, str) else v
+    return "+".join(names) if names else "ideal"
+
+
+def _cells(rows, laws, scenarios):
+    """(law, scenario) -> summary of its seeds."""
+    cells = {}
+    for law in laws:
+        for sc in scenarios:
+            rs = [r for r in rows if r["law"] == law and _scenario_of(r) == sc]
+            ok = [r for r in rs if r["status"] == "ok"]
+
+            def mean(key, ok=ok):
+                vals = [float(r[key]) for r in ok if r.get(key) is not None and np.isfinite(r[key])]
+                return float(np.mean(vals)) if vals else math.nan
+
+            joints = [r.get("worst_joint") for r in ok if r.get("worst_joint")]
+            cells[law, sc] = {
+                "runs": len(rs),
+                "diverged": sum(r["status"] == "diverged" for r in rs),
+                "failed": sum(r["status"] in ("failed", "error") for r in rs),
+                "diverged_at": [
+                    round(float(r["diverged_at"]), 2)
+                    for r in rs
+                    if r["status"] == "diverged" and np.isfinite(r.get("diverged_at", math.nan))
+                ],
+                "rms": mean("rms_after_payload"),
+                "worst": mean("worst_joint_rms"),
+                "worst_joint": max(set(joints), key=joints.count) if joints else "",
+                "max": mean("max_after_payload"),
+                "settling": mean("settling_time"),
+                "effort": mean("effort_rms"),
+                "peak_ratio": mean("effort_peak_ratio"),
+                "chattering": mean("chattering"),
+                "mass_error": mean("mass_error"),
+            }
+    return cells
+
+
+def _score(cell) -> float:
+    """Lower is better: a law that diverges or fails in any seed ranks after every law that
+    does not (the RMS error after the pickup otherwise)."""
+    bad = cell["diverged"] + cell["failed"]
+    return math.inf if bad or not np.isfinite(cell["rms"]) else cell["rms"]
+
+
+def _rank(rows, laws, scenarios):
+    cells = _cells(rows, laws, scenarios)
+    ranks = {law: [] for law in laws}
+    for sc in scenarios:
+        order = sorted(laws, key=lambda law, sc=sc: _score(cells[law, sc]))
+        for i, law in enumerate(order):
+            ranks[law].append(i + 1)
+    ranking = sorted(((law, float(np.mean(r))) for law, r in ranks.items()), key=lambda x: x[1])
+    robust = [
+        law
+        for law, _ in ranking
+        if all(
+            cells[law, sc]["diverged"] + cells[law, sc]["failed"] == 0
+            for sc in scenarios
+            if sc != SEVERE
+        )
+    ]
+    if robust:
+        best = robust[0]
+        rms = np.nanmean([cells[best, sc]["rms"] for sc in scenarios if sc != SEVERE])
+        text = (
+            f"Run `{best}`: it never diverged outside the severe lag and has the best mean rank "
+            f"({dict(ranking)[best]:.1f} over {len(scenarios)} scenarios; mean RMS error after "
+            f"the pickup {rms:.4g} rad)."
+        )
+        if len(robust) > 1:
+            text += f" Next: `{robust[1]}` (mean rank {dict(ranking)[robust[1]]:.1f})."
+    else:
+        text = "Every law diverged in some scenario other than the severe lag: see the tables."
+    if SEVERE in scenarios:
+        survivors = [law for law in laws if cells[law, SEVERE]["diverged"] == 0]
+        text += " Under the severe lag (η = 0.1 s) " + (
+            f"only {', '.join(survivors)} survive." if survivors else "every law diverges."
+        )
+    return ranking, text
+
+
+def _fmt(x) -> str:
+    if isinstance(x, float):
+        return "—" if not math.isfinite(x) else f"{x:.3g}"
+    return str(x)
+
+
+def summary_table(rows: list[dict]) -> str:
+    """Law × scenario: the mean RMS error after the pickup [rad] (× where a seed diverged or
+    failed), the laws in the order of their mean rank."""
+    laws = list(dict.fromkeys(r["law"] for r in rows))
+    scenarios = list(dict.fromkeys(_scenario_of(r) for r in rows))
+    cells = _cells(rows, laws, scenarios)
+    ranking, _ = _rank(rows, laws, scenarios)
+    short = [sc.replace("pickup+", "+") for sc in scenarios]
+    lines = ["| law | " + " | ".join(short) + " |", "|---" * (len(scenarios) + 1) + "|"]
+    for law, _ in ranking:
+        cs = [cells[law, sc] for sc in scenarios]
+        lines.append(
+            f"| {law} | "
+            + " | ".join("×" if c["diverged"] or c["failed"] else f"{c['rms']:.3g}" for c in cs)
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def write_report(result: BenchResult, robot: str, T: float, seeds: int, engine: str, adaptation):
+    """``report.md``, ``heatmap.png`` and ``laws.png`` in the bench's folder."""
+    out = result.out
+    rows = result.rows
+    laws = list(dict.fromkeys(r["law"] for r in rows))
+    scenarios = list(dict.fromkeys(_scenario_of(r) for r in rows))
+    cells = _cells(rows, laws, scenarios)
+    lines = [
+        f"# Which law on {robot}? — pinadapt bench",
+        "",
+        f"{len(rows)} runs: {len(laws)} laws × {len(scenarios)} scenarios × {seeds} seed(s) of "
+        f"{T:g} s on the {engine} engine"
+        + (
+            f", adaptation {adaptation!r} for the laws that adapt physical parameters"
+            if adaptation
+            else ""
+        )
+        + ". Reference: the arm's own multi-sine from rest (velocities within 30 % of the URDF "
+        "limits); every scenario picks up the rated payload at t = 1 s. Means over the seeds "
+        "that finished; a law that diverged in a seed ranks after every law that did not.",
+        "",
+        "## Recommendation",
+        "",
+        result.recommendation,
+        "",
+        "## Mean RMS error after the pickup [rad] (× diverged in a seed)",
+        "",
+        summary_table(rows),
+        "",
+        "## Overall ranking (mean rank over the scenarios)",
+        "",
+        "| rank | law | mean rank | diverged runs (scenario: times) |",
+        "|---|---|---|---|",
+    ]
+    for i, (law, mean_rank) in enumerate(result.ranking, 1):
+        div = "; ".join(
+            f"{sc}: {cells[law, sc]['diverged_at']}"
+            for sc in scenarios
+            if cells[law, sc]["diverged"]
+        )
+        lines.append(f"| {i} | {law} | {mean_rank:.1f} | {div or 'none'} |")
+    head = (
+        "| law | RMS after pickup [rad] | worst joint (RMS) | max error | settling [s] | "
+        "RMS τ | peak τ / limit | chattering | payload mass error | diverged |"
+    )
+    for sc in scenarios:
+        lines += ["", f"## {sc}", "", head, "|---" * 10 + "|"]
+        for law in sorted(laws, key=lambda law, sc=sc: _score(cells[law, sc])):
+            c = cells[law, sc]
+            div = f"{c['diverged']}/{c['runs']}" + (
+                f" at {c['diverged_at']}" if c["diverged"] else ""
+            )
+            lines.append(
+                f"| {law} | {_fmt(c['rms'])} | {c['worst_joint']} ({_fmt(c['worst'])}) | "
+                f"{_fmt(c['max'])} | {_fmt(c['settling'])} | {_fmt(c['effort'])} | "
+                f"{_fmt(c['peak_ratio'])} | {_fmt(c['chattering'])} | {_fmt(c['mass_error'])} | "
+                f"{div} |"
+            )
+    lines += [
+        "",
+        "Figures: `heatmap.png` (mean RMS error after the pickup, law × scenario, × = diverged in "
+        "a seed), `laws.png`. Every run's row: `table/` (Parquet), every Result: `runs/`.",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    _plots(cells, laws, scenarios, out)
+    return path
+
+
+def _plots(cells, laws, scenarios, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    Z = np.array([[cells[law, sc]["rms"] for sc in scenarios] for law in laws])
+    fig, ax = plt.subplots(figsize=(1.1 * len(scenarios) + 3, 0.45 * len(laws) + 2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        im = ax.imshow(np.log10(Z), cmap="viridis_r", aspect="auto")
+    ax.set_xticks(
+        range(len(scenarios)),
+        [s.replace("pickup+", "+") for s in scenarios],
+        rotation=40,
+        ha="right",
+    )
+    ax.set_yticks(range(len(laws)), laws)
+    for i, law in enumerate(laws):
+        for j, sc in enumerate(scenarios):
+            c = cells[law, sc]
+            txt = "×" if c["diverged"] or c["failed"] else f"{c['rms']:.2g}"
+            ax.text(
+                j, i, txt, ha="center", va="center", fontsize=7, color="r" if txt == "×" else "w"
+            )
+    fig.colorbar(im, ax=ax, label="log10 RMS error after pickup [rad]")
+    ax.set_title("pinadapt bench: RMS error after the pickup (× diverged)")
+    fig.tight_layout()
+    fig.savefig(out / "heatmap.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 0.4 * len(laws) + 1.5))
+    means = [np.nanmean([cells[law, sc]["rms"] for sc in scenarios]) for law in laws]
+    ax.barh(laws, means, color="C0")
+    ax.set_xscale("log")
+    ax.set_xlabel("mean RMS error after the pickup over the scenarios that finished [rad]")
+    fig.tight_layout()
+    fig.savefig(out / "laws.png", dpi=110)
+    plt.close(fig)

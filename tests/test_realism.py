@@ -1,0 +1,137 @@
+"""The realism scenarios act on the signal they name, and the bench ranks laws from its runs."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pinadapt as pa
+from pinadapt.realism import (
+    ENCODER_COUNTS,
+    REALISM,
+    VELOCITY_CUTOFF,
+    arm_reference,
+    perturbed_robot,
+    rated_payload,
+    realistic_scenario,
+)
+from pinadapt.sim import Scenario, _Sensor, simulate
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return pa.load_robot("ur5")
+
+
+def test_encoders_quantise_at_the_stated_step(ur5):
+    sc, _ = realistic_scenario(ur5, ["encoders"])
+    sensor = _Sensor(ur5, sc, 0.002, np.random.default_rng(0))
+    step = 2 * math.pi / ENCODER_COUNTS
+    q = ur5.q_reference + np.random.default_rng(1).uniform(-1, 1, ur5.nv)
+    qm, _ = sensor.measure(q, np.zeros(ur5.nv))
+    counts = (qm - pin.neutral(ur5.model)) / step
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    assert np.abs(qm - q).max() <= step / 2 + 1e-12
+
+
+def test_the_velocity_estimate_follows_its_filter(ur5):
+    """q = q0 + v t: the raw difference is v from the second sample on, and the first-order
+    filter gives v (1 − a^k) with a = exp(−ω_c dt); the true q̇ is never returned."""
+    dt, v = 0.002, np.linspace(0.1, 0.6, ur5.nv)
+    sensor = _Sensor(ur5, Scenario(velocity_cutoff=VELOCITY_CUTOFF), dt, np.random.default_rng(0))
+    a = math.exp(-VELOCITY_CUTOFF * dt)
+    for k in range(12):
+        _, dqm = sensor.measure(ur5.q_reference + v * k * dt, np.full(ur5.nv, 99.0))
+        np.testing.assert_allclose(dqm, v * (1 - a**k), rtol=1e-9, atol=1e-12)
+
+
+def test_noise_on_the_position_has_its_stated_size(ur5):
+    sc, _ = realistic_scenario(ur5, ["noise"], seed=3)
+    sensor = _Sensor(ur5, sc, 0.002, np.random.default_rng(3))
+    d = [sensor.measure(ur5.q_reference, np.zeros(ur5.nv))[0] - ur5.q_reference for _ in range(400)]
+    assert np.std(d) == pytest.approx(1e-3, rel=0.1)
+
+
+def test_delay_friction_and_push_act_on_the_plant(ur5):
+    sc, _ = realistic_scenario(ur5, ["delay", "friction", "push"], T=2.0)
+    res = simulate(pa.make_controller("pd", ur5), arm_reference(ur5), scenario=sc, T=2.0)
+    assert res.ok
+    # one sample late: the joints get the torque of the previous sample
+    np.testing.assert_array_equal(res.tau_joint[1:], res.tau[:-1])
+    np.testing.assert_array_equal(res.tau_joint[0], np.zeros(ur5.nv))
+    lim = ur5.effort_limit
+    friction = 0.01 * lim * res.dq + 0.02 * lim * np.sign(res.dq)
+    outside = (res.t < 1.0) | (res.t >= 1.2)
+    np.testing.assert_allclose(res.tau_dist[outside], friction[outside], atol=1e-12)
+    # during the push: minus Jᵀ w of the end body's wrench, in world axes at its origin
+    data = ur5.model.createData()
+    frame = ur5.model.getFrameId(ur5.end_body)
+    w = np.array([20.0, 0, 0, 0, 0, 2.0])
+    for k in np.flatnonzero((res.t >= 1.0) & (res.t < 1.2))[::20]:
+        J = pin.computeFrameJacobian(ur5.model, data, res.q[k], frame, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(res.tau_dist[k], friction[k] - J.T @ w, atol=1e-10)
+
+
+def test_the_perturbed_model_is_consistent_and_within_20_percent(ur5):
+    wrong = perturbed_robot(ur5, 0.2, seed=5)
+    ratios = []
+    for j in range(1, ur5.model.njoints):
+        a = ur5.model.inertias[j].toDynamicParameters()
+        b = wrong.model.inertias[j].toDynamicParameters()
+        assert pa.physical.is_consistent(b, tol=1e-12)
+        nz = np.abs(a) > 1e-12
+        ratios += list(b[nz] / a[nz])
+    assert 0.8 <= min(ratios) and max(ratios) <= 1.2 and np.std(ratios) > 0.01
+    assert ur5.model.inertias[1].mass != wrong.model.inertias[1].mass
+    # the controller gets the wrong model, the plant stays the truth
+    c = pa.make_controller("direct", wrong)
+    assert simulate(c, arm_reference(ur5), plant=ur5, T=0.5).ok
+
+
+def test_the_arm_reference_starts_at_rest_inside_the_limits(ur5):
+    ref = arm_reference(ur5)
+    t = np.arange(0, 20, 0.002)
+    Q, dQ, _ = ref.sample(ur5, t)
+    np.testing.assert_allclose(Q[0], ur5.q_reference)
+    np.testing.assert_allclose(dQ[0], 0.0, atol=1e-15)
+    assert np.all(np.abs(dQ) <= 0.3 * ur5.velocity_limit + 1e-12)
+    assert np.all(Q >= ur5.model.lowerPositionLimit) and np.all(Q <= ur5.model.upperPositionLimit)
+
+
+def test_pickup_is_the_rated_payload_and_names_are_checked(ur5):
+    sc, err = realistic_scenario(ur5, ["pickup", "model-error"])
+    assert sc.payloads[0].payload.mass == rated_payload(ur5) == 5.0 and err == 0.2
+    assert set(REALISM) >= {"pickup", "lag", "encoders", "delay", "friction", "push"}
+    with pytest.raises(pa.UnknownNameError, match="unknown realism scenario 'wind'"):
+        realistic_scenario(ur5, ["wind"])
+
+
+def test_a_short_bench_from_the_cli_and_its_resume(tmp_path, capsys):
+    from pinadapt.cli import main
+
+    out = tmp_path / "b"
+    argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "pd", "direct",
+            "--scenarios", "pickup", "pickup+lag-severe", "--seeds", "1", "--T", "2", "--jobs", "2"]  # fmt: skip
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "report:" in text and "Run `" in text
+    report = (out / "report.md").read_text()
+    assert "## Recommendation" in report and "## pickup+lag-severe" in report
+    assert (out / "heatmap.png").stat().st_size > 10_000
+    from pinadapt.sweep import read_table
+
+    rows = read_table(out)
+    assert len(rows) == 4 and {r["law"] for r in rows} == {"pd", "direct"}
+    assert {json.loads(r["realism"])[-1] for r in rows} == {"pickup", "lag-severe"}
+    # a killed bench resumes: remove two rows, rerun, only those two run again
+    for f in sorted((out / "table").glob("*.parquet"))[:2]:
+        f.unlink()
+    from pinadapt.bench import bench
+
+    again = bench("ur5", laws=["pd", "direct"], scenarios=["pickup", "pickup+lag-severe"],
+                  seeds=1, T=2.0, out=out, jobs=2, progress=False)  # fmt: skip
+    assert len(again.rows) == 4

@@ -13,7 +13,7 @@ import time
 from _timing import print_table
 
 import pinadapt as pa
-from pinadapt.experiments import EXTENSION, STUDY, reproduce
+from pinadapt.experiments import reproduce
 from pinadapt.sim import paper_scenario, simulate
 
 
@@ -67,15 +67,18 @@ def main() -> None:
         t0 = time.perf_counter()
         reproduce(tmp, T=20.0, progress=False)
         full = time.perf_counter() - t0
-    n, m = len(STUDY), len(STUDY) + len(EXTENSION)
+    from pinadapt.experiments.runner import select
+
+    n, m = len(select(None, False)), len(select(None, True))
     print_table(
-        ["whole study (2 processes)", "runs", "wall s"],
+        ["whole study (2 processes; figures' runs, ideal twins, probes)", "runs", "wall s"],
         [
             ["paper's runs only (--no-extension)", str(n), f"{paper:.1f}"],
             ["with the extension, runs only", str(m), f"{runs:.1f}"],
             ["with results, figures, report", str(m), f"{full:.1f}"],
         ],
     )
+    print(f"\nthe whole study under 60 s: {'met' if full < 60 else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -254,3 +254,43 @@ def test_the_cli_never_shows_a_traceback(tmp_path_factory, data):
     assert code in (0, 1, 2), (argv, code, text)
     if code != 0:
         assert "pinadapt: error:" in text, (argv, text)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@settings(FUZZ, max_examples=_HUNT or 25)
+@given(
+    st.integers(-5, 2**20),
+    st.one_of(st.floats(0, 1e4), st.sampled_from([-1.0, math.nan, math.inf])),
+    st.integers(-2, 3),
+    st.one_of(st.floats(0, 5), st.sampled_from([-0.1, math.nan])),
+    st.one_of(
+        st.none(),
+        st.tuples(
+            st.floats(0, 1),
+            st.floats(-0.1, 0.3),
+            st.lists(numbers, min_size=5, max_size=7),
+            st.sampled_from([None, "link2", "nope"]),
+        ),
+    ),
+    st.sampled_from(["pinocchio", "mujoco"]),
+)
+def test_realistic_scenarios_work_or_raise_their_own_errors(
+    counts, cutoff, delay, fric, push, engine
+):
+    from pinadapt.sim import Scenario
+
+    try:
+        sc = Scenario(
+            encoder_counts=counts,
+            velocity_cutoff=cutoff,
+            delay=delay,
+            friction_viscous=fric,
+            friction_coulomb=fric,
+            push=push,
+            actuator_eta=0.01,
+            saturate=True,
+        )
+        res = simulate(pa.make_controller("direct", "two-link"), scenario=sc, T=0.05, engine=engine)
+    except pa.PinadaptError:
+        return
+    assert res.status in ("ok", "diverged", "failed")

@@ -139,7 +139,10 @@ def plot_run(r: Result, path: str | Path, every: int = 5) -> Path:
     axes[-1].set_xlabel("t [s]")
     title = r.options.get("label") or r.law
     fig.suptitle(f"{title} ({r.status})", fontsize=10)
-    fig.tight_layout()
+    # fixed margins: tight_layout would draw the figure once more (a third of the time of a
+    # study's per-run figure)
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.45 / h, bottom=0.45 / h, hspace=0.3)
     return _save(fig, path, 100)
 
 

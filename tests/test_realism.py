@@ -135,3 +135,23 @@ def test_a_short_bench_from_the_cli_and_its_resume(tmp_path, capsys):
     again = bench("ur5", laws=["pd", "direct"], scenarios=["pickup", "pickup+lag-severe"],
                   seeds=1, T=2.0, out=out, jobs=2, progress=False)  # fmt: skip
     assert len(again.rows) == 4
+
+
+def test_bounded_adaptation_keeps_the_robust_terms_within_the_sampled_limit(ur5):
+    """Under noise ‖s‖ never reaches 0 and τ̇_c = −c‖s‖² grows the robust law's damping until
+    the held-torque loop breaks (the paper's law diverges); with a bounded rule the damping stops
+    at the sampled-data limit λ_max(D⁻¹(K + τ I))·dt = 1 and the law runs through."""
+    import scipy.linalg
+
+    sc, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
+    ref = arm_reference(ur5)
+    paper = simulate(pa.make_controller("combined-robust", ur5), ref, scenario=sc, T=10.0)
+    assert paper.status == "diverged"
+    c = pa.make_controller("combined-robust", ur5, adaptation="projection")
+    D = ur5.D(ur5.q_reference)
+    lam = scipy.linalg.eigh(c.gains.K + c.robust.bound * np.eye(ur5.nv), D, eigvals_only=True)[-1]
+    assert lam * c.dt == pytest.approx(1.0, rel=1e-6)
+    res = simulate(c, ref, scenario=sc, T=10.0)
+    assert res.ok and res.metrics["rms_after_payload"] < 0.05
+    assert c.robust.gains_[0] >= -c.robust.bound - 1e-12
+    assert pa.make_controller("combined-robust", ur5).robust.bound is None  # the paper's

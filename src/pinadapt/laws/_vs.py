@@ -46,6 +46,9 @@ class RobustTerms:
         self.gains_ = np.zeros(2)
         self.tau_c = self.gains_[:1]
         self.tau_0 = self.gains_[1:]
+        #: with a bounded adaptation rule: the largest damping the two gains may reach,
+        #: −τ_c ≤ bound and −τ_0/δ_s ≤ bound [N·m·s/rad] (None: the paper's, unbounded)
+        self.bound: float | None = None
 
     def reset(self) -> None:
         self.gains_[:] = 0.0
@@ -58,4 +61,9 @@ class RobustTerms:
         ss = float(s.dot(s))
         tc, t0 = self.gains_.tolist()
         tau = tc * s + t0 * self._phi(s)
-        return tau, [np.array((-dt * self.c * ss, -dt * self.c_0 * math.sqrt(ss)))]
+        inc = np.array((-dt * self.c * ss, -dt * self.c_0 * math.sqrt(ss)))
+        if self.bound is not None:  # keep the adaptive damping within the sampled-data limit
+            lo = (-self.bound, -self.bound * float(np.max(self.switching.delta)))
+            inc[0] = max(tc + inc[0], lo[0]) - tc
+            inc[1] = max(t0 + inc[1], lo[1]) - t0
+        return tau, [inc]

@@ -90,6 +90,8 @@ class Combined(Controller):
         self._constrain = self.rule.constrain
         self._bound_s = self.rule.bound_switching
         super().__init__(params, gains, dt=dt, theta0=theta0)
+        if self.robust is not None and self.rule.kind != "gradient":
+            self.robust.bound = _damping_bound(self.robot, self.gains.K, self.dt)
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt
         kd = _diag_or_none(self.K_d)
@@ -175,3 +177,27 @@ class Combined(Controller):
                 c=self.robust.c, c_0=self.robust.c_0, delta_s=float(self.robust.switching.delta)
             )
         return out
+
+
+def _damping_bound(robot, K: np.ndarray, dt: float, limit: float = 1.0) -> float:
+    """The largest extra damping τ [N·m·s/rad] with λ_max(D(q_ref)⁻¹ (K + τ I))·dt ≤ ``limit``:
+    beyond the paper, the bounded adaptation rules keep the robust terms' adaptive gains of
+    (80)–(81) within it, so that noise or delay, which keep ‖s‖ from reaching 0, cannot make
+    τ_c grow until the held-torque loop goes unstable (bisection on the monotone λ_max)."""
+    import scipy.linalg
+
+    D = robot.D(robot.q_reference)
+    eye = np.eye(robot.nv)
+
+    def rate(tau: float) -> float:
+        return float(scipy.linalg.eigh(K + tau * eye, D, eigvals_only=True)[-1]) * dt
+
+    if rate(0.0) >= limit:
+        return 0.0
+    lo, hi = 0.0, 1.0
+    while rate(hi) < limit and hi < 1e12:
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rate(mid) < limit else (lo, mid)
+    return lo

@@ -152,13 +152,14 @@ def test_the_exact_solvers_agree_on_one_body():
     lo = np.array([1.2, -0.5, -0.5, -0.5, 0.0, -0.2, 0.0, -0.2, -0.2, 0.0])
     hi = np.array([1.8, 0.5, 0.5, 0.5, 0.4, 0.2, 0.4, 0.2, 0.2, 0.4])
     lmis = [(np.arange(10), floor)]
-    face = kkt = held = 0
+    face = face2 = kkt = held = 0
     for _ in range(300):
         S = rng.uniform(0.2, 5.0, 10)
         # a point on the cone's face (the floor plus a rank-three pseudo-inertia), pushed out
         P = physical.pseudo_inertia(pi0 - floor)
         w, V = np.linalg.eigh(P)
-        w[rng.integers(4)] = 0.0
+        rank2 = rng.random() < 0.4  # a face of rank two (as UR5's near-symmetric wrist)
+        w[rng.choice(4, 2 if rank2 else 1, replace=False)] = 0.0
         on = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
         y = on + rng.normal(0, 0.02, 10) * np.abs(pi0).clip(0.01)
         if rng.random() < 0.3:
@@ -171,6 +172,7 @@ def test_the_exact_solvers_agree_on_one_body():
         xf = A._face_project(y, S, lo, hi, floor)
         if xf is not None:
             face += 1
+            face2 += int(rank2)
             held += int(not (lo[0] < y[0] < hi[0]))
             assert np.sqrt((xf - xb) @ (S * (xf - xb))) <= 1e-5 * step
         if lo[0] <= y[0] <= hi[0]:
@@ -180,7 +182,7 @@ def test_the_exact_solvers_agree_on_one_body():
                 assert np.sqrt((xk - xb) @ (S * (xk - xb))) <= 1e-5 * step
                 if xf is not None:
                     np.testing.assert_allclose(xf, xk, atol=1e-10 * (1 + np.abs(y).max()))
-    assert face >= 150 and kkt >= 50 and held >= 50, (face, kkt, held)
+    assert face >= 150 and face2 >= 40 and kkt >= 50 and held >= 50, (face, face2, kkt, held)
 
 
 def test_box_only_projection_is_clipping_in_a_diagonal_metric():

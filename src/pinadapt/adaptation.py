@@ -328,16 +328,29 @@ def _face_project(y, S, lo, hi, off):
         si = np.where(hold, 0.0, 1.0 / S)
         if w[0] >= 0.0:  # the cone does not bind: x is the box projection
             x, om, a = base, 0.0, np.zeros(10)
-        else:  # (with more than one eigenvalue < 0 the face may still be of rank one)
-            sol = _face_newton(Y, w, V, _face_map(si))
-            if sol is None or sol[0] < 0.0:
+        else:  # the face of rank one first (also when more eigenvalues are < 0), then two
+            Gt = _face_map(si)
+            a = None
+            sol = _face_newton(Y, w, V, Gt)
+            if sol is not None and sol[0] >= 0.0:
+                om, v = sol
+                a = om * PSEUDO_MAP.T.dot(np.outer(v, v).ravel())
+                x = base + si * a
+                if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+                    a = None  # not the smallest eigenvector's face
+            if a is None:
+                sol2 = _face_newton_rank(Y, w, V, Gt, 2)
+                if sol2 is not None:
+                    Om, Vr = sol2
+                    if np.linalg.eigvalsh(Om)[0] >= -1e-10 * max(1.0, float(np.abs(Om).max())):
+                        a = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
+                        x = base + si * a
+            if a is None:
                 if not hold.any():
                     return None
                 hold_lo, hold_hi = hold_lo & False, hold_hi & False  # retry with the box free
                 continue
-            om, v = sol
-            a = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())
-            x = base + (om * si) * a
+            om = 1.0  # a already carries the multipliers: Mᵀ vec(V Ω Vᵀ)
         out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
         if out_lo.any() or out_hi.any():  # hold them at their bound
             hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
@@ -351,6 +364,59 @@ def _face_project(y, S, lo, hi, off):
         if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
             return None  # another face than the smallest eigenvector's
         return x
+    return None
+
+
+def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
+    """Newton's method on (Y − δI + G(V Ω Vᵀ)) V = 0, ½ (VᵀV − I) = 0 (upper triangle) for a
+    face of rank r: unknowns V (4×r) and the symmetric Ω (r×r), from the r smallest eigenpairs
+    of Y with Ω from the linearisation; (Ω, V), or None when it does not converge."""
+    iu, ju = np.triu_indices(r)
+    q, n4 = iu.size, 4 * r
+    offd = (iu != ju).astype(float)
+    Vr = V[:, :r].copy()
+    delta = 1e-12 * max(float(w[3]), 1e-300)
+    Yd = Y - delta * _I4
+    Ir = np.eye(r)
+    T1 = Gt.dot(Vr)  # T1[i, j, k, c] = Σ_l Gt[i, j, k, l] V[l, c]
+    GVV = np.einsum("kb,ijkc->ijbc", Vr, T1)  # G(v_b v_cᵀ)
+    A = np.einsum("ia,ijcd,jb->abcd", Vr, GVV, Vr).reshape(r * r, r * r)
+    rhs = (np.diag(delta - w[:r])).ravel()
+    om = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(r, r)
+    om = 0.5 * (om + om.T)
+    J = np.zeros((n4 + q, n4 + q))
+    F = np.zeros(n4 + q)
+    Jo = np.zeros((q, 4, r))
+    for _ in range(30):
+        H4 = T1.dot(om)  # H4[i, j, m, e] = Σ_l Gt[i, j, m, l] (V Ω)[l, e]
+        Gm = np.einsum("ijme,me->ij", H4, Vr)  # G(V Ω Vᵀ)
+        X = Yd + Gm
+        F[:n4] = X.dot(Vr).ravel()
+        F[n4:] = 0.5 * (Vr.T.dot(Vr) - Ir)[iu, ju]
+        dV = 2.0 * np.einsum("ijme,ja->iame", H4, Vr) + np.einsum("im,ae->iame", X, Ir)
+        J[:n4, :n4] = dV.reshape(n4, n4)
+        T = np.einsum("ijbc,ja->iabc", GVV, Vr)
+        J[:n4, n4:] = (T[:, :, iu, ju] + T[:, :, ju, iu] * offd).reshape(n4, q)
+        Jo[:] = 0.0
+        for k in range(q):
+            Jo[k, :, iu[k]] += 0.5 * Vr[:, ju[k]]
+            Jo[k, :, ju[k]] += 0.5 * Vr[:, iu[k]]
+        J[n4:, :n4] = Jo.reshape(q, n4)
+        J[n4:, n4:] = 0.0
+        # V is fixed only up to a rotation within the face (V Q, Qᵀ Ω Q solve the same
+        # equations): the Jacobian is singular along it, so the step is the least-norm one
+        d = np.linalg.lstsq(J, F, rcond=1e-12)[0]
+        Vr = Vr - d[:n4].reshape(4, r)
+        dom = np.zeros((r, r))
+        dom[iu, ju] = d[n4:]
+        dom[ju, iu] = d[n4:]
+        om = om - dom
+        if float(np.abs(dom).max()) <= tol * max(float(np.abs(om).max()), 1e-300) and (
+            float(np.abs(d[:n4]).max()) <= tol
+        ):
+            return om, Vr  # quadratic convergence: the error after this step is ~ tol²
+        T1 = Gt.dot(Vr)
+        GVV = np.einsum("kb,ijkc->ijbc", Vr, T1)
     return None
 
 

@@ -306,9 +306,9 @@ _GT = np.einsum("ak,bk->abk", PSEUDO_MAP, PSEUDO_MAP)  # Σ_k M[a,k] M[b,k] s_k 
 def _face_project(y, S, lo, hi, off):
     """The projection of one body in a diagonal metric S onto box ∩ {P(x − f) ⪰ 0} when one
     or two eigenvalues of the pseudo-inertia bind (a face of rank two by
-    :func:`_face_newton_rank`, when the rank-one solution is not in the cone): the usual case (a step pushed the body just
-    outside the cone, or its mass past a bound), solved on 4-vectors instead of the 10-parameter
-    KKT system of :func:`_kkt_project`.
+    :func:`_face_newton_rank`, when the rank-one solution is not in the cone): the usual case
+    (a step pushed the body just outside the cone, or its mass past a bound), solved on
+    4-vectors instead of the 10-parameter KKT system of :func:`_kkt_project`.
 
     An active-set method on the box: coordinates that y violates are fixed at their bound
     (S⁻¹_k = 0 for a fixed k below); a free one that the solution pushes out of the box is fixed

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -333,6 +334,17 @@ def _executor_for(address: str | None):
     return client, client.get_executor()
 
 
+@contextlib.contextmanager
+def _scheduler(address: str | None):
+    """The executor of a Dask scheduler (closed afterwards), or None for a local pool."""
+    client, executor = _executor_for(address)
+    try:
+        yield executor
+    finally:
+        if client is not None:
+            client.close()
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     import tomllib
 
@@ -359,8 +371,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     samples = {
         k: (tuple(v) if isinstance(v, list) else v) for k, v in cfg.get("samples", {}).items()
     }
-    client, executor = _executor_for(args.scheduler)
-    try:
+    with _scheduler(args.scheduler) as executor:
         result = sweep(
             cfg.get("base", {}),
             grid=cfg.get("grid"),
@@ -369,9 +380,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             executor=executor,
             workers=args.jobs,
         )
-    finally:
-        if client is not None:
-            client.close()
     rows = result.rows()
     failed = [r for r in rows if r["status"] != "ok"]
     print(
@@ -400,8 +408,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import DEFAULT_SCENARIOS, bench
 
     out = _prepare_out_sweep(args.out)
-    client, executor = _executor_for(args.scheduler)
-    try:
+    with _scheduler(args.scheduler) as executor:
         result = bench(
             args.robot,
             laws=args.laws,
@@ -414,9 +421,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
             executor=executor,
             jobs=args.jobs,
         )
-    finally:
-        if client is not None:
-            client.close()
     print(f"{len(result.rows)} runs in {args.out}/table; report: {result.report_path}")
     for i, (law, rank) in enumerate(result.ranking[:5], 1):
         print(f"  {i}. {law} (mean rank {rank:.1f})")

@@ -130,17 +130,7 @@ def perturbed_robot(robot: Robot, fraction: float = MODEL_ERROR, seed: int = 0) 
         model.inertias[j] = pin.Inertia.FromDynamicParameters(
             f * model.inertias[j].toDynamicParameters()
         )
-    out = Robot(
-        model,
-        name=robot.name,
-        urdf_path=robot.urdf_path,
-        package_dirs=robot.package_dirs,
-        q_reference=robot.q_reference,
-        locked_joints=robot.locked_joints,
-        default_unknowns=robot.default_unknowns,
-    )
-    out._lock_q = getattr(robot, "_lock_q", None)
-    return out
+    return robot.with_model(model)
 
 
 @dataclass(frozen=True)

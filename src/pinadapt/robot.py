@@ -350,6 +350,11 @@ class Robot:
         frame = self.model.frames[self.model.getFrameId(body, pin.FrameType.BODY)]
         model = self.model.copy()
         model.inertias[jb] = model.inertias[jb] + frame.placement.act(payload.to_inertia())
+        return self.with_model(model, payloads=(*self.payloads, (body, payload)))
+
+    def with_model(self, model: pin.Model, payloads: tuple | None = None) -> Robot:
+        """This robot (name, URDF, reference posture, locked joints) with another Pinocchio
+        model of the same joints, e.g. other inertias."""
         robot = Robot(
             model,
             name=self.name,
@@ -357,7 +362,7 @@ class Robot:
             package_dirs=self.package_dirs,
             q_reference=self.q_reference,
             locked_joints=self.locked_joints,
-            payloads=(*self.payloads, (body, payload)),
+            payloads=self.payloads if payloads is None else payloads,
             default_unknowns=self.default_unknowns,
         )
         robot._lock_q = self._lock_q

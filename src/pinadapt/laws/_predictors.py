@@ -55,6 +55,10 @@ class EnergyPredictor:
     that the first-order hold is a single product with its three weights.
     """
 
+    #: the signals error() overwrites before the step is known to succeed (its scratch rows and
+    #: _pending are rewritten by the next error() before use; the filter state moves in commit)
+    signals = ("w_f", "e_fa")
+
     def __init__(self, params: Parameters, lambda_f: float, dt: float) -> None:
         self.params = params
         self.filter = _Filter(lambda_f, dt)
@@ -115,6 +119,10 @@ class TorquePredictor:
     :class:`EnergyPredictor`, each regressor and its filter are the three slabs of one array,
     [f(X); X(k−1); X(k)] with the known column last, so the first-order hold is one product.
     """
+
+    #: the signals error() overwrites before the step is known to succeed (its scratch rows and
+    #: _pending are rewritten by the next error() before use; the filter state moves in commit)
+    signals = ("W_f", "e_f")
 
     def __init__(self, params: Parameters, lambda_f: float, dt: float) -> None:
         self.params = params

@@ -107,6 +107,8 @@ class Controller(abc.ABC):
             if not isinstance(getattr(type(self), n, None), property)
         )
         self._snapshot = operator.attrgetter(*self._scratch)
+        pred = self.predictor
+        self._pred_snapshot = None if pred is None else operator.attrgetter(*pred.signals)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -223,8 +225,8 @@ class Controller(abc.ABC):
             q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
             ddq_d = as_vector(ddq_d, nv, "ddq_d")
         before = self._snapshot(self)
-        pred = self.predictor
-        pred_before = None if pred is None else pred.__dict__.copy()
+        pred_snap = self._pred_snapshot
+        pred_before = None if pred_snap is None else pred_snap(self.predictor)
         try:
             tau, increments = self._step(q, dq, q_d, dq_d, ddq_d)
             # a non-finite input or state reaches τ, so one dot product checks it (q̈_d too,
@@ -240,8 +242,8 @@ class Controller(abc.ABC):
             for name, value in zip(self._scratch, before, strict=True):
                 setattr(self, name, value)
             if pred_before is not None:  # its last prediction error (a signal) as it was
-                pred.__dict__.clear()
-                pred.__dict__.update(pred_before)
+                for name, value in zip(self.predictor.signals, pred_before, strict=True):
+                    setattr(self.predictor, name, value)
             raise
         for x, dx in zip(self._states, increments, strict=True):
             x += dx

@@ -650,6 +650,8 @@ class Gradient:
     """The paper's update: the law's increment unchanged."""
 
     kind = "gradient"
+    #: whether the rule keeps the law's adaptive gains bounded (Θ_s, the robust terms' damping)
+    bounded = False
 
     def __init__(self) -> None:
         self.active_ = 0
@@ -670,6 +672,8 @@ class Gradient:
 class _SetRule(Gradient):
     """A rule with a set C: Θ̂ starts in it; the combined law's Θ̂_c is projected onto it and
     its switching gains Θ_s are kept within the width of C's bounds."""
+
+    bounded = True
 
     def __init__(
         self, cset: ConvexSet, S: np.ndarray, nominal: np.ndarray, width: np.ndarray

@@ -90,7 +90,7 @@ class Combined(Controller):
         self._constrain = self.rule.constrain
         self._bound_s = self.rule.bound_switching
         super().__init__(params, gains, dt=dt, theta0=theta0)
-        if self.robust is not None and self.rule.kind != "gradient":
+        if self.robust is not None and self.rule.bounded:
             self.robust.bound = _damping_bound(self.robot, self.gains.K, self.dt)
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt

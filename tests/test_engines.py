@@ -103,8 +103,14 @@ def test_pickup_lag_and_saturation_act_on_the_applied_torque_alike(tmp_path):
         saturate=True,
         actuator_eta=0.02,
     )
+    # every unknown adapting at 2 /s (the P_s rule): the default 70 /s on mass and first
+    # moments makes this saturated loop chaotic enough that rounding separates the engines
+    slow = pa.default_options(pa.Parameters(robot), "direct")["P_s"]
     a, b = _both(
-        lambda: pa.make_controller("direct", robot), reference=MultiSine(), scenario=sc, T=3.0
+        lambda: pa.make_controller("direct", robot, K_d=slow),
+        reference=MultiSine(),
+        scenario=sc,
+        T=3.0,
     )
     assert np.mean(np.abs(a.tau) >= 8.0 - 1e-9) > 0.05  # saturation is active
     assert np.abs(a.tau).max() <= 8.0

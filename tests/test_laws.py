@@ -377,7 +377,11 @@ def test_controllers_do_not_share_pinocchio_data(arm):
 
 def test_friction_unknowns_are_adapted(arm):
     """With friction columns, the direct law learns the viscous coefficient of the plant."""
-    c = pa.make_controller("direct", arm, friction=["viscous"], K_d=[4, 4, 4, 20, 20])
+    # payload_max=0: the feedback of the bare arm (the 20 kg allowance stiffens it ~3x, and the
+    # smaller s slows the learning below what 15 s shows)
+    c = pa.make_controller(
+        "direct", arm, friction=["viscous"], K_d=[4, 4, 4, 20, 20], payload_max=0.0
+    )
     assert c.params.names[-2:] == ("joint1.f_v", "joint2.f_v")
     damped = pa.load_robot("two-link")
     damped.model.damping[:] = [2.0, 1.0]  # the truth of Θ reads URDF damping

@@ -155,3 +155,96 @@ def test_bounded_adaptation_keeps_the_robust_terms_within_the_sampled_limit(ur5)
     assert res.ok and res.metrics["rms_after_payload"] < 0.05
     assert c.robust.gains_[0] >= -c.robust.bound - 1e-12
     assert pa.make_controller("combined-robust", ur5).robust.bound is None  # the paper's
+
+
+# ---------------------------------------------------------------------------- defaults on any arm
+#: the bar of the defaults: RMS error after a rated-payload pickup on every joint [rad]
+DEFAULTS_BAR = 0.02
+#: the laws whose defaults meet it (the indirect law does not yet: see the README)
+DEFAULTS_LAWS = ("direct", "composite", "combined")
+
+
+def _worst_joint_after_pickup(robot, law):
+    sc, _ = realistic_scenario(robot, ["pickup"])
+    res = simulate(pa.make_controller(law, robot), arm_reference(robot), scenario=sc, T=10.0)
+    assert res.ok, f"{robot.name} {law}: {res.status} {res.message}"
+    return float(np.sqrt(np.mean(res.e[res.t >= 1.0] ** 2, axis=0)).max())
+
+
+def _defaults_rule(name):
+    robot = pa.load_robot(name)
+    ct = _worst_joint_after_pickup(robot, "computed-torque")
+    for law in DEFAULTS_LAWS:
+        worst = _worst_joint_after_pickup(robot, law)
+        assert worst <= DEFAULTS_BAR, f"{name} {law}: worst joint {worst:.4f} rad"
+        assert worst < ct, f"{name} {law}: {worst:.4f} rad, computed torque {ct:.4f}"
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda_arm", "kinova"])
+def test_the_defaults_track_a_rated_payload_on_every_joint(name):
+    """Item 4 of the bench's rule: with no gains given, the adaptive laws track the arm's rated
+    payload (UR5 5 kg, Panda 3 kg, Kinova 20 % of its mass) picked up at t = 1 s to 0.02 rad RMS
+    on every joint over the 9 s after it, better than computed torque with the nominal model."""
+    _defaults_rule(name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ur3", "ur10", "z1"])
+def test_the_defaults_track_a_rated_payload_on_the_other_arms(name):
+    _defaults_rule(name)
+
+
+def test_the_default_feedback_follows_the_loaded_inertia_within_the_sampled_limit(ur5):
+    """K = k_s diag(D_loaded(q_ref)) with the payload allowance, each joint cut to a common
+    bandwidth where λ_max(D⁻¹K) dt would pass the margin; payload_max moves it."""
+    from pinadapt import factory
+
+    xarm = pa.load_robot("xarm7")
+    for robot in (ur5, xarm):
+        params = pa.Parameters(robot)
+        K = np.asarray(factory.default_options(params, "direct")["P_ll"]) / 0.8
+        target = factory.FEEDBACK_RATE * np.diag(factory.loaded_robot(robot).D(robot.q_reference))
+        assert np.all(K <= target * (1 + 1e-12))
+        ratio, _ = factory._sampled_limit(robot, K, 0.002)
+        assert ratio <= factory.SAMPLED_MARGIN * (1 + 1e-9)
+        if robot is ur5:  # no joint needs the cap: K is the loaded target itself
+            assert np.allclose(K, target)
+            assert target[5] > 1.5 * factory.FEEDBACK_RATE * robot.D(robot.q_reference)[5, 5]
+        else:  # the xArm7's 1e-4 kg m² wrist is cut, the shoulder keeps its target
+            assert K[6] < 0.5 * target[6] and K[1] == pytest.approx(target[1])
+            assert ratio == pytest.approx(factory.SAMPLED_MARGIN, rel=1e-3)
+    light = pa.default_options(pa.Parameters(ur5), "direct", payload_max=0.0)["P_ll"]
+    heavy = pa.default_options(pa.Parameters(ur5), "direct", payload_max=10.0)["P_ll"]
+    assert np.all(np.asarray(heavy) > np.asarray(light))
+    c = pa.make_controller("pd", ur5, payload_max=0.0)
+    assert np.allclose(np.diag(c.gains.P_ll), light)
+    with pytest.raises(pa.GainError, match="payload_max must be a mass >= 0"):
+        pa.make_controller("direct", ur5, payload_max=-1.0)
+
+
+def test_the_default_adaptation_rates_by_kind_and_their_sampled_cap(ur5):
+    """Mass and first moments adapt at γ = 70 /s (a payload's weight acts through them), the
+    rotational inertias at 2 /s; at a slow sample rate the fast rate is lowered until the
+    adaptation loop's ω_a dt is at the margin."""
+    from pinadapt import factory
+
+    params = pa.Parameters(ur5)
+    for dt, fast in ((0.002, True), (0.01, False)):
+        o = factory.default_options(params, "direct", dt)
+        K = np.asarray(o["P_ll"]) / 0.8
+        c_w, _ = factory._regressor_scales(params, K)
+        rate = np.asarray(o["K_d"]) * c_w
+        kinds = [n.rpartition(".")[2] for n in params.names]
+        grav = np.array([k == "m" or k.startswith("mc") for k in kinds])
+        assert np.allclose(rate[~grav], factory.ADAPT_RATE)
+        assert np.allclose(np.asarray(o["P_s"]) * c_w, factory.ADAPT_RATE)
+        if fast:
+            assert np.allclose(rate[grav], factory.ADAPT_RATE_GRAVITY)
+        else:
+            assert factory.ADAPT_RATE < rate[grav][0] < factory.ADAPT_RATE_GRAVITY
+            _, _, states = factory._regressor_scales(params, K, keep=True)
+            omega = max(
+                np.sqrt(np.linalg.eigvals(np.linalg.solve(D, (W * o["K_d"]) @ W.T)).real.max())
+                for D, W in states
+            )
+            assert omega * dt == pytest.approx(factory.ADAPT_MARGIN, rel=2e-3)

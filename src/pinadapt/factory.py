@@ -112,7 +112,6 @@ ADAPT_OPTIONS = (
     "adaptation",
     "theta_min",
     "theta_max",
-    "payload_max",
     "payload_radius",
     "epsilon",
     "bregman_gamma",
@@ -206,7 +205,7 @@ LAWS: dict[str, LawEntry] = {
     ),
 }
 
-_COMMON = ("P_ll", "P_cc", "Gamma", "mu", "dt", "theta0")
+_COMMON = ("P_ll", "P_cc", "Gamma", "mu", "dt", "theta0", "payload_max")
 
 
 def list_laws() -> list[tuple[str, str, str]]:
@@ -230,29 +229,101 @@ def _kind(col: str) -> str:
 #: the largest λ_max(D(q)⁻¹ K) · dt the default feedback may reach (the held-torque loop
 #: s⁺ ≈ (I − dt D⁻¹ K) s is stable below 2; 0.5 leaves room for the position loop and lag)
 SAMPLED_MARGIN = 0.5
+#: k_s [1/s]: the default feedback is K = k_s · diag(D_loaded(q_ref)) before the sampled cap
+FEEDBACK_RATE = 10.0
+#: radius of gyration [m] of the payload allowance about the end body's frame origin (a
+#: payload of mass ``payload_max`` whose mass lies about 5 cm from the flange, in any direction)
+PAYLOAD_GYRATION = 0.05
+#: γ [1/s]: the default adaptation rate of the mass and first-moment unknowns (what a payload's
+#: weight acts through) and of every other unknown (rotational inertias, friction) and of P_s
+ADAPT_RATE_GRAVITY = 70.0
+ADAPT_RATE = 2.0
+#: the largest ω_a · dt of the adaptation loop (ω_a² = λ_max(D⁻¹ W K_d Wᵀ), the frequency at
+#: which the gradient law's integral action rings); the mass rate is lowered to respect it
+ADAPT_MARGIN = 0.5
+
+
+def _postures(robot, n: int = 8, seed: int = 1) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [robot.q_reference] + [
+        robot.integrate(robot.q_reference, rng.uniform(-0.3, 0.3, robot.nv)) for _ in range(n)
+    ]
 
 
 def _sampled_limit(robot, K: np.ndarray, dt: float, n: int = 8, seed: int = 1):
-    """(scale ≤ 1 for K, joint, λ dt): the factor that keeps λ_max(D(q)⁻¹ K) dt ≤ SAMPLED_MARGIN
-    at q_ref and ``n`` postures within ±0.3 rad of it, and the joint that the fastest mode
-    moves most (for the docs and tests)."""
-    rng = np.random.default_rng(seed)
+    """(largest λ_max(D(q)⁻¹ K) dt over q_ref and ``n`` postures within ±0.3 rad of it, the
+    joint that the fastest mode moves most)."""
     worst, joint = 0.0, 0
-    qs = [robot.q_reference] + [
-        robot.integrate(robot.q_reference, rng.uniform(-0.3, 0.3, robot.nv)) for _ in range(n)
-    ]
-    Kd = np.diag(K)
-    for q in qs:
-        D = robot.D(q)
-        w, V = scipy.linalg.eigh(np.diag(Kd), D)  # K v = λ D v
+    for q in _postures(robot, n, seed):
+        w, V = scipy.linalg.eigh(np.diag(K), robot.D(q))  # K v = λ D v
         if w[-1] > worst:
             worst, joint = float(w[-1]), int(np.argmax(np.abs(V[:, -1])))
-    ratio = worst * dt
-    return min(1.0, SAMPLED_MARGIN / ratio) if ratio > 0 else 1.0, joint, ratio
+    return worst * dt, joint
+
+
+def _capped_feedback(robot, target: np.ndarray, dt: float) -> np.ndarray:
+    """The feedback diag(K) = min(target_j, κ d_j) with the largest κ that keeps
+    λ_max(D(q)⁻¹ K) dt ≤ :data:`SAMPLED_MARGIN` at the postures of :func:`_sampled_limit`;
+    d_j = min over them of 1 / (D(q)⁻¹)_jj, joint j's inertia with the others free. Joints
+    whose target is below the cap keep it; the lightest are cut to a common bandwidth
+    (water-filling), instead of scaling every joint down with the fastest."""
+    target = np.asarray(target, dtype=float)
+    if _sampled_limit(robot, target, dt)[0] <= SAMPLED_MARGIN:
+        return target
+    d = np.min([1.0 / np.diag(np.linalg.inv(robot.D(q))) for q in _postures(robot)], axis=0)
+    lo, hi = 0.0, float(np.max(target / d))
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if _sampled_limit(robot, np.minimum(target, mid * d), dt)[0] <= SAMPLED_MARGIN:
+            lo = mid
+        else:
+            hi = mid
+    return np.minimum(target, lo * d)
+
+
+def loaded_robot(robot: Robot, payload_max: object = None) -> Robot:
+    """The robot with its payload allowance on the end body: mass M = ``payload_max`` (default
+    :func:`_payload_allowance`) at the frame origin with radius of gyration
+    :data:`PAYLOAD_GYRATION` about every axis — what the default feedback is scaled by."""
+    from .robot import Payload
+
+    M = _payload_allowance(robot, payload_max)
+    if M <= 0:
+        return robot
+    return robot.with_payload(Payload(M, np.zeros(3), M * PAYLOAD_GYRATION**2 * np.eye(3)))
+
+
+def _adaptation_rates(params: Parameters, K: np.ndarray, dt: float):
+    """(K_d, P_s, r_w): K_d_j = γ_j / E[W_jᵀ K⁻¹ W_j] with γ_j = :data:`ADAPT_RATE_GRAVITY`
+    for mass and first-moment unknowns and :data:`ADAPT_RATE` for the rest, the fast rate
+    lowered until ω_a dt ≤ :data:`ADAPT_MARGIN`; P_s at :data:`ADAPT_RATE` throughout."""
+    c_w, r_w, states = _regressor_scales(params, K, keep=True)
+    c_w = np.maximum(c_w, 1e-9 * max(c_w.max(), 1e-300))
+    ni = params.n_inertial
+    fast = np.zeros(params.p, dtype=bool)
+    for k, name in enumerate(params.names[:ni]):
+        col = name.rstrip("+").rpartition(".")[2]
+        fast[k] = _kind(col) in ("m", "mc")
+    slow = ADAPT_RATE / c_w
+    rate = ADAPT_RATE_GRAVITY
+    for _ in range(20):  # ω_a² is about linear in the rate
+        K_d = np.where(fast, rate / c_w, slow)
+        omega = max(
+            np.sqrt(max(np.linalg.eigvals(np.linalg.solve(D, (W * K_d) @ W.T)).real.max(), 0))
+            for D, W in states
+        )
+        if omega * dt <= ADAPT_MARGIN * (1 + 1e-3) or rate <= ADAPT_RATE:
+            break
+        rate = max(ADAPT_RATE, rate * (ADAPT_MARGIN / (omega * dt)) ** 2)
+    return K_d, slow.copy(), r_w
 
 
 def default_options(
-    params: Parameters, law: str | None = None, dt: float = 0.002
+    params: Parameters,
+    law: str | None = None,
+    dt: float = 0.002,
+    *,
+    payload_max: object = None,
 ) -> dict[str, Any]:
     """The default options of every law for ``params`` at sample time ``dt`` (see the module
     docstring)."""
@@ -274,17 +345,14 @@ def default_options(
         lam = 4.0
         robot = params.robot
         theta = params.theta()
-        D = params._inertia_matrix(robot.q_reference, theta)
-        K = 10.0 * np.diag(D)
-        K = K * _sampled_limit(robot, np.diag(K), dt)[0]
+        loaded = loaded_robot(robot, payload_max)
+        K = _capped_feedback(robot, FEEDBACK_RATE * np.diag(loaded.D(robot.q_reference)), dt)
         P_cc = 0.2 * lam * K
         out = {"P_ll": 0.8 * K, "P_cc": P_cc, "Gamma": lam * P_cc}
-        c_w, r_w = _regressor_scales(params, K)
-        floor = 1e-9 * max(c_w.max(), 1e-300)
-        K_d = 2.0 / np.maximum(c_w, floor)
+        K_d, P_s, r_w = _adaptation_rates(params, K, dt)
         out.update(
             K_d=K_d,
-            P_s=K_d.copy(),
+            P_s=P_s,
             Gamma_1=1.0,
             delta=np.maximum(1e-3 * np.sqrt(r_w), 1e-9),
             theta_bar=_default_bounds(params, theta),
@@ -313,17 +381,26 @@ def default_options(
     return out
 
 
-def _regressor_scales(params: Parameters, K: np.ndarray, n: int = 64, seed: int = 0):
+def _regressor_scales(
+    params: Parameters, K: np.ndarray, n: int = 64, seed: int = 0, keep: bool = False
+):
+    """(E[W_jᵀ K⁻¹ W_j], E[‖W_j‖²]) per column over ``n`` random states near q_ref (unit-variance
+    velocities and accelerations), and with ``keep`` the (D(q), W) of every state."""
     robot = params.robot
     rng = np.random.default_rng(seed)
     c = np.zeros(params.p)
     r = np.zeros(params.p)
+    states = []
     for _ in range(n):
         q = robot.integrate(robot.q_reference, rng.uniform(-0.3, 0.3, robot.nv))
         dq, v, dv = (rng.standard_normal(robot.nv) for _ in range(3))
         W, _ = params._passive(q, dq, v, dv)
         c += np.einsum("ij,i,ij->j", W, 1.0 / K, W)
         r += np.einsum("ij,ij->j", W, W)
+        if keep:
+            states.append((robot.D(q), W.copy()))
+    if keep:
+        return c / n, r / n, states
     return c / n, r / n
 
 
@@ -527,8 +604,12 @@ def _build(name, entry, params, allowed, options):
     dt = as_finite_scalar(options.get("dt", 0.002), "dt")
     if dt <= 0:
         raise GainError(f"dt (the sample time) must be positive, got {dt!r}")
-    defaults = default_options(params, name, dt)
+    payload_max = options.get("payload_max")
+    if payload_max is not None:
+        _payload_allowance(params.robot, payload_max)  # a clear error before anything else
+    defaults = default_options(params, name, dt, payload_max=payload_max)
     opts = {k: options.get(k, defaults.get(k)) for k in allowed if k in options or k in defaults}
+    opts.pop("payload_max", None)
     gains = LinearGains.create(
         params.nv, opts.pop("P_ll"), opts.pop("P_cc"), opts.pop("Gamma"), options.get("mu", 0.0)
     )
@@ -542,7 +623,7 @@ def _build(name, entry, params, allowed, options):
         if kind != "gradient":
             if spec["epsilon"] is None and name == "indirect":
                 spec["epsilon"] = 0.5
-            kwargs["adaptation"] = default_adaptation(params, kind, **spec)
+            kwargs["adaptation"] = default_adaptation(params, kind, payload_max=payload_max, **spec)
         elif any(v is not None for v in spec.values()):
             given = sorted(k for k, v in spec.items() if v is not None)
             raise ParameterError(

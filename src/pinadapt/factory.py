@@ -9,19 +9,29 @@ On the reference two-link arm with the paper's three unknowns, every default is 
 On any other arm the paper's numbers do not transfer (they act on a 6 kg m² shoulder), so the
 defaults are derived from the robot, keeping the paper's ratios:
 
-- linear part: Λ = 4 I as in the paper; K = P_ll + P_cc Γ⁻¹ P_cc = k_s · diag(D(q_ref)) with
-  k_s = 10 s⁻¹ (each joint's damping scaled by its own inertia at the reference posture),
+- linear part: Λ = 4 I as in the paper; K = P_ll + P_cc Γ⁻¹ P_cc = k_s · diag(D_L(q_ref))
+  with k_s = 10 s⁻¹ (:data:`FEEDBACK_RATE`), D_L the inertia of the arm carrying its payload
+  allowance (:func:`loaded_robot`: mass ``payload_max`` — default the rated payload, see
+  below — at the end body's frame origin with a 5 cm radius of gyration about every axis,
+  :data:`PAYLOAD_GYRATION`), so a light wrist under load gets the gain of its loaded inertia;
   P_cc = 0.2 Λ K, P_ll = 0.8 K, Γ = Λ P_cc — on the paper's arm these ratios give back
-  P_ll = P_cc = 10, Γ = 40 from K = 12.5. Scaled by diag(D) alone, a long chain's fastest
-  mode (a light distal link pushed by a joint whose D_ii the whole chain makes large) would be
-  far beyond the sample rate, so K is then scaled down until λ_max(D(q)⁻¹ K) · dt ≤ 0.5
+  P_ll = P_cc = 10, Γ = 40 from K = 12.5. Before the pickup the wrist is bare: K is then cut
+  joint by joint (water-filling, :func:`_capped_feedback`) to K_jj ≤ κ d_j, d_j the joint's
+  bare inertia with the others free, with the largest κ that keeps λ_max(D(q)⁻¹ K) · dt ≤ 0.5
   (:data:`SAMPLED_MARGIN`) at q_ref and 8 postures within ±0.3 rad of it — the held-torque
-  loop s⁺ ≈ (I − dt D⁻¹ K) s is stable below 2. No arm of example-robot-data needs it at
-  dt = 2 ms (the largest, xArm7, is at 0.47); a 7-link chain of 0.3 m, 1 kg rods does (2.9);
+  loop s⁺ ≈ (I − dt D⁻¹ K) s is stable below 2. Joints below the cap keep k_s D_L; on UR5 and
+  Panda no joint needs it, on UR3, UR10, Z1 and xArm7 the last wrist joints are cut;
 - adaptation gains: the parameter-error rate of Θ̃̇ = −K_d Wᵀ s with s ≈ K⁻¹ W Θ̃ is about
-  K_d E[Wᵀ K⁻¹ W]; K_d = γ_a / E[W_jᵀ K⁻¹ W_j] per column (γ_a = 2 s⁻¹), expectations over 64
-  random states near q_ref (unit-variance velocities and accelerations). P_s = K_d as in the
-  paper;
+  K_d E[Wᵀ K⁻¹ W]; K_d = γ_j / E[W_jᵀ K⁻¹ W_j] per column, expectations over 64 random states
+  near q_ref (unit-variance velocities and accelerations), with γ_j = 70 s⁻¹
+  (:data:`ADAPT_RATE_GRAVITY`) for masses and first moments — a payload's weight acts through
+  them and a light wrist's feedback cannot hold it, so they must be learnt in a fraction of a
+  second — and 2 s⁻¹ (:data:`ADAPT_RATE`) for rotational inertias and friction, whose fast
+  drift would make D̂ exceed the bare wrist's inertia by the ~1/(Λ dt) that the sampled loop
+  tolerates. The fast rate is lowered if needed so that the integral action of the gradient law
+  rings at ω_a with ω_a dt ≤ 0.5 (:data:`ADAPT_MARGIN`, ω_a² = max λ(D⁻¹ W K_d Wᵀ) over the same
+  states); at dt = 2 ms no arm of example-robot-data needs it. P_s = 2 s⁻¹ / E[W_jᵀ K⁻¹ W_j]
+  (the VS gains keep the slow rate);
 - δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
 - Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
   so parameters that are nominally zero still get a bound;

@@ -828,7 +828,10 @@ class Adaptation:
     ``theta_min``/``theta_max``: bounds per unknown (±inf allowed); ``epsilon``: per body
     whose ten parameters are all unknown, the margin of P(π) ⪰ ε P(π_nom) (a fraction ≥ 0 of
     the nominal body's pseudo-inertia; 0 is plain consistency); ``gamma``: the natural
-    law's γ per such body (``"bregman"``; None: matched to the law's gain, see :meth:`build`).
+    law's γ per such body (``"bregman"``; None: matched to the law's gain, see :meth:`build`,
+    or to ``match`` when given — the robot-derived defaults match it to their slow rate, every
+    unknown at 2 /s: matched to the fast rate of masses and first moments, J(P̂)/γ would move
+    the rotational inertias of a light wrist just as fast).
     """
 
     kind: str = "gradient"
@@ -838,6 +841,7 @@ class Adaptation:
     epsilon: np.ndarray | None = None
     gamma: np.ndarray | None = None
     names: tuple[str, ...] = ()
+    match: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ADAPTATIONS:
@@ -883,7 +887,8 @@ class Adaptation:
         cset = ConvexSet(mlo, mhi, lmis, self.names)
         gamma = self.gamma
         if gamma is None:
-            gamma = np.array([_matched_gamma(S, nominal, idx) for _, idx in self.bodies])
+            Sm = S if self.match is None else 1.0 / np.asarray(self.match, dtype=float)
+            gamma = np.array([_matched_gamma(Sm, nominal, idx) for _, idx in self.bodies])
         gamma = np.broadcast_to(np.asarray(gamma, dtype=float), (len(self.bodies),)).copy()
         if not (np.isfinite(gamma).all() and (gamma > 0).all()):
             raise GainError(f"gamma must be positive, got {gamma.tolist()}")

@@ -65,8 +65,11 @@ Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the pap
   payload only adds a positive semi-definite pseudo-inertia, so the true body (nominal plus
   payload) is always inside, and the estimate never loses more than 90 % (50 %) of the bare
   link's mass distribution in any direction — which keeps D̂ ⪰ D_known + ε (D − D_known);
-- the natural law's γ_b matches the law's gain near the nominal estimate (tr(K⁻¹ J(P̂0))/γ = 10,
-  see :func:`pinadapt.adaptation._matched_gamma`); mass bounds as above.
+- the natural law's γ_b is the smallest with J(P̂0)/γ ⪯ K_d near the nominal estimate (see
+  :func:`pinadapt.adaptation._matched_gamma`), K_d there the slow rule (every unknown at
+  :data:`ADAPT_RATE`, as P_s) unless K_d is given: matched to the fast rate of masses and first
+  moments, J(P̂)/γ would move a light wrist's rotational inertias as fast (UR5 diverged in
+  25 ms); mass bounds as above.
 """
 
 from __future__ import annotations
@@ -634,6 +637,8 @@ def _build(name, entry, params, allowed, options):
             if spec["epsilon"] is None and name == "indirect":
                 spec["epsilon"] = 0.5
             kwargs["adaptation"] = default_adaptation(params, kind, payload_max=payload_max, **spec)
+            if kind == "bregman" and "K_d" not in options and "P_s" in defaults:
+                kwargs["adaptation"].match = np.asarray(defaults["P_s"], dtype=float)
         elif any(v is not None for v in spec.values()):
             given = sorted(k for k, v in spec.items() if v is not None)
             raise ParameterError(

@@ -384,7 +384,7 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     six halvings means this is not the face, and it returns None at once. Starts from the r
     smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does not
     converge. (On a UR5 transient this, the box freed before the rank-two face is tried and at
-    most 8 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
+    at most 12 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
     iu, ju = np.triu_indices(r)
     q, n4 = iu.size, 4 * r
     Vr = V[:, :r].copy()
@@ -449,9 +449,10 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8):
     """Newton's method on (Y − δ I + ω G(v vᵀ)) v = 0, ½ (vᵀv − 1) = 0 in (v, ω), from the
     smallest eigenpair of Y; returns (ω, v), or None when it does not converge. It stops after a
     step below 1e-8 (relative), which quadratic convergence makes ~1e-16 from the solution. At
-    most 8 steps: on a UR5 transient 134 of 228 solves converged in 2–6 steps, 58 took 9–29 and
-    36 none in 30; those are left to the rank-two face and the general solvers, which is
-    cheaper than iterating on."""
+    most 12 steps: on a UR5 transient 134 of 228 solves converged in 2–6 steps, 58 took 9–29 and
+    36 none in 30; the long ones are left to the rank-two face and the general solvers, which
+    is cheaper than iterating on (with 8 steps a 6 s UR5 run needed 4 interior-point solves,
+    with 12 none)."""
     v = V[:, 0].copy()
     delta = 1e-12 * max(float(w[3]), 1e-300)
     Gv = Gt.dot(v)
@@ -463,7 +464,7 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8):
     J = np.zeros((5, 5))
     F = np.zeros(5)
     Yd = Y - delta * _I4
-    for _ in range(8):  # ≤ 5 steps when it converges; longer runs were wrong faces
+    for _ in range(12):  # 2–6 steps when it converges; see the docstring
         # ∂/∂v of ω G(v vᵀ) v is ω (G(v vᵀ) + 2 Σ_j Gt[i, j, m, l] v_j v_l)
         J[:4, :4] = Yd + om * (gv + 2.0 * np.tensordot(Gv, v, axes=([1], [0])))
         J[:4, 4] = g = gv.dot(v)

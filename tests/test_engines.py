@@ -103,9 +103,9 @@ def test_pickup_lag_and_saturation_act_on_the_applied_torque_alike(tmp_path):
         saturate=True,
         actuator_eta=0.02,
     )
-    # every unknown adapting at 2 /s (the P_s rule): the default 70 /s on mass and first
+    # every unknown adapting at 2 /s (K_d_slow): the default 70 /s on mass and first
     # moments makes this saturated loop chaotic enough that rounding separates the engines
-    slow = pa.default_options(pa.Parameters(robot), "direct")["P_s"]
+    slow = pa.default_options(pa.Parameters(robot), "direct")["K_d_slow"]
     a, b = _both(
         lambda: pa.make_controller("direct", robot, K_d=slow),
         reference=MultiSine(),

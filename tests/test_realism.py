@@ -201,15 +201,13 @@ def _known(reason):
         ("ur3", "combined"),
         pytest.param("ur10", "direct", marks=_known("0.026 rad: 10 kg on a 5e-4 kg m² wrist")),
         pytest.param("ur10", "composite", marks=_known("0.046 rad")),
-        pytest.param("ur10", "combined", marks=_known("0.024 rad")),
+        pytest.param("ur10", "combined", marks=_known("0.025 rad")),
         ("z1", "direct"),
         ("z1", "composite"),
         ("z1", "combined"),
         ("xarm7", "direct"),
         ("xarm7", "composite"),
-        pytest.param(
-            "xarm7", "combined", marks=_known("the switching term rings on a 1e-4 kg m² wrist")
-        ),
+        ("xarm7", "combined"),
     ],
 )
 def test_the_defaults_track_a_rated_payload_on_the_other_arms(name, law):
@@ -248,8 +246,8 @@ def test_the_default_feedback_follows_the_loaded_inertia_within_the_sampled_limi
 
 def test_the_default_adaptation_rates_by_kind_and_their_sampled_cap(ur5):
     """Mass and first moments adapt at γ = 70 /s (a payload's weight acts through them), the
-    rotational inertias at 2 /s; at a slow sample rate the fast rate is lowered until the
-    adaptation loop's ω_a dt is at the margin."""
+    rotational inertias at 2 /s, the combined laws' VS gains at 0.2 /s; at a slow sample rate
+    the fast rate is lowered until the adaptation loop's ω_a dt is at the margin."""
     from pinadapt import factory
 
     params = pa.Parameters(ur5)
@@ -262,6 +260,9 @@ def test_the_default_adaptation_rates_by_kind_and_their_sampled_cap(ur5):
         grav = np.array([k == "m" or k.startswith("mc") for k in kinds])
         assert np.allclose(rate[~grav], factory.ADAPT_RATE)
         assert np.allclose(np.asarray(o["P_s"]) * c_w, factory.ADAPT_RATE)
+        assert np.allclose(np.asarray(o["K_d_slow"]) * c_w, factory.ADAPT_RATE)
+        combined = factory.default_options(params, "combined", dt)["P_s"]
+        assert np.allclose(np.asarray(combined) * c_w, factory.ADAPT_RATE_VS_COMBINED)
         if fast:
             assert np.allclose(rate[grav], factory.ADAPT_RATE_GRAVITY)
         else:

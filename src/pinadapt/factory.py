@@ -30,8 +30,9 @@ defaults are derived from the robot, keeping the paper's ratios:
   drift would make D̂ exceed the bare wrist's inertia by the ~1/(Λ dt) that the sampled loop
   tolerates. The fast rate is lowered if needed so that the integral action of the gradient law
   rings at ω_a with ω_a dt ≤ 0.5 (:data:`ADAPT_MARGIN`, ω_a² = max λ(D⁻¹ W K_d Wᵀ) over the same
-  states); at dt = 2 ms no arm of example-robot-data needs it. P_s = 2 s⁻¹ / E[W_jᵀ K⁻¹ W_j]
-  (the VS gains keep the slow rate);
+  states); at dt = 2 ms no arm of example-robot-data needs it. P_s = γ_s / E[W_jᵀ K⁻¹ W_j]
+  with γ_s = 2 s⁻¹ for the VSA laws and 0.2 s⁻¹ (:data:`ADAPT_RATE_VS_COMBINED`) for the
+  combined laws, whose Θ_d already learns the payload;
 - δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
 - Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
   so parameters that are nominally zero still get a bound;
@@ -251,6 +252,10 @@ PAYLOAD_GYRATION = 0.05
 #: weight acts through) and of every other unknown (rotational inertias, friction) and of P_s
 ADAPT_RATE_GRAVITY = 70.0
 ADAPT_RATE = 2.0
+#: γ_s [1/s] of the combined laws' VS gains P_s: a robustness margin on top of a Θ_d that learns
+#: the payload within a second; at ADAPT_RATE the smoothed switch rang at the sample rate on
+#: the xArm7's 1.4e-4 kg m² last joint (diverged at t = 6.4 s of the pickup run)
+ADAPT_RATE_VS_COMBINED = 0.2
 #: the largest ω_a · dt of the adaptation loop (ω_a² = λ_max(D⁻¹ W K_d Wᵀ), the frequency at
 #: which the gradient law's integral action rings); the mass rate is lowered to respect it
 ADAPT_MARGIN = 0.5
@@ -362,10 +367,12 @@ def default_options(
         K = _capped_feedback(robot, FEEDBACK_RATE * np.diag(loaded.D(robot.q_reference)), dt)
         P_cc = 0.2 * lam * K
         out = {"P_ll": 0.8 * K, "P_cc": P_cc, "Gamma": lam * P_cc}
-        K_d, P_s, r_w = _adaptation_rates(params, K, dt)
+        K_d, slow, r_w = _adaptation_rates(params, K, dt)
+        vs = ADAPT_RATE_VS_COMBINED if law in ("combined", "combined-robust") else ADAPT_RATE
         out.update(
             K_d=K_d,
-            P_s=P_s,
+            K_d_slow=slow,  # every unknown at ADAPT_RATE: what bregman's γ is matched to
+            P_s=slow * (vs / ADAPT_RATE),
             Gamma_1=1.0,
             delta=np.maximum(1e-3 * np.sqrt(r_w), 1e-9),
             theta_bar=_default_bounds(params, theta),
@@ -637,8 +644,8 @@ def _build(name, entry, params, allowed, options):
             if spec["epsilon"] is None and name == "indirect":
                 spec["epsilon"] = 0.5
             kwargs["adaptation"] = default_adaptation(params, kind, payload_max=payload_max, **spec)
-            if kind == "bregman" and "K_d" not in options and "P_s" in defaults:
-                kwargs["adaptation"].match = np.asarray(defaults["P_s"], dtype=float)
+            if kind == "bregman" and "K_d" not in options and "K_d_slow" in defaults:
+                kwargs["adaptation"].match = np.asarray(defaults["K_d_slow"], dtype=float)
         elif any(v is not None for v in spec.values()):
             given = sorted(k for k, v in spec.items() if v is not None)
             raise ParameterError(

@@ -261,10 +261,15 @@ ADAPT_RATE_VS_COMBINED = 0.2
 ADAPT_MARGIN = 0.5
 
 
+#: half-width [rad] of the postures about q_ref at which the sampled-data limits are checked
+POSTURE_SPREAD = 0.3
+
+
 def _postures(robot, n: int = 8, seed: int = 1) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
+    w = POSTURE_SPREAD
     return [robot.q_reference] + [
-        robot.integrate(robot.q_reference, rng.uniform(-0.3, 0.3, robot.nv)) for _ in range(n)
+        robot.integrate(robot.q_reference, rng.uniform(-w, w, robot.nv)) for _ in range(n)
     ]
 
 

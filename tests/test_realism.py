@@ -273,3 +273,37 @@ def test_the_default_adaptation_rates_by_kind_and_their_sampled_cap(ur5):
                 for D, W in states
             )
             assert omega * dt == pytest.approx(factory.ADAPT_MARGIN, rel=2e-3)
+
+
+def test_the_projection_box_bounds_a_light_wrists_inertia_for_the_sampled_loop():
+    """Under velocity noise the gradient law's inertia estimate about a joint drifts up (the
+    mean of q̈_r,j s_j is −Λσ²) until D̂ Λ dt ≫ d_j breaks the held loop; the default projection
+    box stops I_aa at INERTIA_MARGIN d_j / (Λ dt). xArm7 (last joint 1.4e-4 kg m²) with its
+    rated payload and 1 mrad noise: gradient diverges, projection runs the 10 s."""
+    from pinadapt import factory
+
+    robot = pa.load_robot("xarm7")
+    params = pa.Parameters(robot)
+    ((k, bound),) = factory._sampled_inertia_bound(params, 0.002, 4.0)
+    assert params.names[k] == "link7.I_zz"
+    d7 = min(1.0 / np.linalg.inv(robot.D(q))[6, 6] for q in factory._postures(robot))
+    assert bound == pytest.approx(factory.INERTIA_MARGIN * d7 / (4.0 * 0.002))
+    assert 0.005 < bound < 0.012  # a 3.5 kg payload within ~5 cm of the axis fits
+    c = pa.make_controller("direct", robot, adaptation="projection")
+    assert c.rule.set.hi[k] == pytest.approx(bound)  # the law's projection set
+    assert factory.default_adaptation(params, dt=0.002, Lambda=4.0).theta_max[k] == bound
+    # a 1 ms loop doubles the bound; a user's theta_max wins
+    assert factory.default_adaptation(params, dt=0.001, Lambda=4.0).theta_max[k] == (
+        pytest.approx(2 * bound)
+    )
+    mine = factory.default_adaptation(params, theta_max=1.0)
+    assert mine.theta_max[k] == 1.0
+    sc, _ = realistic_scenario(robot, ["pickup", "noise"], seed=0)
+    ref = arm_reference(robot)
+    grad = simulate(pa.make_controller("direct", robot), ref, scenario=sc, T=10.0)
+    assert grad.status == "diverged"
+    theta = grad.signals["theta_hat"][:, k]
+    assert theta[np.searchsorted(grad.t, 0.8)] > 5 * params.theta()[k]  # drift before the pickup
+    proj = simulate(c, ref, scenario=sc, T=10.0)
+    assert proj.ok
+    assert proj.signals["theta_hat"][:, k].max() <= bound * (1 + 1e-9)

@@ -59,6 +59,10 @@ Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the pap
   0 ≤ m ≤ m_max, |h_k| ≤ m_max R_b, 0 ≤ I_kk ≤ m_max R_b², |I_kl| ≤ ½ m_max R_b² (inertia about
   the frame origin). The nominal body is strictly inside (|c| ≤ ρ_b, tr Ī ≤ 2 m ρ_b²), and so is
   the nominal body plus any payload of mass ≤ M within ``payload_radius``;
+- on a whole unknown body whose joint turns about a coordinate axis, I_aa (the inertia about
+  that axis) ≤ 0.5 d_j / (Λ dt) (:func:`_sampled_inertia_bound`, d_j the bare joint's inertia
+  with the others free) where that is below the box: D̂ q̈_r holds a velocity gain D̂ Λ, and the
+  gradient law's estimate of I_aa drifts up under velocity noise;
 - base parameters: the interval image of those boxes (every body) under the base map T;
 - friction: 0 ≤ f ≤ Θ̄ (the VS bound rule above);
 - ε_b (the margin of P(π_b) ⪰ ε_b P(π_nom,b), for a body whose ten parameters are all unknown)
@@ -477,9 +481,13 @@ def default_adaptation(
     payload_radius: object = None,
     epsilon: object = None,
     bregman_gamma: object = None,
+    dt: float = 0.002,
+    Lambda: float = 4.0,
 ) -> Adaptation:
     """The ``adaptation`` option resolved for ``params``: the user's bounds where given (a scalar
-    for every unknown, or one value each), the rules of the module docstring elsewhere."""
+    for every unknown, or one value each), the rules of the module docstring elsewhere. ``dt``
+    and ``Lambda`` (the largest eigenvalue of the law's Λ) set the sampled-data bound on a
+    light body's inertia about its own joint axis (:func:`_sampled_inertia_bound`)."""
 
     if kind not in ADAPTATIONS:
         raise UnknownNameError(known_names_message("adaptation", kind, ADAPTATIONS))
@@ -509,6 +517,9 @@ def default_adaptation(
         bar = _default_bounds(params, theta)[ni:]
         lo = np.concatenate([lo_i, np.zeros(p - ni)])
         hi = np.concatenate([hi_i, bar])
+        for k, bound in _sampled_inertia_bound(params, dt, Lambda):
+            if theta[k] < bound < hi[k]:
+                hi[k] = bound
     lo = _bound_vector(theta_min, p, "theta_min", lo)
     hi = _bound_vector(theta_max, p, "theta_max", hi)
     bad = np.flatnonzero(lo >= hi)
@@ -537,6 +548,42 @@ def default_adaptation(
         None if bregman_gamma is None else np.asarray(bregman_gamma, dtype=float),
         params.names,
     )
+
+
+#: the largest D̂_jj Λ dt / d_j the default projection box allows on a light body's own joint
+INERTIA_MARGIN = 0.5
+_AXIS_COLUMN = {
+    a + c: "I_" + c.lower() * 2 for a in ("R", "RUB") for c in "XYZ"
+}  # revolute (and unbounded, continuous) joints about a coordinate axis
+
+
+def _sampled_inertia_bound(params: Parameters, dt: float, Lambda: float):
+    """(position in Θ, bound) on the inertia about its own joint's axis of every whole unknown
+    body whose joint is revolute about a coordinate axis: I_aa ≤ INERTIA_MARGIN d_j / (Λ dt),
+    d_j the bare joint's inertia with the others free (min over the postures of
+    :func:`_sampled_limit`). D̂ q̈_r holds −D̂ Λ q̃̇, a velocity gain of D̂ Λ on a joint whose
+    true inertia may be the bare d_j (before a pickup, or a payload on the axis): above
+    2 d_j / (Λ dt) the held loop rings; under velocity noise the gradient law's inertia estimate
+    drifts up without limit (a bias, −Λσ² in the mean of q̈_r,j s_j), so the box stops it at a
+    quarter of that. On the xArm7 (d_7 = 1.4e-4 kg m²) this is 0.0087 kg m² — a 3.5 kg payload
+    within 5 cm of the last axis; UR5's and Panda's light joints are far from it."""
+    if params.kind != "selection" or dt <= 0 or Lambda <= 0:
+        return []
+    robot = params.robot
+    model = robot.model
+    bodies = _whole_bodies(params)
+    if not bodies:
+        return []
+    d = np.min([1.0 / np.diag(np.linalg.inv(robot.D(q))) for q in _postures(robot)], axis=0)
+    out = []
+    for b, idx in bodies:
+        joint = model.joints[b + 1]
+        axis = joint.shortname().replace("JointModel", "")
+        if axis not in _AXIS_COLUMN:
+            continue
+        col = PARAMETER_COLUMNS.index(_AXIS_COLUMN[axis])
+        out.append((int(idx[col]), INERTIA_MARGIN * float(d[joint.idx_v]) / (Lambda * dt)))
+    return out
 
 
 def _bound_vector(value: object, p: int, name: str, default: np.ndarray) -> np.ndarray:
@@ -648,7 +695,10 @@ def _build(name, entry, params, allowed, options):
         if kind != "gradient":
             if spec["epsilon"] is None and name == "indirect":
                 spec["epsilon"] = 0.5
-            kwargs["adaptation"] = default_adaptation(params, kind, payload_max=payload_max, **spec)
+            lam_max = float(np.linalg.eigvals(gains.Lambda).real.max())
+            kwargs["adaptation"] = default_adaptation(
+                params, kind, payload_max=payload_max, dt=dt, Lambda=lam_max, **spec
+            )
             if kind == "bregman" and "K_d" not in options and "K_d_slow" in defaults:
                 kwargs["adaptation"].match = np.asarray(defaults["K_d_slow"], dtype=float)
         elif any(v is not None for v in spec.values()):

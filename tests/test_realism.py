@@ -197,10 +197,10 @@ def _known(reason):
     ("name", "law"),
     [
         ("ur3", "direct"),
-        pytest.param("ur3", "composite", marks=_known("0.022 rad on wrist 3")),
+        ("ur3", "composite"),
         ("ur3", "combined"),
         pytest.param("ur10", "direct", marks=_known("0.026 rad: 10 kg on a 5e-4 kg m² wrist")),
-        pytest.param("ur10", "composite", marks=_known("0.046 rad")),
+        pytest.param("ur10", "composite", marks=_known("0.028 rad")),
         pytest.param("ur10", "combined", marks=_known("0.025 rad")),
         ("z1", "direct"),
         ("z1", "composite"),

@@ -33,6 +33,8 @@ defaults are derived from the robot, keeping the paper's ratios:
   states); at dt = 2 ms no arm of example-robot-data needs it. P_s = γ_s / E[W_jᵀ K⁻¹ W_j]
   with γ_s = 2 s⁻¹ for the VSA laws and 0.2 s⁻¹ (:data:`ADAPT_RATE_VS_COMBINED`) for the
   combined laws, whose Θ_d already learns the payload;
+- the composite law's prediction weight R = 2/70 = ADAPT_RATE / ADAPT_RATE_GRAVITY (R = 1 on
+  the paper's arm): its term −K_d W_fᵀ R e_f keeps the rate it had at K_d's slow rule;
 - δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
 - Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
   so parameters that are nominally zero still get a bound;
@@ -389,6 +391,11 @@ def default_options(
             c_0=0.1 * K.mean(),
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
+    if law == "composite" and not _is_paper_setup(params):
+        # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
+        # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY (at R = 1 the filtered term, 35×
+        # faster, cost UR10 0.046 rad and diverged under noise on UR3 and UR10)
+        out["R"] = ADAPT_RATE / ADAPT_RATE_GRAVITY
     if law == "indirect":
         # the paper gives no gains for §3.2. Least squares with P(0) = 90 / E[‖W_j‖²] per column
         # (one sample moves Θ̂ by about dt·90 = 18 % of the least-squares correction) and

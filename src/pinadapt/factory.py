@@ -60,11 +60,14 @@ Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the pap
   of any body of mass ≤ m_max whose mass lies within R_b of the body frame:
   0 ≤ m ≤ m_max, |h_k| ≤ m_max R_b, 0 ≤ I_kk ≤ m_max R_b², |I_kl| ≤ ½ m_max R_b² (inertia about
   the frame origin). The nominal body is strictly inside (|c| ≤ ρ_b, tr Ī ≤ 2 m ρ_b²), and so is
-  the nominal body plus any payload of mass ≤ M within ``payload_radius``;
+  the nominal body plus any payload of mass ≤ M within ``payload_radius`` (but see the next
+  rule);
 - on a whole unknown body whose joint turns about a coordinate axis, I_aa (the inertia about
   that axis) ≤ 0.5 d_j / (Λ dt) (:func:`_sampled_inertia_bound`, d_j the bare joint's inertia
   with the others free) where that is below the box: D̂ q̈_r holds a velocity gain D̂ Λ, and the
-  gradient law's estimate of I_aa drifts up under velocity noise;
+  gradient law's estimate of I_aa drifts up under velocity noise. This is the one rule that can
+  exclude a real payload: one of mass M farther than about √(bound / M) from that axis (xArm7:
+  5 cm for 3.5 kg) — the estimate then stops at the bound, and tracking, not stability, pays;
 - base parameters: the interval image of those boxes (every body) under the base map T;
 - friction: 0 ≤ f ≤ Θ̄ (the VS bound rule above);
 - ε_b (the margin of P(π_b) ⪰ ε_b P(π_nom,b), for a body whose ten parameters are all unknown)

@@ -137,6 +137,31 @@ def test_a_short_bench_from_the_cli_and_its_resume(tmp_path, capsys):
     assert len(again.rows) == 4
 
 
+def test_the_bench_picks_up_and_designs_for_the_users_payload(tmp_path, capsys):
+    """--payload-max sets the mass every scenario picks up and the laws' payload_max."""
+    from pinadapt.cli import main
+    from pinadapt.results import Result
+    from pinadapt.sweep import read_table
+
+    out = tmp_path / "b"
+    argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "direct", "--scenarios",
+            "pickup", "--seeds", "1", "--T", "1.5", "--jobs", "1", "--payload-max", "1.5"]  # fmt: skip
+    assert main(argv) == 0
+    (row,) = read_table(out)
+    opts = json.loads(row["options"])
+    assert opts["payload_mass"] == 1.5 and opts["gains"] == {"payload_max": 1.5}
+    assert "a 1.5 kg payload" in (out / "report.md").read_text()
+    (run,) = sorted((out / "runs").iterdir())
+    truth = Result.load(run).theta_true
+    assert truth[-1][0] - truth[0][0] == pytest.approx(1.5)  # the end body gained 1.5 kg
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stop:  # argparse: a clear message, exit 2
+        main([*argv[:-1], "-1"])
+    assert stop.value.code == 2 and "--payload-max" in capsys.readouterr().err
+    with pytest.raises(pa.ParameterError, match="payload_mass must be a mass > 0"):
+        realistic_scenario(pa.load_robot("ur5"), ["pickup"], payload_mass=0.0)
+
+
 def test_bounded_adaptation_keeps_the_robust_terms_within_the_sampled_limit(ur5):
     """Under noise ‖s‖ never reaches 0 and τ̇_c = −c‖s‖² grows the robust law's damping until
     the held-torque loop breaks (the paper's law diverges); with a bounded rule the damping stops

@@ -61,6 +61,7 @@ def bench(
     T: float = 10.0,
     engine: str = "pinocchio",
     adaptation: str | None = None,
+    payload_max: float | None = None,
     out: str | Path | None = None,
     executor: Executor | None = None,
     jobs: int | None = None,
@@ -71,7 +72,9 @@ def bench(
     ``scenarios``: names like ``"pickup+lag"`` (effects joined by ``+``; default
     :data:`DEFAULT_SCENARIOS`); ``adaptation``: the rule of the laws that adapt physical
     parameters (the others ignore it); ``seeds``: runs per law and scenario (the seed drives
-    the noise and the model error).
+    the noise and the model error); ``payload_max`` [kg]: the payload every scenario picks up
+    and every law's defaults are built for (default the arm's rated payload, else 20 % of its
+    moving mass).
     """
     from .factory import LAWS
     from .sweep import sweep
@@ -89,6 +92,16 @@ def bench(
     base: dict = {"robot": robot, "T": float(T), "reference": "arm", "engine": engine}
     if adaptation is not None and adaptation != "gradient":
         base["adaptation"] = adaptation
+    if payload_max is not None:
+        m = payload_max
+        if (
+            isinstance(m, bool)
+            or not isinstance(m, (int, float))
+            or not (math.isfinite(m) and m > 0)
+        ):
+            raise ParameterError(f"payload_max must be a mass > 0 [kg], got {payload_max!r}")
+        base["payload_mass"] = float(m)
+        base["gains"] = {"payload_max": float(m)}
     s = sweep(
         base,
         grid={"law": laws, "realism": realism, "seed": list(range(int(seeds)))},
@@ -102,7 +115,9 @@ def bench(
     ranking, recommendation = _rank(rows, laws, ["+".join(r) for r in realism])
     result = BenchResult(out_path, rows, ranking, recommendation)
     if out_path is not None:
-        result.report_path = write_report(result, robot, float(T), int(seeds), engine, adaptation)
+        result.report_path = write_report(
+            result, robot, float(T), int(seeds), engine, adaptation, payload_max
+        )
     return result
 
 
@@ -218,7 +233,15 @@ def summary_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_report(result: BenchResult, robot: str, T: float, seeds: int, engine: str, adaptation):
+def write_report(
+    result: BenchResult,
+    robot: str,
+    T: float,
+    seeds: int,
+    engine: str,
+    adaptation,
+    payload_max: float | None = None,
+):
     """``report.md``, ``heatmap.png`` and ``laws.png`` in the bench's folder."""
     out = result.out
     rows = result.rows
@@ -236,7 +259,13 @@ def write_report(result: BenchResult, robot: str, T: float, seeds: int, engine: 
             else ""
         )
         + ". Reference: the arm's own multi-sine from rest (velocities within 30 % of the URDF "
-        "limits); every scenario picks up the rated payload at t = 1 s. Means over the seeds "
+        "limits); every scenario picks up "
+        + (
+            f"a {payload_max:g} kg payload (the laws' defaults built for it)"
+            if payload_max is not None
+            else "the rated payload"
+        )
+        + " at t = 1 s. Means over the seeds "
         "that finished; a law that diverged in a seed ranks after every law that did not.",
         "",
         "## Recommendation",

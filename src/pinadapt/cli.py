@@ -417,6 +417,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             T=args.T,
             engine=args.engine,
             adaptation=args.adaptation,
+            payload_max=args.payload_max,
             out=out,
             executor=executor,
             jobs=args.jobs,
@@ -613,6 +614,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         choices=["gradient", "projection", "bregman"],
         help="the rule of the laws that adapt physical parameters (default the paper's)",
+    )
+    p.add_argument(
+        "--payload-max",
+        type=_number("positive"),
+        default=None,
+        help="payload [kg] picked up and designed for (default the arm's rated payload, else "
+        "20%% of its moving mass)",
     )
     p.add_argument("--jobs", type=_positive_int, default=None, help="worker processes")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")

@@ -80,9 +80,11 @@ def realistic_scenario(
     seed: int = 0,
     T: float = 10.0,
     payload_fraction: float = 1.0,
+    payload_mass: float | None = None,
 ):
     """One Scenario with every named effect of :data:`REALISM` (``"ideal"`` or ``[]``: none),
-    and the model-error fraction to apply to the controller's model (0 when not named)."""
+    and the model-error fraction to apply to the controller's model (0 when not named).
+    ``payload_mass`` [kg] replaces the pickup's rated payload × ``payload_fraction``."""
     from .sim import PayloadEvent, Scenario
 
     names = [names] if isinstance(names, str) else list(names)
@@ -94,7 +96,12 @@ def realistic_scenario(
     limit = robot.effort_limit
     kw: dict = {"name": "+".join(names) or "ideal", "seed": int(seed)}
     if "pickup" in names:
-        mass = payload_fraction * rated_payload(robot)
+        if payload_mass is None:
+            mass = payload_fraction * rated_payload(robot)
+        else:
+            mass = float(payload_mass)
+            if not (math.isfinite(mass) and mass > 0):
+                raise ParameterError(f"payload_mass must be a mass > 0 [kg], got {payload_mass!r}")
         kw["payloads"] = (PayloadEvent(1.0, Payload.point(mass, (0.0, 0.0, 0.05))),)
     if "lag" in names or "lag-severe" in names:
         kw["actuator_eta"] = SEVERE_ETA if "lag-severe" in names else DRIVE_ETA

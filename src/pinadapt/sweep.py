@@ -323,7 +323,11 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
             from .realism import perturbed_robot, realistic_scenario
 
             scenario, model_error = realistic_scenario(
-                robot, realism, seed=int(opts["seed"]), T=float(opts["T"])
+                robot,
+                realism,
+                seed=int(opts["seed"]),
+                T=float(opts["T"]),
+                payload_mass=opts.get("payload_mass"),
             )
             if model_error:
                 robot = perturbed_robot(robot, model_error, int(opts["seed"]))
@@ -381,8 +385,9 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
 def _preflight(runs: list[dict]) -> None:
     """Errors that every run would meet, before any runs: an unknown law or robot, a gain the
     law does not take (each distinct law and set of gain names is checked once)."""
-    from .factory import LAWS
+    from .factory import _COMMON, LAWS
 
+    common = set(_COMMON) - {"dt"}  # the gains every law takes (dt is a sweep key of its own)
     seen = set()
     for r in runs:
         o = r["options"]
@@ -392,7 +397,7 @@ def _preflight(runs: list[dict]) -> None:
         seen.add(key)
         if o["law"] not in LAWS:
             raise UnknownNameError(known_names_message("law", o["law"], list(LAWS)))
-        allowed = set(LAWS[o["law"]].options)
+        allowed = set(LAWS[o["law"]].options) | common
         bad = [g for g in o["gains"] if g not in allowed]
         if bad:
             raise UnknownNameError(

@@ -86,6 +86,19 @@ def test_what_every_run_would_meet_is_an_error_before_the_runs(tmp_path):
     assert not (tmp_path / "table").exists()  # no run started
 
 
+def test_the_gains_every_law_takes_can_be_swept():
+    """P_ll, P_cc, Gamma, mu, theta0 and payload_max are options of every law (not only of the
+    law's own list); dt is a sweep key of its own."""
+    s = sweep(
+        {"T": 0.1, "law": "pd"},
+        grid={"gains.P_ll": [5.0, 10.0], "gains.payload_max": [0.0]},
+        progress=False,
+    )
+    assert [r["status"] for r in s.rows()] == ["ok", "ok"]
+    with pytest.raises(pa.UnknownNameError, match=r"gains \['dt'\] are not options"):
+        sweep({"T": 0.1, "law": "pd"}, grid={"gains.dt": [0.001]}, progress=False)
+
+
 @pytest.mark.parametrize(
     ("grid", "samples", "message"),
     [

@@ -93,13 +93,9 @@ def bench(
     if adaptation is not None and adaptation != "gradient":
         base["adaptation"] = adaptation
     if payload_max is not None:
-        m = payload_max
-        if (
-            isinstance(m, bool)
-            or not isinstance(m, (int, float))
-            or not (math.isfinite(m) and m > 0)
-        ):
-            raise ParameterError(f"payload_max must be a mass > 0 [kg], got {payload_max!r}")
+        from .realism import positive_mass
+
+        m = positive_mass(payload_max, "payload_max")
         base["payload_mass"] = float(m)
         base["gains"] = {"payload_max": float(m)}
     s = sweep(

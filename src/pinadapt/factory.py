@@ -258,7 +258,8 @@ FEEDBACK_RATE = 10.0
 #: payload of mass ``payload_max`` whose mass lies about 5 cm from the flange, in any direction)
 PAYLOAD_GYRATION = 0.05
 #: γ [1/s]: the default adaptation rate of the mass and first-moment unknowns (what a payload's
-#: weight acts through) and of every other unknown (rotational inertias, friction) and of P_s
+#: weight acts through) and of every other unknown (rotational inertias, friction) and of the
+#: VSA laws' P_s
 ADAPT_RATE_GRAVITY = 70.0
 ADAPT_RATE = 2.0
 #: γ_s [1/s] of the combined laws' VS gains P_s: a robustness margin on top of a Θ_d that learns
@@ -293,6 +294,12 @@ def _sampled_limit(robot, K: np.ndarray, dt: float, n: int = 8, seed: int = 1):
     return worst * dt, joint
 
 
+def _bare_inertia(robot) -> np.ndarray:
+    """d_j = min over the postures of :func:`_sampled_limit` of 1 / (D(q)⁻¹)_jj: joint j's
+    inertia with the other joints free."""
+    return np.min([1.0 / np.diag(np.linalg.inv(robot.D(q))) for q in _postures(robot)], axis=0)
+
+
 def _capped_feedback(robot, target: np.ndarray, dt: float) -> np.ndarray:
     """The feedback diag(K) = min(target_j, κ d_j) with the largest κ that keeps
     λ_max(D(q)⁻¹ K) dt ≤ :data:`SAMPLED_MARGIN` at the postures of :func:`_sampled_limit`;
@@ -302,7 +309,7 @@ def _capped_feedback(robot, target: np.ndarray, dt: float) -> np.ndarray:
     target = np.asarray(target, dtype=float)
     if _sampled_limit(robot, target, dt)[0] <= SAMPLED_MARGIN:
         return target
-    d = np.min([1.0 / np.diag(np.linalg.inv(robot.D(q))) for q in _postures(robot)], axis=0)
+    d = _bare_inertia(robot)
     lo, hi = 0.0, float(np.max(target / d))
     for _ in range(40):
         mid = 0.5 * (lo + hi)
@@ -326,9 +333,10 @@ def loaded_robot(robot: Robot, payload_max: object = None) -> Robot:
 
 
 def _adaptation_rates(params: Parameters, K: np.ndarray, dt: float):
-    """(K_d, P_s, r_w): K_d_j = γ_j / E[W_jᵀ K⁻¹ W_j] with γ_j = :data:`ADAPT_RATE_GRAVITY`
+    """(K_d, K_d_slow, r_w): K_d_j = γ_j / E[W_jᵀ K⁻¹ W_j] with γ_j = :data:`ADAPT_RATE_GRAVITY`
     for mass and first-moment unknowns and :data:`ADAPT_RATE` for the rest, the fast rate
-    lowered until ω_a dt ≤ :data:`ADAPT_MARGIN`; P_s at :data:`ADAPT_RATE` throughout."""
+    lowered until ω_a dt ≤ :data:`ADAPT_MARGIN`; K_d_slow every unknown at :data:`ADAPT_RATE`
+    (the VS gains P_s are scaled from it, and bregman's γ is matched to it)."""
     c_w, r_w, states = _regressor_scales(params, K, keep=True)
     c_w = np.maximum(c_w, 1e-9 * max(c_w.max(), 1e-300))
     ni = params.n_inertial
@@ -584,7 +592,7 @@ def _sampled_inertia_bound(params: Parameters, dt: float, Lambda: float):
     bodies = _whole_bodies(params)
     if not bodies:
         return []
-    d = np.min([1.0 / np.diag(np.linalg.inv(robot.D(q))) for q in _postures(robot)], axis=0)
+    d = _bare_inertia(robot)
     out = []
     for b, idx in bodies:
         joint = model.joints[b + 1]

@@ -73,6 +73,18 @@ def rated_payload(robot: Robot) -> float:
     return 0.2 * float(robot.inertial_parameters()[0::10].sum())
 
 
+def positive_mass(value: object, name: str) -> float:
+    """``value`` as a mass > 0 [kg], or a ParameterError naming ``name``."""
+    bad = isinstance(value, bool)
+    try:
+        m = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        bad = True
+    if bad or not (math.isfinite(m) and m > 0):
+        raise ParameterError(f"{name} must be a mass > 0 [kg], got {value!r}")
+    return m
+
+
 def realistic_scenario(
     robot: Robot,
     names: str | list[str] | tuple[str, ...],
@@ -99,9 +111,7 @@ def realistic_scenario(
         if payload_mass is None:
             mass = payload_fraction * rated_payload(robot)
         else:
-            mass = float(payload_mass)
-            if not (math.isfinite(mass) and mass > 0):
-                raise ParameterError(f"payload_mass must be a mass > 0 [kg], got {payload_mass!r}")
+            mass = positive_mass(payload_mass, "payload_mass")
         kw["payloads"] = (PayloadEvent(1.0, Payload.point(mass, (0.0, 0.0, 0.05))),)
     if "lag" in names or "lag-severe" in names:
         kw["actuator_eta"] = SEVERE_ETA if "lag-severe" in names else DRIVE_ETA

@@ -288,16 +288,21 @@ def test_bregman_keeps_the_estimate_consistent_and_finds_the_payload():
 
 
 def test_indirect_with_bounded_adaptation_needs_no_fallback():
+    """UR5 picks up its rated 5 kg 10 cm off the flange: the unprojected estimator (gradient)
+    needs the law's "move Θ̂ back towards Θ̂(0)" fallback, and does not survive it; projection
+    (the indirect law's default off the reference arm) and bregman never need it."""
     robot = pa.load_robot("ur5")
-    sc = Scenario((PayloadEvent(1.0, pa.Payload(2.0, [0, 0, 0.05])),))
-    fallbacks = {}
+    sc = Scenario((PayloadEvent(1.0, pa.Payload(5.0, [0, 0, 0.1])),))
+    fallbacks, ok = {}, {}
     for kind in ("gradient", "projection", "bregman"):
         ctrl = pa.make_controller("indirect", robot, adaptation=kind)
         res = simulate_full(ctrl, MultiSine(), scenario=sc, T=3.0)
-        assert res.ok, res.message
+        ok[kind] = res.ok
         fallbacks[kind] = ctrl.projections_  # the "move back towards Θ̂(0)" fallback
     assert fallbacks["gradient"] > 0  # the run is one where the unbounded estimator needs it
+    assert ok["projection"] and ok["bregman"]
     assert fallbacks["projection"] == fallbacks["bregman"] == 0
+    assert type(pa.make_controller("indirect", robot).rule).__name__ == "Projection"
 
 
 # --------------------------------------------------------------------------- estimate()

@@ -279,30 +279,6 @@ def test_every_law_tracks_better_than_nominal_computed_torque(robot_name, law, c
     assert rms < computed_torque_rms[robot_name], (rms, computed_torque_rms[robot_name])
 
 
-def test_indirect_weights_the_prediction_error_by_inverse_inertia():
-    """The default R of the indirect law is diag(1/D_ii(q_ref)) with mean 1: without it the
-    estimator tolerates torque errors on UR5's light wrist that spin it (measured 5.8 rad)."""
-    robot = pa.load_robot("ur5")
-    c = pa.make_controller("indirect", robot)
-    d = np.diag(c.params.inertia_matrix(robot.q_reference, c.theta0))
-    np.testing.assert_allclose(np.diag(c.R), (1 / d) / np.mean(1 / d))
-    rms_unweighted, _ = _run_arm_with("ur5", "indirect", R=1.0)
-    rms_weighted, _ = _run_arm("ur5", "indirect")
-    assert rms_weighted < 0.5 * rms_unweighted
-
-
-def _run_arm_with(robot_name, law, **options):
-    robot = pa.load_robot(robot_name)
-    payload, body = ARMS[robot_name]
-    after = robot.with_payload(payload, body=body)
-    ref = multisine(robot, amplitude=0.3)
-    q0 = robot.integrate(ref(0.0)[0], np.full(robot.nv, 0.1))
-    c = pa.make_controller(law, robot, **options)
-    out = simulate(c, robot, ref, q0, T=4.0, switch_at=1.0, plant_after=after)
-    window = out["t"] >= 3.0
-    return float(np.sqrt(np.mean(out["e"][window] ** 2))), out
-
-
 # --------------------------------------------------------------------------- errors and state
 def test_wrong_shapes_are_rejected(arm):
     c = pa.make_controller("direct", arm)

@@ -185,13 +185,14 @@ def test_bounded_adaptation_keeps_the_robust_terms_within_the_sampled_limit(ur5)
 # ---------------------------------------------------------------------------- defaults on any arm
 #: the bar of the defaults: RMS error after a rated-payload pickup on every joint [rad]
 DEFAULTS_BAR = 0.02
-#: the laws whose defaults meet it (the indirect law does not yet: see the README)
-DEFAULTS_LAWS = ("direct", "composite", "combined")
+#: the laws the rule is about (every adaptive law of the paper's §3)
+DEFAULTS_LAWS = ("direct", "composite", "combined", "indirect")
 
 
-def _worst_joint_after_pickup(robot, law):
+def _worst_joint_after_pickup(robot, law, **options):
     sc, _ = realistic_scenario(robot, ["pickup"])
-    res = simulate(pa.make_controller(law, robot), arm_reference(robot), scenario=sc, T=10.0)
+    ctrl = pa.make_controller(law, robot, **options)
+    res = simulate(ctrl, arm_reference(robot), scenario=sc, T=10.0)
     assert res.ok, f"{robot.name} {law}: {res.status} {res.message}"
     return float(np.sqrt(np.mean(res.e[res.t >= 1.0] ** 2, axis=0)).max())
 
@@ -203,6 +204,12 @@ def _defaults_rule(name, laws=DEFAULTS_LAWS):
         worst = _worst_joint_after_pickup(robot, law)
         assert worst <= DEFAULTS_BAR, f"{name} {law}: worst joint {worst:.4f} rad"
         assert worst < ct, f"{name} {law}: {worst:.4f} rad, computed torque {ct:.4f}"
+        if law == "indirect":
+            # and against computed torque with the indirect law's own (stiffer) feedback: the
+            # gain is the estimator's, not the feedback's
+            c = pa.make_controller("indirect", robot)
+            same = _worst_joint_after_pickup(robot, "computed-torque", K_v=c.K_v, K_p=c.K_p)
+            assert worst < 0.2 * same, f"{name}: {worst:.4f} rad, same-feedback CT {same:.4f}"
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda_arm", "kinova"])
@@ -224,15 +231,19 @@ def _known(reason):
         ("ur3", "direct"),
         ("ur3", "composite"),
         ("ur3", "combined"),
+        ("ur3", "indirect"),
         pytest.param("ur10", "direct", marks=_known("0.026 rad: 10 kg on a 5e-4 kg m² wrist")),
         pytest.param("ur10", "composite", marks=_known("0.028 rad")),
         pytest.param("ur10", "combined", marks=_known("0.025 rad")),
+        pytest.param("ur10", "indirect", marks=_known("0.051 rad")),
         ("z1", "direct"),
         ("z1", "composite"),
         ("z1", "combined"),
+        ("z1", "indirect"),
         ("xarm7", "direct"),
         ("xarm7", "composite"),
         ("xarm7", "combined"),
+        ("xarm7", "indirect"),
     ],
 )
 def test_the_defaults_track_a_rated_payload_on_the_other_arms(name, law):
@@ -332,3 +343,39 @@ def test_the_projection_box_bounds_a_light_wrists_inertia_for_the_sampled_loop()
     proj = simulate(c, ref, scenario=sc, T=10.0)
     assert proj.ok
     assert proj.signals["theta_hat"][:, k].max() <= bound * (1 + 1e-9)
+
+
+def test_the_indirect_defaults_weight_the_error_and_project(ur5):
+    """The indirect law off the reference arm: R = diag(1/D_ii(q_ref)) with mean 1, the
+    gradient estimator at 70 s⁻¹ for masses and first moments and 0.05 s⁻¹ for the rest (in
+    the metric E[W_jᵀ R W_j]), the feedback 2 Λ_c r / Λ_c² r, and the projection. The weighting
+    pays under noise: unweighted, UR5's error under 1 mrad of position noise is 6× larger."""
+    from pinadapt.factory import _regressor_scales
+
+    c = pa.make_controller("indirect", ur5)
+    d = np.diag(c.params.inertia_matrix(ur5.q_reference, c.theta0))
+    np.testing.assert_allclose(np.diag(c.R), (1 / d) / np.mean(1 / d))
+    assert c.estimator == "gradient" and c.rule.kind == "projection"
+    c_w, _ = _regressor_scales(c.params, 1.0 / np.diag(c.R))
+    rate = np.diag(c.K_d) * c_w
+    kinds = [n.rpartition(".")[2] for n in c.params.names]
+    for k, kind in enumerate(kinds):
+        expected = 70.0 if kind == "m" or kind.startswith("mc") else 0.05
+        assert rate[k] == pytest.approx(expected, rel=1e-9), c.params.names[k]
+    loaded = pa.factory.loaded_robot(ur5)
+    r = np.diag(loaded.D(ur5.q_reference)) / np.diag(ur5.D(ur5.q_reference))
+    r = np.clip(r, 1.0, 0.2 / (2 * 20.0 * 0.002))
+    np.testing.assert_allclose(np.diag(c.K_v), 40.0 * r)
+    np.testing.assert_allclose(np.diag(c.K_p), 400.0 * r)
+    assert (r > 1.0).all()
+
+    sc, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
+
+    def worst(**options):
+        res = simulate(
+            pa.make_controller("indirect", ur5, **options), arm_reference(ur5), scenario=sc, T=10.0
+        )
+        assert res.ok, res.message
+        return float(np.sqrt(np.mean(res.e[res.t >= 1.0] ** 2, axis=0)).max())
+
+    assert worst() < 0.25 * worst(R=1.0)

@@ -71,7 +71,8 @@ def bench(
 
     ``scenarios``: names like ``"pickup+lag"`` (effects joined by ``+``; default
     :data:`DEFAULT_SCENARIOS`); ``adaptation``: the rule of the laws that adapt physical
-    parameters (the others ignore it); ``seeds``: runs per law and scenario (the seed drives
+    parameters (the others ignore it; default each law's own, see
+    :func:`pinadapt.factory.default_options`); ``seeds``: runs per law and scenario (the seed drives
     the noise and the model error); ``payload_max`` [kg]: the payload every scenario picks up
     and every law's defaults are built for (default the arm's rated payload, else 20 % of its
     moving mass).
@@ -90,7 +91,7 @@ def bench(
     if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 1.0):
         raise ParameterError(f"T must be more than the pickup time 1 s, got {T!r}")
     base: dict = {"robot": robot, "T": float(T), "reference": "arm", "engine": engine}
-    if adaptation is not None and adaptation != "gradient":
+    if adaptation is not None:
         base["adaptation"] = adaptation
     if payload_max is not None:
         from .realism import positive_mass
@@ -252,7 +253,8 @@ def write_report(
         + (
             f", adaptation {adaptation!r} for the laws that adapt physical parameters"
             if adaptation
-            else ""
+            else ", each law's default adaptation (the paper's gradient; projection for the "
+            "indirect law, whose Theorem 3 needs D̂⁻¹ bounded)"
         )
         + ". Reference: the arm's own multi-sine from rest (velocities within 30 % of the URDF "
         "limits); every scenario picks up "

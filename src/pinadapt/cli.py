@@ -211,7 +211,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     out_dir = _prepare_out(args.out, args.force, "result", ("arrays.npz", "result.json", "run.png"))
     robot = load_robot(args.robot, lock_joints=args.lock or ())
-    if args.adaptation != "gradient":
+    if args.adaptation is not None:
         gains["adaptation"] = args.adaptation
     ctrl = make_controller(
         args.law, robot, unknown=args.unknown, friction=args.friction, dt=args.dt, **gains
@@ -241,7 +241,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     out = result.save(out_dir)
     plot_run(result, Path(out) / "run.png")
-    adapt = "" if args.adaptation == "gradient" else f", adaptation {args.adaptation}"
+    rule = getattr(getattr(ctrl, "rule", None), "kind", "gradient")
+    adapt = "" if rule == "gradient" else f", adaptation {rule}"
     print(f"{args.law} on {robot.name}, scenario {scenario.name}{adapt}, {args.T:g} s:")
     print(_metrics_table(result))
     if result.estimate:
@@ -511,10 +512,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
     p.add_argument(
         "--adaptation",
-        default="gradient",
+        default=None,
         choices=["gradient", "projection", "bregman"],
-        help="how the estimate moves: the paper's gradient (default), projection onto bounds "
-        "and physical consistency, or the natural (Bregman) law; bounds by --gain theta_max=...",
+        help="how the estimate moves: the paper's gradient, projection onto bounds and physical "
+        "consistency, or the natural (Bregman) law; bounds by --gain theta_max=... (default the "
+        "law's: gradient, projection for the indirect law off the reference arm)",
     )
     p.add_argument(
         "--gain",
@@ -613,7 +615,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--adaptation",
         default=None,
         choices=["gradient", "projection", "bregman"],
-        help="the rule of the laws that adapt physical parameters (default the paper's)",
+        help="the rule of the laws that adapt physical parameters (default each law's own: the "
+        "paper's gradient, projection for the indirect law off the reference arm)",
     )
     p.add_argument(
         "--payload-max",

@@ -38,11 +38,30 @@ defaults are derived from the robot, keeping the paper's ratios:
 - δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
 - Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
   so parameters that are nominally zero still get a bound;
-- robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); indirect and computed torque:
-  K_p = Λ², K_v = 2Λ; λ_f = 10 rad/s, R = 1;
-- indirect (no gains in the paper, on any arm): least squares, P(0) = 90 / E[‖W_j‖²] per column,
-  bounded-gain forgetting 1 s⁻¹, the prediction error weighted by R = diag(1/D_ii(q_ref))
-  normalised to mean 1, D̂ kept above 0.2 × the nominal smallest eigenvalue.
+- robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); λ_f = 10 rad/s, R = 1;
+- the computed-torque baseline: K_p = Λ², K_v = 2Λ (a weak baseline; the realism tests also
+  hold the indirect law against computed torque with the indirect law's own feedback);
+- the indirect law's feedback D̂ (K_v q̃̇ + K_p q̃), scaled by the estimated inertia, not by
+  K: K_v = 2 Λ_c r,
+  K_p = Λ_c² r per joint, with the bandwidth Λ_c = 20 s⁻¹ (:data:`CT_RATE`) and
+  r_j = D_L,jj(q_ref) / D_jj(q_ref) the loaded-to-nominal inertia ratio (≥ 1), so that before a
+  light wrist's payload is learnt D̂ K still matches its loaded inertia. r_j is capped at
+  0.2 / (2 Λ_c dt) (:data:`CT_MARGIN`; 2.5 at 2 ms) and Λ_c lowered if dt needs it: once D̂ has
+  learnt the load the loop is q̈̃ = −K_v q̃̇ − K_p q̃, whose sampled form wants K_v dt well below
+  1, and the velocity gain multiplies the measurement noise (at a 0.5 cap UR3 and xArm7
+  diverged under 1 mrad noise);
+- indirect (no gains in the paper, on any arm): the gradient estimator (25) with
+  K_d = γ_j / E[W_jᵀ R W_j] per column — γ_j = 70 s⁻¹ (:data:`ADAPT_RATE_GRAVITY`) for masses
+  and first moments, 0.05 s⁻¹ (:data:`INDIRECT_SLOW_RATE`) for the rest —, the prediction error
+  weighted by R = diag(1/D_ii(q_ref)) normalised to mean 1 (a torque error counts by the
+  acceleration it causes), D̂ kept above 0.2 × the nominal smallest eigenvalue, and
+  ``adaptation="projection"`` (the physically consistent set with ε = 0.5, below): Theorem 3
+  assumes D̂⁻¹ bounded and the paper gives no rule for it; the projection bounds it by
+  construction (D̂ ⪰ D_known + ε (D − D_known)), where the law's own fallback (move Θ̂ back
+  towards Θ̂(0)) let the estimate of a light wrist turn indefinite right after a pickup and the
+  law diverge on UR3, UR10 and Z1. ``adaptation="gradient"`` gives the unprojected estimator.
+  (Before: least squares with bounded-gain forgetting 1 s⁻¹, whose forgetting set its learning
+  speed — UR5's payload mass 2.8 of 5 kg two seconds after the pickup, 0.57 rad RMS.)
 
 Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the paper; see
 :mod:`pinadapt.adaptation` and :func:`default_adaptation`):
@@ -271,6 +290,14 @@ ADAPT_RATE_VS_COMBINED = 0.2
 ADAPT_MARGIN = 0.5
 
 
+#: Λ_c [1/s]: the bandwidth of the computed-torque form's feedback K_v = 2 Λ_c r, K_p = Λ_c² r
+CT_RATE = 20.0
+#: the largest K_v dt of that feedback (r is capped at CT_MARGIN / (2 Λ_c dt))
+CT_MARGIN = 0.2
+#: γ [1/s] of the indirect law's estimator for every unknown but masses and first moments
+INDIRECT_SLOW_RATE = 0.05
+
+
 #: half-width [rad] of the postures about q_ref at which the sampled-data limits are checked
 POSTURE_SPREAD = 0.3
 
@@ -332,6 +359,23 @@ def loaded_robot(robot: Robot, payload_max: object = None) -> Robot:
     return robot.with_payload(Payload(M, np.zeros(3), M * PAYLOAD_GYRATION**2 * np.eye(3)))
 
 
+def _fast_columns(params: Parameters) -> np.ndarray:
+    """Which unknowns are masses or first moments (what a payload's weight acts through)."""
+    fast = np.zeros(params.p, dtype=bool)
+    for k, name in enumerate(params.names[: params.n_inertial]):
+        fast[k] = _kind(name.rstrip("+").rpartition(".")[2]) in ("m", "mc")
+    return fast
+
+
+def _computed_torque_gains(robot: Robot, dt: float, payload_max: object) -> dict[str, Any]:
+    """K_v = 2 Λ_c r, K_p = Λ_c² r of the computed-torque form (module docstring)."""
+    lam = min(CT_RATE, CT_MARGIN / (2.0 * dt))
+    q = robot.q_reference
+    ratio = np.diag(loaded_robot(robot, payload_max).D(q)) / np.diag(robot.D(q))
+    r = np.clip(ratio, 1.0, max(1.0, CT_MARGIN / (2.0 * lam * dt)))
+    return {"K_v": 2.0 * lam * r, "K_p": lam**2 * r}
+
+
 def _adaptation_rates(params: Parameters, K: np.ndarray, dt: float):
     """(K_d, K_d_slow, r_w): K_d_j = γ_j / E[W_jᵀ K⁻¹ W_j] with γ_j = :data:`ADAPT_RATE_GRAVITY`
     for mass and first-moment unknowns and :data:`ADAPT_RATE` for the rest, the fast rate
@@ -339,11 +383,7 @@ def _adaptation_rates(params: Parameters, K: np.ndarray, dt: float):
     (the VS gains P_s are scaled from it, and bregman's γ is matched to it)."""
     c_w, r_w, states = _regressor_scales(params, K, keep=True)
     c_w = np.maximum(c_w, 1e-9 * max(c_w.max(), 1e-300))
-    ni = params.n_inertial
-    fast = np.zeros(params.p, dtype=bool)
-    for k, name in enumerate(params.names[:ni]):
-        col = name.rstrip("+").rpartition(".")[2]
-        fast[k] = _kind(col) in ("m", "mc")
+    fast = _fast_columns(params)
     slow = ADAPT_RATE / c_w
     rate = ADAPT_RATE_GRAVITY
     for _ in range(20):  # ω_a² is about linear in the rate
@@ -402,18 +442,32 @@ def default_options(
             c_0=0.1 * K.mean(),
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
+    if law == "indirect" and not _is_paper_setup(params):
+        out.update(_computed_torque_gains(params.robot, dt, payload_max))
     if law == "composite" and not _is_paper_setup(params):
         # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
         # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY (at R = 1 the filtered term, 35×
         # faster, cost UR10 0.046 rad and diverged under noise on UR3 and UR10)
         out["R"] = ADAPT_RATE / ADAPT_RATE_GRAVITY
-    if law == "indirect":
-        # the paper gives no gains for §3.2. Least squares with P(0) = 90 / E[‖W_j‖²] per column
-        # (one sample moves Θ̂ by about dt·90 = 18 % of the least-squares correction) and
-        # bounded-gain forgetting 1 /s; the prediction error weighted by R = diag(1/D_ii(q_ref))
-        # normalised to mean 1, so that a torque error counts by the acceleration it causes (an
-        # unweighted e_f lets a light wrist spin); D̂ kept above 0.2 × the nominal smallest
-        # eigenvalue
+    if law == "indirect" and not _is_paper_setup(params):
+        # the paper gives no gains for §3.2 (see the module docstring): the gradient estimator,
+        # masses and first moments fast, the rest slow, in the metric of the weighted error
+        d = np.diag(params._inertia_matrix(params.robot.q_reference, params.theta()))
+        R = (1.0 / d) / (1.0 / d).mean()
+        c_w, _ = _regressor_scales(params, 1.0 / R)  # E[W_jᵀ R W_j]
+        c_w = np.maximum(c_w, 1e-9 * max(c_w.max(), 1e-300))
+        rate = np.where(_fast_columns(params), ADAPT_RATE_GRAVITY, INDIRECT_SLOW_RATE)
+        out.update(
+            estimator="gradient",
+            K_d=rate / c_w,
+            K_d_slow=ADAPT_RATE / c_w,  # bregman's γ is matched to it, as for the other laws
+            margin=0.2,
+            R=R,
+            adaptation="projection",
+        )
+    elif law == "indirect":
+        # on the reference arm (the §6 study's runs, unchanged): least squares with
+        # P(0) = 90 / E[‖W_j‖²] per column and bounded-gain forgetting 1 /s, R as above
         K = np.diag(LinearGains.create(params.nv, out["P_ll"], out["P_cc"], out["Gamma"]).K)
         _, r_w = _regressor_scales(params, K)
         d = np.diag(params._inertia_matrix(params.robot.q_reference, params.theta()))
@@ -709,7 +763,7 @@ def _build(name, entry, params, allowed, options):
     opts.pop("theta0", None)
     if "adaptation" in allowed:
         spec = {k: opts.pop(k, None) for k in ADAPT_OPTIONS}
-        kind = spec.pop("adaptation") or "gradient"
+        kind = spec.pop("adaptation") or defaults.get("adaptation") or "gradient"
         if kind != "gradient":
             if spec["epsilon"] is None and name == "indirect":
                 spec["epsilon"] = 0.5

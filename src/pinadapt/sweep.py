@@ -25,9 +25,11 @@ Options of a run (the base, then the grid point, then the random sample):
 ``payload_time``       pickup time [s] (default 1)
 ``T``, ``dt``          duration and sample time [s]
 ``seed``               seed of the reference (multi-sine off the reference arm)
-``adaptation``         ``"gradient"`` (the paper's, default), ``"projection"`` or
-                       ``"bregman"`` (see :mod:`pinadapt.adaptation`); its bounds are
-                       gains: ``gains.theta_max``, ``gains.payload_max`` …
+``adaptation``         ``"gradient"`` (the paper's), ``"projection"`` or ``"bregman"``
+                       (see :mod:`pinadapt.adaptation`); its bounds are gains:
+                       ``gains.theta_max``, ``gains.payload_max`` …; default the law's
+                       own (gradient; projection for the indirect law off the
+                       reference arm)
 ``engine``             ``"pinocchio"`` (default) or ``"mujoco"``: what integrates the
                        plant (:mod:`pinadapt.engines`)
 ``realism``            scenario names of :data:`pinadapt.realism.REALISM` (a list, or one
@@ -96,7 +98,7 @@ KEYS = (
 )
 #: keys with a default that is left out of a run's options (and so of its id) unless set, so
 #: that adding them kept the ids of earlier sweeps
-OPTIONAL = {"adaptation": "gradient", "engine": "pinocchio", "realism": None, "reference": None}
+OPTIONAL = {"adaptation": None, "engine": "pinocchio", "realism": None, "reference": None}
 DEFAULTS: dict[str, Any] = {
     "robot": "two-link",
     "law": "combined",
@@ -336,7 +338,7 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         from .factory import LAWS
 
         law_opts = LAWS[opts["law"]].options if opts["law"] in LAWS else ()
-        if adaptation != "gradient" and "adaptation" in law_opts:
+        if adaptation is not None and "adaptation" in law_opts:
             extra["adaptation"] = adaptation  # laws without physical parameters ignore it
         ctrl = make_controller(
             opts["law"],

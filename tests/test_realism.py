@@ -162,24 +162,34 @@ def test_the_bench_picks_up_and_designs_for_the_users_payload(tmp_path, capsys):
         realistic_scenario(pa.load_robot("ur5"), ["pickup"], payload_mass=0.0)
 
 
-def test_bounded_adaptation_keeps_the_robust_terms_within_the_sampled_limit(ur5):
+def test_the_robust_terms_stop_at_the_sampled_limit(ur5):
     """Under noise ‖s‖ never reaches 0 and τ̇_c = −c‖s‖² grows the robust law's damping until
-    the held-torque loop breaks (the paper's law diverges); with a bounded rule the damping stops
-    at the sampled-data limit λ_max(D⁻¹(K + τ I))·dt = 1 and the law runs through."""
+    the held-torque loop breaks: the paper's law (``robust_limit=False``) diverges. With the
+    default off the reference arm (and with any bounded rule) the damping stops at the
+    sampled-data limit λ_max(D⁻¹(K + τ I))·dt = 1 and the law runs through."""
     import scipy.linalg
 
     sc, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
     ref = arm_reference(ur5)
-    paper = simulate(pa.make_controller("combined-robust", ur5), ref, scenario=sc, T=10.0)
-    assert paper.status == "diverged"
-    c = pa.make_controller("combined-robust", ur5, adaptation="projection")
+    paper = pa.make_controller("combined-robust", ur5, robust_limit=False)
+    assert paper.robust.bound is None
+    assert simulate(paper, ref, scenario=sc, T=10.0).status == "diverged"
     D = ur5.D(ur5.q_reference)
-    lam = scipy.linalg.eigh(c.gains.K + c.robust.bound * np.eye(ur5.nv), D, eigvals_only=True)[-1]
-    assert lam * c.dt == pytest.approx(1.0, rel=1e-6)
-    res = simulate(c, ref, scenario=sc, T=10.0)
-    assert res.ok and res.metrics["rms_after_payload"] < 0.05
-    assert c.robust.gains_[0] >= -c.robust.bound - 1e-12
-    assert pa.make_controller("combined-robust", ur5).robust.bound is None  # the paper's
+    for options in ({}, {"adaptation": "projection", "robust_limit": None}):
+        c = pa.make_controller("combined-robust", ur5, **options)
+        lam = scipy.linalg.eigh(c.gains.K + c.robust.bound * np.eye(ur5.nv), D, eigvals_only=True)[
+            -1
+        ]
+        assert lam * c.dt == pytest.approx(1.0, rel=1e-6)
+        res = simulate(c, ref, scenario=sc, T=10.0)
+        assert res.ok and res.metrics["rms_after_payload"] < 0.05, options
+        assert c.robust.gains_[0] >= -c.robust.bound - 1e-12
+        assert c.robust.gains_[1] >= -c.robust.bound * 0.01 - 1e-12  # τ_0 / δ_s
+    vsa = pa.make_controller("vsa1", ur5, robust=True)
+    assert vsa.robust.bound == pytest.approx(c.robust.bound)
+    # on the reference arm the paper's law is unbounded unless the rule is
+    assert pa.make_controller("combined-robust").robust.bound is None
+    assert pa.make_controller("combined-robust", adaptation="projection").robust.bound > 0
 
 
 # ---------------------------------------------------------------------------- defaults on any arm

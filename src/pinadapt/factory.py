@@ -38,7 +38,13 @@ defaults are derived from the robot, keeping the paper's ratios:
 - δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
 - Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
   so parameters that are nominally zero still get a bound;
-- robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K); λ_f = 10 rad/s, R = 1;
+- robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K), and ``robust_limit=True``
+  (beyond the paper; on the reference arm only with a bounded adaptation rule): their adaptive
+  gains stop at the sampled-data damping limit λ_max(D(q_ref)⁻¹ (K + τ I))·dt = 1
+  (:func:`pinadapt.laws._vs.damping_bound`). τ̇_c = −c‖s‖² only grows, and under 1 mrad of
+  position noise ‖s‖ never reaches 0: unlimited, UR5's combined-robust law diverged at 6 s
+  (τ_0 = −8.6 with δ_s = 0.01, an 860 N·m·s/rad gain inside the boundary layer, against a
+  limit of 7.6); λ_f = 10 rad/s, R = 1;
 - the computed-torque baseline: K_p = Λ², K_v = 2Λ (a weak baseline; the realism tests also
   hold the indirect law against computed torque with the indirect law's own feedback);
 - the indirect law's feedback D̂ (K_v q̃̇ + K_p q̃), scaled by the estimated inertia, not by
@@ -160,7 +166,7 @@ ADAPT_OPTIONS = (
 )
 
 _SWITCH = ("switching", "delta", "alpha")
-_ROBUST = ("robust", "c", "c_0", "delta_s")
+_ROBUST = ("robust", "c", "c_0", "delta_s", "robust_limit")
 _COMBINED = (
     "K_d",
     "P_s",
@@ -440,6 +446,7 @@ def default_options(
             theta_bar=_default_bounds(params, theta),
             c=0.1 * K.mean(),
             c_0=0.1 * K.mean(),
+            robust_limit=True,
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
     if law == "indirect" and not _is_paper_setup(params):

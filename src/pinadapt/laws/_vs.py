@@ -67,3 +67,29 @@ class RobustTerms:
             inc[0] = max(tc + inc[0], lo[0]) - tc
             inc[1] = max(t0 + inc[1], lo[1]) - t0
         return tau, [inc]
+
+
+def damping_bound(robot, K: np.ndarray, dt: float, limit: float = 1.0) -> float:
+    """The largest extra damping τ [N·m·s/rad] with λ_max(D(q_ref)⁻¹ (K + τ I))·dt ≤ ``limit``:
+    beyond the paper, ``robust_limit`` (default off the reference arm, and with a bounded
+    adaptation rule) keeps the robust terms' adaptive gains of (62)–(63) and (80)–(81) within
+    it, −τ_c ≤ τ and −τ_0/δ_s ≤ τ, so that noise or delay, which keep ‖s‖ from reaching 0,
+    cannot make them grow until the held-torque loop goes unstable (bisection on the monotone
+    λ_max)."""
+    import scipy.linalg
+
+    D = robot.D(robot.q_reference)
+    eye = np.eye(robot.nv)
+
+    def rate(tau: float) -> float:
+        return float(scipy.linalg.eigh(K + tau * eye, D, eigvals_only=True)[-1]) * dt
+
+    if rate(0.0) >= limit:
+        return 0.0
+    lo, hi = 0.0, 1.0
+    while rate(hi) < limit and hi < 1e12:
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rate(mid) < limit else (lo, mid)
+    return lo

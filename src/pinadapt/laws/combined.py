@@ -22,7 +22,7 @@ from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from ..smoothing import Switching
 from ._predictors import EnergyPredictor, implicit_increment
-from ._vs import RobustTerms, bounds, diag_gain
+from ._vs import RobustTerms, bounds, damping_bound, diag_gain
 from .base import Controller, _diag_or_none
 
 THETA_D_LAWS = ("direct", "composite")
@@ -57,6 +57,7 @@ class Combined(Controller):
         c: float = 1.0,
         c_0: float = 0.1,
         delta_s: float = 0.01,
+        robust_limit: bool | None = None,
         adaptation: Adaptation | str | None = None,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
@@ -90,8 +91,9 @@ class Combined(Controller):
         self._constrain = self.rule.constrain
         self._bound_s = self.rule.bound_switching
         super().__init__(params, gains, dt=dt, theta0=theta0)
-        if self.robust is not None and self.rule.bounded:
-            self.robust.bound = _damping_bound(self.robot, self.gains.K, self.dt)
+        limit = self.rule.bounded if robust_limit is None else bool(robust_limit)
+        if self.robust is not None and limit:
+            self.robust.bound = damping_bound(self.robot, self.gains.K, self.dt)
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt
         kd = _diag_or_none(self.K_d)
@@ -174,30 +176,9 @@ class Combined(Controller):
         }
         if self.robust is not None:
             out.update(
-                c=self.robust.c, c_0=self.robust.c_0, delta_s=float(self.robust.switching.delta)
+                c=self.robust.c,
+                c_0=self.robust.c_0,
+                delta_s=float(self.robust.switching.delta),
+                robust_limit=self.robust.bound is not None,
             )
         return out
-
-
-def _damping_bound(robot, K: np.ndarray, dt: float, limit: float = 1.0) -> float:
-    """The largest extra damping τ [N·m·s/rad] with λ_max(D(q_ref)⁻¹ (K + τ I))·dt ≤ ``limit``:
-    beyond the paper, the bounded adaptation rules keep the robust terms' adaptive gains of
-    (80)–(81) within it, so that noise or delay, which keep ‖s‖ from reaching 0, cannot make
-    τ_c grow until the held-torque loop goes unstable (bisection on the monotone λ_max)."""
-    import scipy.linalg
-
-    D = robot.D(robot.q_reference)
-    eye = np.eye(robot.nv)
-
-    def rate(tau: float) -> float:
-        return float(scipy.linalg.eigh(K + tau * eye, D, eigvals_only=True)[-1]) * dt
-
-    if rate(0.0) >= limit:
-        return 0.0
-    lo, hi = 0.0, 1.0
-    while rate(hi) < limit and hi < 1e12:
-        hi *= 2.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if rate(mid) < limit else (lo, mid)
-    return lo

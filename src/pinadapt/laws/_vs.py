@@ -46,9 +46,19 @@ class RobustTerms:
         self.gains_ = np.zeros(2)
         self.tau_c = self.gains_[:1]
         self.tau_0 = self.gains_[1:]
-        #: with a bounded adaptation rule: the largest damping the two gains may reach,
-        #: −τ_c ≤ bound and −τ_0/δ_s ≤ bound [N·m·s/rad] (None: the paper's, unbounded)
-        self.bound: float | None = None
+        self.bound = None
+
+    @property
+    def bound(self) -> float | None:
+        """With ``robust_limit``: the largest damping the two gains may reach, −τ_c ≤ bound and
+        −τ_0/δ_s ≤ bound [N·m·s/rad] (None: the paper's, unbounded)."""
+        return self._bound
+
+    @bound.setter
+    def bound(self, value: float | None) -> None:
+        self._bound = None if value is None else float(value)
+        if value is not None:  # the floors of τ_c and τ_0, kept for the hot path
+            self._floor = (-self._bound, -self._bound * float(np.max(self.switching.delta)))
 
     def reset(self) -> None:
         self.gains_[:] = 0.0
@@ -62,8 +72,8 @@ class RobustTerms:
         tc, t0 = self.gains_.tolist()
         tau = tc * s + t0 * self._phi(s)
         inc = np.array((-dt * self.c * ss, -dt * self.c_0 * math.sqrt(ss)))
-        if self.bound is not None:  # keep the adaptive damping within the sampled-data limit
-            lo = (-self.bound, -self.bound * float(np.max(self.switching.delta)))
+        if self._bound is not None:  # keep the adaptive damping within the sampled-data limit
+            lo = self._floor
             inc[0] = max(tc + inc[0], lo[0]) - tc
             inc[1] = max(t0 + inc[1], lo[1]) - t0
         return tau, [inc]

@@ -97,6 +97,7 @@ class ConvexSet:
         ]
         self._has_lo = bool(np.isfinite(self.lo).any())
         self._has_hi = bool(np.isfinite(self.hi).any())
+        self._has_box = self._has_lo or self._has_hi
         # hot path: each body's P(π − f) as one product (a contiguous index range is a view)
         self._lmi = []
         for name, idx, off in self.bodies:
@@ -114,9 +115,7 @@ class ConvexSet:
     # ------------------------------------------------------------------ membership
     def contains(self, x: np.ndarray) -> bool:
         """x ∈ C (the box inclusive, the LMIs by a Cholesky factor of P(x_b − f_b))."""
-        if self._has_lo and (x < self.lo).any():
-            return False
-        if self._has_hi and (x > self.hi).any():
+        if self._has_box and not ((x >= self.lo) & (x <= self.hi)).all():  # NaN: outside
             return False
         for _, sl, off in self._lmi:
             if dpotrf(PSEUDO_MAP.dot(x[sl] - off).reshape(4, 4), lower=1, clean=0)[1]:
@@ -819,7 +818,7 @@ class Bregman(_SetRule):
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
         S = self.S if S is None else S
         u = S * inc if S.ndim == 1 else S.dot(inc)  # u = K⁻¹ ΔΘ̂ = −dt g
-        if not math.isfinite(float(np.abs(u).sum())):
+        if not math.isfinite(u.dot(u)):
             return np.full_like(inc, math.nan)  # the law's step sees it and raises
         out = np.empty_like(inc)
         for idx, inv_gamma, mlo, mhi in self._bodies:
@@ -830,8 +829,8 @@ class Bregman(_SetRule):
             B = _BADJ.dot(u[idx]).reshape(4, 4)  # B(−dt g)
             X = L.T.dot(B).dot(L)
             X *= inv_gamma
-            w, V, info = dsyevd(X, compute_v=1, lower=1)[:3]
-            if np.abs(w).max() > _MAX_LOG_STEP:  # a step-size limit, see _MAX_LOG_STEP
+            w, V, info = dsyevd(X, compute_v=1, lower=1)[:3]  # w ascending
+            if w[0] < -_MAX_LOG_STEP or w[3] > _MAX_LOG_STEP:  # a step-size limit, see above
                 w = np.clip(w, -_MAX_LOG_STEP, _MAX_LOG_STEP)
                 self.limited_ += 1
             Pn = L.dot(V * np.exp(w)).dot(V.T).dot(L.T)  # L expm(−(dt/γ) Lᵀ B(g) L) Lᵀ
@@ -842,7 +841,8 @@ class Bregman(_SetRule):
                 col = Pn[:, 3].copy()
                 Pn -= (lam / (1.0 + lam * m)) * np.outer(col, col)
                 self.active_ += 1
-            Pn = 0.5 * (Pn + Pn.T)
+            # pinv(M) reads only the symmetric part (M's columns are symmetric matrices), so
+            # the rounding asymmetry of Pn needs no symmetrising
             out[idx] = PSEUDO_INV.dot(Pn.ravel()) - theta[idx]
         return out
 

@@ -411,7 +411,9 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     f0 = float(F.dot(F))
     for _ in range(20):
         # ∂(X V)/∂V: 2 Σ_j H4[i, j, m, e] V[j, a] + X[i, m] δ_ae, rows (i, a), columns (m, e)
-        dV = np.tensordot(H4, Vr, axes=([1], [0])).transpose(0, 3, 1, 2).reshape(n4, n4)
+        # (H4 is symmetric in i, j: the sum over j is Vᵀ H4 on the first index)
+        dV = Vr.T.dot(H4.reshape(4, 16 * r)).reshape(r, 4, 4, r)
+        dV = dV.transpose(1, 0, 2, 3).reshape(n4, n4)
         J[:n4, :n4] = 2.0 * dV
         for a in range(r):
             J[a:n4:r, a:n4:r] += X
@@ -465,7 +467,8 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8):
     Yd = Y - delta * _I4
     for _ in range(12):  # 2–6 steps when it converges; see the docstring
         # ∂/∂v of ω G(v vᵀ) v is ω (G(v vᵀ) + 2 Σ_j Gt[i, j, m, l] v_j v_l)
-        J[:4, :4] = Yd + om * (gv + 2.0 * np.tensordot(Gv, v, axes=([1], [0])))
+        # (Gt is symmetric in its first two indices, so the sum over j is v·Gv on the first)
+        J[:4, :4] = Yd + om * (gv + 2.0 * v.dot(Gv.reshape(4, 16)).reshape(4, 4))
         J[:4, 4] = g = gv.dot(v)
         J[4, :4] = v
         F[:4] = Yd.dot(v) + om * g

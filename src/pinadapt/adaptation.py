@@ -384,18 +384,28 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does not
     converge. (On a UR5 transient this, the box freed before the rank-two face is tried and at
     at most 12 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
-    iu, ju = np.triu_indices(r)
+    iu, ju, kk, Ir, up, low, off = _rank_indices(r)
     q, n4 = iu.size, 4 * r
     Vr = V[:, :r].copy()
     delta = 1e-12 * max(float(w[3]), 1e-300)
     Yd = Y - delta * _I4
-    Ir = np.eye(r)
     T1 = Gt.dot(Vr)  # T1[i, j, k, c] = Σ_l Gt[i, j, k, l] V[l, c]
     GVV = np.einsum("kb,ijkc->ijbc", Vr, T1)  # G(v_b v_cᵀ)
     A = np.einsum("ia,ijcd,jb->abcd", Vr, GVV, Vr).reshape(r * r, r * r)
     rhs = (np.diag(delta - w[:r])).ravel()
-    om = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(r, r)
-    wd, Q = np.linalg.eigh(0.5 * (om + om.T))  # the gauge: Ω diagonal in the rotated V
+    # Ω from the linearisation Vᵀ G(V Ω Vᵀ) V = diag(δ − w): G only sees the symmetric part
+    # of its argument, so the unknowns are Ω's upper triangle and the equations the upper
+    # triangle of a symmetric matrix (a q×q solve; least squares if that is singular)
+    Au = A[up]
+    om_u, info = _dgesv(Au[:, up] + Au[:, low] * off, rhs[up])[2:]
+    if info == 0:
+        om = np.zeros((r, r))
+        om[iu, ju] = om_u
+        om[ju, iu] = om_u
+    else:
+        om = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(r, r)
+        om = 0.5 * (om + om.T)
+    wd, Q = dsyevd(om, compute_v=1, lower=1)[:2]  # the gauge: Ω diagonal in the rotated V
     Vr = Vr.dot(Q)
     J = np.zeros((n4 + q, n4 + r))
     Jo = np.zeros((q, 4, r))
@@ -419,10 +429,9 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
             J[a:n4:r, a:n4:r] += X
         for c in range(r):  # ∂(X V)/∂ω_c = G(v_c v_cᵀ) V
             J[:n4, n4 + c] = T1[:, :, :, c].dot(Vr[:, c]).dot(Vr).ravel()
-        Jo[:] = 0.0
-        for k in range(q):
-            Jo[k, :, iu[k]] += 0.5 * Vr[:, ju[k]]
-            Jo[k, :, ju[k]] += 0.5 * Vr[:, iu[k]]
+        Jo[:] = 0.0  # ∂ ½ (VᵀV − I)[i_k, j_k] / ∂V
+        Jo[kk, :, iu] += 0.5 * Vr[:, ju].T
+        Jo[kk, :, ju] += 0.5 * Vr[:, iu].T
         J[n4:, :n4] = Jo.reshape(q, n4)
         d, info = _dposv(J.T.dot(J), J.T.dot(F))[1:]  # Gauss–Newton: J has full column rank
         if info != 0:
@@ -444,6 +453,21 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
             return None  # no descent: not this face
         Vr, wd, F, T1, H4, X, f0 = Vt, wt, Ft, T1t, H4t, Xt, ft
     return None
+
+
+_rank_cache: dict[int, tuple] = {}
+
+
+def _rank_indices(r: int) -> tuple:
+    """(iu, ju, arange(q), I_r, the flat indices of the upper triangle (a ≤ b) of an r×r
+    matrix and of its transpose, and 1.0 off the diagonal / 0.0 on it; cached per r)."""
+    out = _rank_cache.get(r)
+    if out is None:
+        iu, ju = np.triu_indices(r)
+        up, low = iu * r + ju, ju * r + iu
+        out = (iu, ju, np.arange(iu.size), np.eye(r), up, low, (iu != ju).astype(float))
+        _rank_cache[r] = out
+    return out
 
 
 def _face_newton(Y, w, V, Gt, *, tol=1e-8):

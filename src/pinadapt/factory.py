@@ -48,15 +48,17 @@ defaults are derived from the robot, keeping the paper's ratios:
 - the computed-torque baseline: K_p = Λ², K_v = 2Λ (a weak baseline; the realism tests also
   hold the indirect law against computed torque with the indirect law's own feedback);
 - the indirect law's feedback D̂ (K_v q̃̇ + K_p q̃), scaled by the estimated inertia, not by
-  K: K_v = 2 Λ_c r,
-  K_p = Λ_c² r per joint, with the bandwidth Λ_c = 20 s⁻¹ (:data:`CT_RATE`) and
+  K (off the reference arm): K_v = 2 Λ_c r, K_p = Λ_c² r per joint, with the bandwidth
+  Λ_c = 20 s⁻¹ (:data:`CT_RATE`) and
   r_j = D_L,jj(q_ref) / D_jj(q_ref) the loaded-to-nominal inertia ratio (≥ 1), so that before a
   light wrist's payload is learnt D̂ K still matches its loaded inertia. r_j is capped at
   0.2 / (2 Λ_c dt) (:data:`CT_MARGIN`; 2.5 at 2 ms) and Λ_c lowered if dt needs it: once D̂ has
   learnt the load the loop is q̈̃ = −K_v q̃̇ − K_p q̃, whose sampled form wants K_v dt well below
-  1, and the velocity gain multiplies the measurement noise (at a 0.5 cap UR3 and xArm7
-  diverged under 1 mrad noise);
-- indirect (no gains in the paper, on any arm): the gradient estimator (25) with
+  1, and the velocity gain multiplies the measurement noise (with the cap at 0.5 and
+  Λ_c = 15, UR3, UR10 and xArm7 diverged under 1 mrad of noise);
+- the indirect law's estimator off the reference arm (the paper gives no gains for §3.2; on
+  the reference arm, the study's: least squares with P(0) = 90 / E[‖W_j‖²] per column and
+  bounded-gain forgetting 1 s⁻¹): the gradient estimator (25) with
   K_d = γ_j / E[W_jᵀ R W_j] per column — γ_j = 70 s⁻¹ (:data:`ADAPT_RATE_GRAVITY`) for masses
   and first moments, 0.05 s⁻¹ (:data:`INDIRECT_SLOW_RATE`) for the rest —, the prediction error
   weighted by R = diag(1/D_ii(q_ref)) normalised to mean 1 (a torque error counts by the

@@ -324,6 +324,8 @@ def _face_project(y, S, lo, hi, off):
     freed = False
     for _ in range(6):  # active set on the box
         hold = hold_lo | hold_hi
+        held = bool(hold.any())
+        checked = False  # x has passed the cone's Cholesky test
         base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
         Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
         w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
@@ -340,7 +342,9 @@ def _face_project(y, S, lo, hi, off):
                 x = base + si * a
                 if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
                     a = None  # not the smallest eigenvector's face
-            if a is None and (freed or not hold.any()):
+                else:
+                    checked = True
+            if a is None and (freed or not held):
                 # with bounds held, a failed rank-one face is most often a wrong active set
                 # (measured on a UR5 transient: 94 of 121 rank-two solves under held bounds
                 # found no face); the box is freed first, the rank-two face tried after
@@ -351,7 +355,7 @@ def _face_project(y, S, lo, hi, off):
                         a = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
                         x = base + si * a
             if a is None:
-                if not hold.any():
+                if not held:
                     return None
                 hold_lo, hold_hi = hold_lo & False, hold_hi & False  # retry with the box free
                 freed = True
@@ -361,13 +365,13 @@ def _face_project(y, S, lo, hi, off):
         if out_lo.any() or out_hi.any():  # hold them at their bound
             hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
             continue
-        # the multipliers of the held bounds: S_k (x_k − y_k) − ω a_k + μ_hi − μ_lo = 0
-        mu = np.where(hold_hi, S * (y - hi) + om * a, S * (lo - y) - om * a)
-        wrong = hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))
-        if wrong.any():  # that bound is not active: release it
-            hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
-            continue
-        if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+        if held:  # the multipliers of the held bounds: S_k (x_k − y_k) − ω a_k + μ_hi − μ_lo = 0
+            mu = np.where(hold_hi, S * (y - hi) + om * a, S * (lo - y) - om * a)
+            wrong = hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))
+            if wrong.any():  # that bound is not active: release it
+                hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
+                continue
+        if not checked and dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
             return None  # another face than the smallest eigenvector's
         return x
     return None

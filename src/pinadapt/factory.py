@@ -451,43 +451,44 @@ def default_options(
             robust_limit=True,
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
-    if law == "indirect" and not _is_paper_setup(params):
-        out.update(_computed_torque_gains(params.robot, dt, payload_max))
     if law == "composite" and not _is_paper_setup(params):
         # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
         # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY (at R = 1 the filtered term, 35×
         # faster, cost UR10 0.046 rad and diverged under noise on UR3 and UR10)
         out["R"] = ADAPT_RATE / ADAPT_RATE_GRAVITY
-    if law == "indirect" and not _is_paper_setup(params):
-        # the paper gives no gains for §3.2 (see the module docstring): the gradient estimator,
-        # masses and first moments fast, the rest slow, in the metric of the weighted error
-        d = np.diag(params._inertia_matrix(params.robot.q_reference, params.theta()))
-        R = (1.0 / d) / (1.0 / d).mean()
-        c_w, _ = _regressor_scales(params, 1.0 / R)  # E[W_jᵀ R W_j]
-        c_w = np.maximum(c_w, 1e-9 * max(c_w.max(), 1e-300))
-        rate = np.where(_fast_columns(params), ADAPT_RATE_GRAVITY, INDIRECT_SLOW_RATE)
-        out.update(
-            estimator="gradient",
-            K_d=rate / c_w,
-            K_d_slow=ADAPT_RATE / c_w,  # bregman's γ is matched to it, as for the other laws
-            margin=0.2,
-            R=R,
-            adaptation="projection",
-        )
-    elif law == "indirect":
-        # on the reference arm (the §6 study's runs, unchanged): least squares with
-        # P(0) = 90 / E[‖W_j‖²] per column and bounded-gain forgetting 1 /s, R as above
-        K = np.diag(LinearGains.create(params.nv, out["P_ll"], out["P_cc"], out["Gamma"]).K)
-        _, r_w = _regressor_scales(params, K)
+    if law == "indirect":
+        # the paper gives no gains for §3.2 (see the module docstring). The prediction error is
+        # weighted by R = diag(1/D_ii(q_ref)) normalised to mean 1 on every arm
         d = np.diag(params._inertia_matrix(params.robot.q_reference, params.theta()))
         inv = 1.0 / d
-        out.update(
-            estimator="least-squares",
-            forgetting=1.0,
-            K_d=90.0 / np.maximum(r_w, 1e-9 * r_w.max()),
-            margin=0.2,
-            R=inv / inv.mean(),
-        )
+        R = inv / inv.mean()
+        if not _is_paper_setup(params):
+            # the gradient estimator, masses and first moments fast, the rest slow, in the
+            # metric of the weighted error; the computed-torque feedback of the loaded arm
+            out.update(_computed_torque_gains(params.robot, dt, payload_max))
+            c_w, _ = _regressor_scales(params, 1.0 / R)  # E[W_jᵀ R W_j]
+            c_w = np.maximum(c_w, 1e-9 * max(c_w.max(), 1e-300))
+            rate = np.where(_fast_columns(params), ADAPT_RATE_GRAVITY, INDIRECT_SLOW_RATE)
+            out.update(
+                estimator="gradient",
+                K_d=rate / c_w,
+                K_d_slow=ADAPT_RATE / c_w,  # bregman's γ is matched to it, as for the other laws
+                margin=0.2,
+                R=R,
+                adaptation="projection",
+            )
+        else:
+            # on the reference arm (the §6 study's runs, unchanged): least squares with
+            # P(0) = 90 / E[‖W_j‖²] per column and bounded-gain forgetting 1 /s
+            K = np.diag(LinearGains.create(params.nv, out["P_ll"], out["P_cc"], out["Gamma"]).K)
+            _, r_w = _regressor_scales(params, K)
+            out.update(
+                estimator="least-squares",
+                forgetting=1.0,
+                K_d=90.0 / np.maximum(r_w, 1e-9 * r_w.max()),
+                margin=0.2,
+                R=R,
+            )
     return out
 
 

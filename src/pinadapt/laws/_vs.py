@@ -60,6 +60,19 @@ class RobustTerms:
         if value is not None:  # the floors of τ_c and τ_0, kept for the hot path
             self._floor = (-self._bound, -self._bound * float(np.max(self.switching.delta)))
 
+    def limit(self, robot, K: np.ndarray, dt: float) -> None:
+        """``robust_limit``: keep the two gains within :func:`damping_bound` of the law's
+        feedback K at sample time dt."""
+        self.bound = damping_bound(robot, K, dt)
+
+    def options(self) -> dict:
+        return {
+            "c": self.c,
+            "c_0": self.c_0,
+            "delta_s": float(self.switching.delta),
+            "robust_limit": self._bound is not None,
+        }
+
     def reset(self) -> None:
         self.gains_[:] = 0.0
 

@@ -22,7 +22,7 @@ from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from ..smoothing import Switching
 from ._predictors import EnergyPredictor, implicit_increment
-from ._vs import RobustTerms, bounds, damping_bound, diag_gain
+from ._vs import RobustTerms, bounds, diag_gain
 from .base import Controller, _diag_or_none
 
 THETA_D_LAWS = ("direct", "composite")
@@ -93,7 +93,7 @@ class Combined(Controller):
         super().__init__(params, gains, dt=dt, theta0=theta0)
         limit = self.rule.bounded if robust_limit is None else bool(robust_limit)
         if self.robust is not None and limit:
-            self.robust.bound = damping_bound(self.robot, self.gains.K, self.dt)
+            self.robust.limit(self.robot, self.gains.K, self.dt)
         # dt folded into the gains of the Euler increments of (71) and (73)
         dt = self.dt
         kd = _diag_or_none(self.K_d)
@@ -175,10 +175,5 @@ class Combined(Controller):
             "robust": self.robust is not None,
         }
         if self.robust is not None:
-            out.update(
-                c=self.robust.c,
-                c_0=self.robust.c_0,
-                delta_s=float(self.robust.switching.delta),
-                robust_limit=self.robust.bound is not None,
-            )
+            out.update(self.robust.options())
         return out

@@ -19,7 +19,7 @@ from ..errors import GainError
 from ..gains import LinearGains
 from ..parameters import Parameters
 from ..smoothing import Switching
-from ._vs import RobustTerms, bounds, damping_bound, diag_gain
+from ._vs import RobustTerms, bounds, diag_gain
 from .base import Controller
 from .direct import check_feedforward
 
@@ -70,7 +70,7 @@ class VSA(Controller):
         self._phi = self.switching.for_size(p)
         super().__init__(params, gains, dt=dt, theta0=theta0)
         if self.robust is not None and robust_limit:  # beyond the paper (see damping_bound)
-            self.robust.bound = damping_bound(self.robot, self.gains.K, self.dt)
+            self.robust.limit(self.robot, self.gains.K, self.dt)
         # Euler increments of the bound update: dt Θ̇_s = −dt P_s F1 F − dt Γ1 (Θ_s [+ Θ̄])
         self._dPs = -self.dt * self.P_s
         self._dG1 = -self.dt * self.Gamma_1
@@ -123,10 +123,5 @@ class VSA(Controller):
             "feedforward": self.feedforward,
         }
         if self.robust is not None:
-            out.update(
-                c=self.robust.c,
-                c_0=self.robust.c_0,
-                delta_s=float(self.robust.switching.delta),
-                robust_limit=self.robust.bound is not None,
-            )
+            out.update(self.robust.options())
         return out

@@ -137,6 +137,51 @@ def test_a_short_bench_from_the_cli_and_its_resume(tmp_path, capsys):
     assert len(again.rows) == 4
 
 
+def test_the_bench_compares_adaptation_rules_and_engines(tmp_path, capsys):
+    """Several rules and engines are bench dimensions: each law that adapts physical
+    parameters runs once per rule (``law [rule]``), every law once per engine (``law
+    @engine``); the others once per engine. The report compares the engines, and the
+    recommendation pools them (what to run on the arm does not depend on the simulator)."""
+    import pyarrow.parquet as pq
+
+    from pinadapt.bench import bench
+    from pinadapt.cli import main
+
+    out = tmp_path / "b"
+    argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "pd", "direct",
+            "--scenarios", "pickup", "--seeds", "1", "--T", "1.5", "--jobs", "2",
+            "--adaptation", "gradient", "projection", "--engine", "pinocchio", "mujoco"]  # fmt: skip
+    assert main(argv) == 0
+    assert "(Pooled over the engines pinocchio, mujoco.)" in capsys.readouterr().out
+    rows = pq.read_table(out / "table.parquet").to_pylist()
+    got = sorted((r["law"], json.loads(r["options"]).get("adaptation"),
+                  json.loads(r["options"]).get("engine", "pinocchio")) for r in rows)  # fmt: skip
+    assert got == sorted(
+        [("pd", "gradient", e) for e in ("pinocchio", "mujoco")]
+        + [("direct", a, e) for a in ("gradient", "projection") for e in ("pinocchio", "mujoco")]
+    )
+    report = (out / "report.md").read_text()
+    for label in ("pd @mujoco", "direct [gradient] @pinocchio", "direct [projection] @mujoco"):
+        assert f"| {label} |" in report
+    engines = report.split("## Engines")[1]
+    for line in engines.splitlines():
+        if line.startswith("| direct") or line.startswith("| pd"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            assert float(cells[1]) < 1e-9 and cells[2] == "none", line
+    # the rule changes the direct law's numbers; the engine does not
+    res = bench("ur5", laws=["direct"], scenarios=["pickup"], seeds=1, T=1.5, out=out,
+                adaptation="gradient,projection", engine=["pinocchio", "mujoco"], jobs=2,
+                progress=False)  # fmt: skip
+    by = {r["variant"]: r["rms_after_payload"] for r in res.rows}
+    assert len(by) == 4 and len(res.rows) == 4  # resumed: nothing ran twice, nothing mixed in
+    assert by["direct [gradient] @pinocchio"] == pytest.approx(by["direct [gradient] @mujoco"])
+    assert by["direct [gradient] @pinocchio"] != pytest.approx(by["direct [projection] @pinocchio"])
+    with pytest.raises(pa.UnknownNameError, match="unknown adaptation 'natural'"):
+        bench("ur5", laws=["pd"], adaptation="gradient,natural", progress=False)
+    with pytest.raises(pa.ParameterError, match="each name once"):
+        bench("ur5", laws=["pd"], engine=["mujoco", "mujoco"], progress=False)
+
+
 def test_the_bench_picks_up_and_designs_for_the_users_payload(tmp_path, capsys):
     """--payload-max sets the mass every scenario picks up and the laws' payload_max."""
     from pinadapt.cli import main

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .adaptation import ADAPTATIONS
+from .engines import ENGINES
 from .errors import ParameterError, UnknownNameError, known_names_message
 from .realism import REALISM
 
@@ -59,8 +61,8 @@ def bench(
     scenarios: Sequence[str] | None = None,
     seeds: int = 3,
     T: float = 10.0,
-    engine: str = "pinocchio",
-    adaptation: str | None = None,
+    engine: str | Sequence[str] = "pinocchio",
+    adaptation: str | Sequence[str] | None = None,
     payload_max: float | None = None,
     out: str | Path | None = None,
     executor: Executor | None = None,
@@ -72,10 +74,12 @@ def bench(
     ``scenarios``: names like ``"pickup+lag"`` (effects joined by ``+``; default
     :data:`DEFAULT_SCENARIOS`); ``adaptation``: the rule of the laws that adapt physical
     parameters (the others ignore it; default each law's own, see
-    :func:`pinadapt.factory.default_options`); ``seeds``: runs per law and scenario (the seed drives
-    the noise and the model error); ``payload_max`` [kg]: the payload every scenario picks up
-    and every law's defaults are built for (default the arm's rated payload, else 20 % of its
-    moving mass).
+    :func:`pinadapt.factory.default_options`), or several (a list, or names joined by commas):
+    then each such law runs with each rule and is ranked as ``law [rule]`` beside the others
+    (the laws without physical parameters run once); ``engine``: likewise one engine or several
+    (``law @engine``); ``seeds``: runs per law and scenario (the seed drives the noise and the
+    model error); ``payload_max`` [kg]: the payload every scenario picks up and every law's
+    defaults are built for (default the arm's rated payload, else 20 % of its moving mass).
     """
     from .factory import LAWS
     from .sweep import sweep
@@ -90,32 +94,76 @@ def bench(
         raise ParameterError(f"seeds must be a whole number >= 1, got {seeds!r}")
     if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 1.0):
         raise ParameterError(f"T must be more than the pickup time 1 s, got {T!r}")
-    base: dict = {"robot": robot, "T": float(T), "reference": "arm", "engine": engine}
-    if adaptation is not None:
-        base["adaptation"] = adaptation
+    rules = _names(adaptation, "adaptation", ADAPTATIONS)
+    engines = _names(engine, "engine", ENGINES) or ["pinocchio"]
+    base: dict = {"robot": robot, "T": float(T), "reference": "arm"}
     if payload_max is not None:
         from .realism import positive_mass
 
         m = positive_mass(payload_max, "payload_max")
         base["payload_mass"] = float(m)
         base["gains"] = {"payload_max": float(m)}
-    s = sweep(
-        base,
-        grid={"law": laws, "realism": realism, "seed": list(range(int(seeds)))},
-        out=out,
-        executor=executor,
-        workers=jobs,
-        progress=progress,
-    )
-    rows = s.rows()
+    adapting = [law for law in laws if "adaptation" in LAWS[law].options]
+    rows: list[dict] = []
+    for eng in engines:
+        for i, rule in enumerate(rules or [None]):
+            # the first rule runs every law; the others only the laws it changes
+            group = laws if i == 0 else adapting
+            if not group:
+                continue
+            variant = {**base, "engine": eng}
+            if rule is not None:
+                variant["adaptation"] = rule
+            s = sweep(
+                variant,
+                grid={"law": group, "realism": realism, "seed": list(range(int(seeds)))},
+                out=out,
+                executor=executor,
+                workers=jobs,
+                progress=progress,
+            )
+            for row in s.rows():
+                label = row["law"]
+                if len(rules) > 1 and row["law"] in adapting:
+                    label += f" [{rule}]"
+                if len(engines) > 1:
+                    label += f" @{eng}"
+                rows.append({**row, "variant": label})
+    labels = list(dict.fromkeys(r["variant"] for r in rows))
     out_path = Path(out) if out is not None else None
-    ranking, recommendation = _rank(rows, laws, ["+".join(r) for r in realism])
+    names = ["+".join(r) for r in realism]
+    ranking, recommendation = _rank(rows, labels, names)
+    if len(engines) > 1:
+        # what to run on the arm does not depend on the simulator: the recommendation pools
+        # each law's runs on every engine (a divergence on either counts)
+        pooled = [{**r, "variant": r["variant"].rsplit(" @", 1)[0]} for r in rows]
+        _, recommendation = _rank(pooled, list(dict.fromkeys(_label(r) for r in pooled)), names)
+        recommendation += " (Pooled over the engines " + ", ".join(engines) + ".)"
     result = BenchResult(out_path, rows, ranking, recommendation)
     if out_path is not None:
         result.report_path = write_report(
-            result, robot, float(T), int(seeds), engine, adaptation, payload_max
+            result, robot, float(T), int(seeds), ", ".join(engines), rules, payload_max
         )
     return result
+
+
+def _names(value, what: str, known) -> list[str]:
+    """One name, several (a sequence, or joined by commas) or None: a list, each checked."""
+    if value is None:
+        return []
+    items = value.split(",") if isinstance(value, str) else list(value)
+    names = [str(v).strip() for v in items if str(v).strip()]
+    for n in names:
+        if n not in known:
+            raise UnknownNameError(known_names_message(what, n, known))
+    if len(set(names)) != len(names):
+        raise ParameterError(f"{what}: each name once, got {names}")
+    return names
+
+
+def _label(row: dict) -> str:
+    """The row's law, with its rule and engine when the bench compared several."""
+    return row.get("variant") or row["law"]
 
 
 def _scenario_of(row: dict) -> str:
@@ -131,7 +179,7 @@ def _cells(rows, laws, scenarios):
     cells = {}
     for law in laws:
         for sc in scenarios:
-            rs = [r for r in rows if r["law"] == law and _scenario_of(r) == sc]
+            rs = [r for r in rows if _label(r) == law and _scenario_of(r) == sc]
             ok = [r for r in rs if r["status"] == "ok"]
 
             def mean(key, ok=ok):
@@ -172,9 +220,11 @@ def _rank(rows, laws, scenarios):
     cells = _cells(rows, laws, scenarios)
     ranks = {law: [] for law in laws}
     for sc in scenarios:
-        order = sorted(laws, key=lambda law, sc=sc: _score(cells[law, sc]))
-        for i, law in enumerate(order):
-            ranks[law].append(i + 1)
+        # 1 + the number of laws better by more than rounding (1e-6 relative): ties (the two
+        # engines' runs agree to ~1e-12, every law that diverged) share a rank
+        scores = {law: _score(cells[law, sc]) for law in laws}
+        for law in laws:
+            ranks[law].append(1 + sum(v < scores[law] * (1 - 1e-6) for v in scores.values()))
     ranking = sorted(((law, float(np.mean(r))) for law, r in ranks.items()), key=lambda x: x[1])
     robust = [
         law
@@ -214,7 +264,7 @@ def _fmt(x) -> str:
 def summary_table(rows: list[dict]) -> str:
     """Law × scenario: the mean RMS error after the pickup [rad] (× where a seed diverged or
     failed), the laws in the order of their mean rank."""
-    laws = list(dict.fromkeys(r["law"] for r in rows))
+    laws = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(_scenario_of(r) for r in rows))
     cells = _cells(rows, laws, scenarios)
     ranking, _ = _rank(rows, laws, scenarios)
@@ -230,6 +280,23 @@ def summary_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _rules_text(adaptation) -> str:
+    rules = [adaptation] if isinstance(adaptation, str) else list(adaptation or [])
+    if not rules:
+        return (
+            ", each law's default adaptation (the paper's gradient; projection for the "
+            "indirect law, whose Theorem 3 needs D̂⁻¹ bounded)"
+        )
+    if len(rules) == 1:
+        return f", adaptation {rules[0]!r} for the laws that adapt physical parameters"
+    return (
+        ", each law that adapts physical parameters once with each adaptation rule ("
+        + ", ".join(repr(r) for r in rules)
+        + "; ranked as `law [rule]`, `adaptation=...` in make_controller, `--adaptation` in "
+        "the CLI), the others once"
+    )
+
+
 def write_report(
     result: BenchResult,
     robot: str,
@@ -242,20 +309,17 @@ def write_report(
     """``report.md``, ``heatmap.png`` and ``laws.png`` in the bench's folder."""
     out = result.out
     rows = result.rows
-    laws = list(dict.fromkeys(r["law"] for r in rows))
+    laws = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(_scenario_of(r) for r in rows))
     cells = _cells(rows, laws, scenarios)
+    kind = "laws" if len(laws) == len({r["law"] for r in rows}) else "law variants"
+    engines = f"{engine} engines (`law @engine`)" if "," in engine else f"{engine} engine"
     lines = [
         f"# Which law on {robot}? — pinadapt bench",
         "",
-        f"{len(rows)} runs: {len(laws)} laws × {len(scenarios)} scenarios × {seeds} seed(s) of "
-        f"{T:g} s on the {engine} engine"
-        + (
-            f", adaptation {adaptation!r} for the laws that adapt physical parameters"
-            if adaptation
-            else ", each law's default adaptation (the paper's gradient; projection for the "
-            "indirect law, whose Theorem 3 needs D̂⁻¹ bounded)"
-        )
+        f"{len(rows)} runs: {len(laws)} {kind} × {len(scenarios)} scenarios × {seeds} seed(s) of "
+        f"{T:g} s on the {engines}"
+        + _rules_text(adaptation)
         + ". Reference: the arm's own multi-sine from rest (velocities within 30 % of the URDF "
         "limits); every scenario picks up "
         + (
@@ -303,6 +367,7 @@ def write_report(
                 f"{_fmt(c['peak_ratio'])} | {_fmt(c['chattering'])} | {_fmt(c['mass_error'])} | "
                 f"{div} |"
             )
+    lines += _engine_lines(cells, laws, scenarios)
     lines += [
         "",
         "Figures: `heatmap.png` (mean RMS error after the pickup, law × scenario, × = diverged in "
@@ -312,6 +377,41 @@ def write_report(
     path.write_text("\n".join(lines) + "\n")
     _plots(cells, laws, scenarios, out)
     return path
+
+
+def _engine_lines(cells, laws, scenarios) -> list[str]:
+    """With several engines: per law, how far the engines' numbers are apart, and the
+    scenarios where one diverged and another did not."""
+    groups: dict[str, list[str]] = {}
+    for law in laws:
+        base = law.rpartition(" @")[0]
+        if base:
+            groups.setdefault(base, []).append(law)
+    if not groups:
+        return []
+    out = [
+        "",
+        "## Engines",
+        "",
+        "The same runs on each engine: the largest relative difference of the mean RMS error "
+        "after the pickup over the scenarios where every engine finished, and the scenarios "
+        "where the verdicts differ (diverged on one engine, not on another).",
+        "",
+        "| law | largest relative difference | verdicts differ |",
+        "|---|---|---|",
+    ]
+    for base, members in groups.items():
+        diff, split = 0.0, []
+        for sc in scenarios:
+            cs = [cells[m, sc] for m in members]
+            bad = [c["diverged"] + c["failed"] > 0 for c in cs]
+            if any(bad) and not all(bad):
+                split.append(sc)
+            vals = [c["rms"] for c in cs]
+            if not any(bad) and all(np.isfinite(vals)) and max(vals) > 0:
+                diff = max(diff, (max(vals) - min(vals)) / max(vals))
+        out.append(f"| {base} | {diff:.2g} | {', '.join(split) or 'none'} |")
+    return out
 
 
 def _plots(cells, laws, scenarios, out: Path) -> None:

@@ -613,10 +613,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_positive_int, default=3, help="runs per law and scenario")
     p.add_argument(
         "--adaptation",
+        nargs="+",
         default=None,
         choices=["gradient", "projection", "bregman"],
         help="the rule of the laws that adapt physical parameters (default each law's own: the "
-        "paper's gradient, projection for the indirect law off the reference arm)",
+        "paper's gradient, projection for the indirect law off the reference arm); several "
+        "(e.g. gradient projection) rank each such law once per rule, as 'law [rule]'",
     )
     p.add_argument(
         "--payload-max",
@@ -627,7 +629,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--jobs", type=_positive_int, default=None, help="worker processes")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
-    _engine_arg(p)
+    p.add_argument(
+        "--engine",
+        nargs="+",
+        default=["pinocchio"],
+        choices=["pinocchio", "mujoco"],
+        help="what integrates the plant (default pinocchio); several rank every law once per "
+        "engine, as 'law @engine' (mujoco: pip install 'pinadapt[mujoco]')",
+    )
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")

@@ -450,10 +450,12 @@ class SweepResult:
     new_rows: list[dict]
 
     def rows(self) -> list[dict]:
-        """Every finished row (this session's and earlier ones), by index."""
+        """Every finished row of this sweep's runs (this session's and earlier ones), by index
+        (a folder may hold other sweeps' rows too, as a bench's does)."""
         if self.out is None:
             return sorted(self.new_rows, key=lambda r: r["index"])
-        return read_table(self.out)
+        ids = {r["run_id"] for r in self.runs}
+        return [r for r in read_table(self.out) if r["run_id"] in ids]
 
 
 def _write_row(out: Path, row: dict) -> None:
@@ -550,7 +552,9 @@ def sweep(
         desc="sweep",
         progress=progress,
     )
-    if out_path is not None and len(_done(out_path)) == len(runs):
+    if out_path is not None and {r["run_id"] for r in runs} <= _done(out_path):
+        # every run of this sweep is on disk (a bench puts several sweeps in one folder): the
+        # merged table holds every row there
         import pyarrow as pa
         import pyarrow.parquet as pq
 

@@ -210,8 +210,10 @@ def test_the_bench_picks_up_and_designs_for_the_users_payload(tmp_path, capsys):
 def test_the_robust_terms_stop_at_the_sampled_limit(ur5):
     """Under noise ‖s‖ never reaches 0 and τ̇_c = −c‖s‖² grows the robust law's damping until
     the held-torque loop breaks: the paper's law (``robust_limit=False``) diverges. With the
-    default off the reference arm (and with any bounded rule) the damping stops at the
-    sampled-data limit λ_max(D⁻¹(K + τ I))·dt = 1 and the law runs through."""
+    default off the reference arm (and with any bounded rule) the damping of the two terms
+    together, −τ_c − τ_0/δ_s, stops at the sampled-data limit λ_max(D⁻¹(K + τ I))·dt = 1 and
+    the law runs through (with each term at the limit alone, the xArm7's combined-robust law
+    with projection diverged under the 5 ms drive lag, and at 1.3 s under a one-sample delay)."""
     import scipy.linalg
 
     sc, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
@@ -228,8 +230,9 @@ def test_the_robust_terms_stop_at_the_sampled_limit(ur5):
         assert lam * c.dt == pytest.approx(1.0, rel=1e-6)
         res = simulate(c, ref, scenario=sc, T=10.0)
         assert res.ok and res.metrics["rms_after_payload"] < 0.05, options
-        assert c.robust.gains_[0] >= -c.robust.bound - 1e-12
-        assert c.robust.gains_[1] >= -c.robust.bound * 0.01 - 1e-12  # τ_0 / δ_s
+        # the two terms together: τ_c s + τ_0 sgn(s) has the slope τ_c + τ_0/δ_s at s = 0
+        tc, t0 = c.robust.gains_
+        assert -tc - t0 / 0.01 <= c.robust.bound * (1 + 1e-12), (tc, t0)
     vsa = pa.make_controller("vsa1", ur5, robust=True)
     assert vsa.robust.bound == pytest.approx(c.robust.bound)
     # on the reference arm the paper's law is unbounded unless the rule is

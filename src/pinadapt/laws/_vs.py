@@ -50,15 +50,16 @@ class RobustTerms:
 
     @property
     def bound(self) -> float | None:
-        """With ``robust_limit``: the largest damping the two gains may reach, −τ_c ≤ bound and
-        −τ_0/δ_s ≤ bound [N·m·s/rad] (None: the paper's, unbounded)."""
+        """With ``robust_limit``: the largest damping the two gains may reach together,
+        −τ_c − τ_0/δ_s ≤ bound [N·m·s/rad] (τ_0 sgn(s) is a slope τ_0/δ_s in its boundary layer;
+        None: the paper's, unbounded)."""
         return self._bound
 
     @bound.setter
     def bound(self, value: float | None) -> None:
         self._bound = None if value is None else float(value)
-        if value is not None:  # the floors of τ_c and τ_0, kept for the hot path
-            self._floor = (-self._bound, -self._bound * float(np.max(self.switching.delta)))
+        # 1/δ_s of the boundary layer, kept for the hot path (the smallest δ_s: steepest slope)
+        self._inv_delta = 1.0 / float(np.min(self.switching.delta))
 
     def limit(self, robot, K: np.ndarray, dt: float) -> None:
         """``robust_limit``: keep the two gains within :func:`damping_bound` of the law's
@@ -86,9 +87,12 @@ class RobustTerms:
         tau = tc * s + t0 * self._phi(s)
         inc = np.array((-dt * self.c * ss, -dt * self.c_0 * math.sqrt(ss)))
         if self._bound is not None:  # keep the adaptive damping within the sampled-data limit
-            lo = self._floor
-            inc[0] = max(tc + inc[0], lo[0]) - tc
-            inc[1] = max(t0 + inc[1], lo[1]) - t0
+            new_c, new_0 = tc + inc[0], t0 + inc[1]
+            total = -new_c - new_0 * self._inv_delta  # the two terms' slope at s = 0
+            if total > self._bound:  # both scaled back onto −τ_c − τ_0/δ_s = bound
+                k = self._bound / total
+                inc[0] = k * new_c - tc
+                inc[1] = k * new_0 - t0
         return tau, [inc]
 
 
@@ -96,7 +100,7 @@ def damping_bound(robot, K: np.ndarray, dt: float, limit: float = 1.0) -> float:
     """The largest extra damping τ [N·m·s/rad] with λ_max(D(q_ref)⁻¹ (K + τ I))·dt ≤ ``limit``:
     beyond the paper, ``robust_limit`` (default off the reference arm, and with a bounded
     adaptation rule) keeps the robust terms' adaptive gains of (62)–(63) and (80)–(81) within
-    it, −τ_c ≤ τ and −τ_0/δ_s ≤ τ, so that noise or delay, which keep ‖s‖ from reaching 0,
+    it, −τ_c − τ_0/δ_s ≤ τ, so that noise or delay, which keep ‖s‖ from reaching 0,
     cannot make them grow until the held-torque loop goes unstable (bisection on the monotone
     λ_max)."""
     import scipy.linalg

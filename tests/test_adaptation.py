@@ -185,6 +185,46 @@ def test_the_exact_solvers_agree_on_one_body():
     assert face >= 150 and face2 >= 40 and kkt >= 50 and held >= 50, (face, face2, kkt, held)
 
 
+def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
+    """Recorded on the xArm7 (direct law, projection, pickup plus noise): y breaks only the last
+    link's I_zz bound, but the projection also holds the mass bound and sits on a rank-two face
+    of the cone. The face solve cycles between the held sets {I_zz} and {} (its rank-two Newton
+    starts far from the multipliers, ~5 against ~0.03); the KKT solve, growing the held set by
+    the bound its solution crosses, finds the projection without the interior-point method
+    (which it used to need on 33 of 1024 such samples of a 3 s run, 29 ms each)."""
+    from pinadapt import adaptation as A
+
+    y = np.array([3.743085630790451, 0.36530306469031176, -0.03094644655198713,
+                  0.11459110208309703, 0.032281021262007915, 0.0017914344928951673,
+                  0.03998588854788264, -0.008418619828223659, 0.0033436190695987685,
+                  0.08554065346649017])  # fmt: skip
+    S = np.array([0.03859131523645236, 2.327667701771064, 64.74283199108453,
+                  2.1409612211030193, 141.28321302642922, 408.5141197936045, 138.20448511246792,
+                  145.39910271241257, 123.32204811846997, 123.18217412654235])  # fmt: skip
+    lo = np.array([0.0, -0.93875, -0.93875, -0.93875, 0.0, -0.11734375, 0.0, -0.11734375,
+                   -0.11734375, 0.0])  # fmt: skip
+    hi = np.array([3.755, 0.93875, 0.93875, 0.93875, 0.2346875, 0.11734375, 0.2346875,
+                   0.11734375, 0.11734375, 0.008644672333790439])  # fmt: skip
+    off = np.array([0.017, 0.0, -0.00011509, -0.00018666, 1.21286861e-05, 0.0, 7.9195268e-06,
+                    0.0, -1.6236882e-06, 1.39791593e-05])  # fmt: skip
+    inside = 2.0 * off  # the nominal link (the floor is half of it)
+    cset = ConvexSet(lo, hi, [("link7", np.arange(10), off)])
+    assert not cset.contains(y) and list(np.flatnonzero((y < lo) | (y > hi))) == [9]
+    calls = []
+    real = A._barrier_fallback
+    monkeypatch.setattr(A, "_barrier_fallback", lambda *a: calls.append(1) or real(*a))
+    x = cset.project(y, S, inside)
+    assert not calls and cset.contains(x)
+    assert x[0] == hi[0] and x[9] == hi[9]  # both bounds held exactly
+    w = np.linalg.eigvalsh(physical.pseudo_inertia(x - off))
+    assert w[1] <= 1e-9 * w[3] < w[2]  # a face of rank two
+    xb = A._barrier_project(y, np.diag(S), lo, hi, [(np.arange(10), off)], inside)
+    step = np.sqrt((xb - y) @ (S * (xb - y)))
+    assert np.sqrt((x - xb) @ (S * (x - xb))) <= 1e-5 * step
+    f = lambda z: float((z - y) @ (S * (z - y)))  # noqa: E731
+    assert f(x) <= f(xb) * (1 + 1e-9)
+
+
 def test_box_only_projection_is_clipping_in_a_diagonal_metric():
     cset = ConvexSet(np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0]))
     y = np.array([40.0, -1.0, 5.0])

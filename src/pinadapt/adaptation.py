@@ -198,8 +198,9 @@ def _solve(y, S, lo, hi, lmis, inside, sub):
     trying the exact solvers from the cheapest: y itself when inside; for one body in a diagonal
     metric the rank-one face solve (:func:`_face_project`); the KKT Newton solve on the face of
     any rank (:func:`_kkt_project`), with the bounds y violates held (and released when their
-    multiplier says they are not active); the interior-point method when all of these fail
-    their optimality checks."""
+    multiplier says they are not active, more held when the solution crosses them); the same
+    with the held sets the face solve visited (:func:`_hinted`); the interior-point method
+    when all of these fail their optimality checks."""
     in_box = not ((y < lo).any() or (y > hi).any())
     bad = [
         (idx, off)
@@ -208,14 +209,16 @@ def _solve(y, S, lo, hi, lmis, inside, sub):
     ]
     if in_box and not bad:
         return y.copy()
+    visited: list[tuple[np.ndarray, np.ndarray]] = []
     if sub is not None and S.ndim == 1:
-        x = _face_project(y, S, lo, hi, lmis[0][1])
+        x = _face_project(y, S, lo, hi, lmis[0][1], visited)
         if x is not None:
             return x
     if in_box:
         x = _kkt_project(y, S, lo, hi, lmis, bad)
         if x is not None:
             return x
+        return _hinted(y, S, lo, hi, lmis, inside, sub, visited)
     else:  # the bounds y violates held at their value, the LMIs of the clipped point active
         xc = np.minimum(np.maximum(y, lo), hi)
         bad = [
@@ -226,11 +229,33 @@ def _solve(y, S, lo, hi, lmis, inside, sub):
         fix = np.flatnonzero((y < lo) | (y > hi))
         for _ in range(3 if bad else 0):  # active set: release a held bound that is not active
             release: list[int] = []
-            x = _kkt_project(y, S, lo, hi, lmis, bad, fix=fix, release=release)
-            if x is not None or not fix.size:
-                return x if x is not None else _barrier_fallback(y, S, lo, hi, lmis, inside, sub)
+            x = _kkt_project(y, S, lo, hi, lmis, bad, fix=fix, release=release, grow=True)
+            if x is not None:
+                return x
+            if not fix.size:
+                break
             # release the held bounds that are not active (all of them if the solve failed)
             fix = np.setdiff1d(fix, release) if release else fix[:0]
+    return _hinted(y, S, lo, hi, lmis, inside, sub, visited)
+
+
+def _hinted(y, S, lo, hi, lmis, inside, sub, visited):
+    """Before the interior-point method: the KKT Newton solve with the box bounds held that the
+    face solve's active set visited (a bound y does not violate can be active: on a light
+    wrist, the mass bound with the inertia bound and a face of rank two — an active set the
+    face solve cycles around when its rank-two Newton starts far from the multipliers), the
+    largest set first; each result passes every optimality check, or is not returned."""
+    seen = set()
+    for hold_lo, hold_hi in sorted(visited, key=lambda h: -int((h[0] | h[1]).sum())):
+        hold = hold_lo | hold_hi
+        key = hold_lo.tobytes() + hold_hi.tobytes()
+        if not hold.any() or key in seen or len(seen) >= 2:
+            continue
+        seen.add(key)
+        fix = np.flatnonzero(hold)
+        x = _kkt_project(y, S, lo, hi, lmis, lmis, fix=fix, upper=hold_hi[fix], grow=True)
+        if x is not None:
+            return x
     return _barrier_fallback(y, S, lo, hi, lmis, inside, sub)
 
 
@@ -303,7 +328,7 @@ def _max_step(x, dx, lo, hi, lmis, fin_lo, fin_hi, factors) -> float:
 _GT = np.einsum("ak,bk->abk", PSEUDO_MAP, PSEUDO_MAP)  # Σ_k M[a,k] M[b,k] s_k = _GT @ s
 
 
-def _face_project(y, S, lo, hi, off):
+def _face_project(y, S, lo, hi, off, visited=None):
     """The projection of one body in a diagonal metric S onto box ∩ {P(x − f) ⪰ 0} when one
     or two eigenvalues of the pseudo-inertia bind (a face of rank two by
     :func:`_face_newton_rank`, when the rank-one solution is not in the cone): the usual case
@@ -319,12 +344,15 @@ def _face_project(y, S, lo, hi, off):
     lands the result just inside the cone). Returns None unless every KKT condition holds (ω ≥ 0,
     the multipliers of the fixed bounds ≥ 0, x in the box and the cone), so the caller can fall
     back to the general solvers; a returned x is the exact projection (the problem is convex, so
-    these conditions are sufficient)."""
+    these conditions are sufficient). ``visited`` (a list) receives each held set it tried, as
+    (held at lo, held at hi)."""
     hold_lo, hold_hi = y < lo, y > hi
     freed = False
     for _ in range(6):  # active set on the box
         hold = hold_lo | hold_hi
         held = bool(hold.any())
+        if visited is not None:
+            visited.append((hold_lo, hold_hi))
         checked = False  # x has passed the cone's Cholesky test
         base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
         Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
@@ -528,7 +556,7 @@ def _face_map(si: np.ndarray) -> np.ndarray:
     return Gt
 
 
-def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
+def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None, upper=None, grow=False):
     """The projection when y is inside the bounds and only LMIs bind (the usual case: one step
     pushed a body just outside the consistent cone).
 
@@ -543,12 +571,21 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
     caller can fall back to the interior-point solve; a returned x is the exact projection
     (the problem is convex, so these conditions are sufficient).
 
-    ``fix``: coordinates held at the bound y violates (equality rows in the Newton system); their
+    ``fix``: coordinates held at a bound (equality rows in the Newton system) — the bound y
+    violates, or with ``upper`` (a bool per held coordinate) the upper or the lower one; their
     multipliers must then have the sign of an active bound, else None, with the coordinates
-    whose bound is not active appended to ``release``."""
+    whose bound is not active appended to ``release``. With ``grow`` the held set is a guess to
+    improve: a free coordinate that the solve pushes out of the box is held at that bound too
+    and the solve repeated (twice at most), and a held bound whose multiplier has the wrong sign
+    first makes the face one rank larger."""
     n = y.size
     fix = np.asarray(fix, dtype=int)
-    xfix = np.minimum(np.maximum(y[fix], lo[fix]), hi[fix])
+    if upper is None:
+        upper = y[fix] > hi[fix]
+        xfix = np.minimum(np.maximum(y[fix], lo[fix]), hi[fix])
+    else:
+        upper = np.asarray(upper, dtype=bool)
+        xfix = np.where(upper, hi[fix], lo[fix])
     MT = PSEUDO_MAP.T
     Sm = S if S.ndim == 2 else np.diag(S)
     scale = 1.0 + float(np.abs(y).max())
@@ -558,7 +595,8 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
     for idx, off in active:
         w = np.linalg.eigvalsh((PSEUDO_MAP.dot(y0[idx] - off)).reshape(4, 4))
         ranks.append(max(1, int((w < 0).sum())))
-    for _attempt in range(6):
+    added = 0  # times a solve pushed free coordinates out of the box (``grow``)
+    for _attempt in range(8):
         x = y0.copy()
         Z = [np.zeros((4, 4)) for _ in active]
         lam = np.zeros(fix.size)  # multipliers of the held bounds
@@ -632,10 +670,24 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None):
                 return None
             ranks = [min(3, r + 1) for r in ranks]  # a face of higher rank: y sat near one
             continue
-        if (x < lo).any() or (x > hi).any():
-            return None
+        x[fix] = xfix  # held exactly (the Newton steps keep them up to rounding)
+        out = (x < lo) | (x > hi)
+        if out.any():
+            if not grow or added >= 2:
+                return None
+            new = np.flatnonzero(out)
+            up = x[new] > hi[new]
+            fix, upper = np.concatenate([fix, new]), np.concatenate([upper, up])
+            xfix = np.concatenate([xfix, np.where(up, hi[new], lo[new])])
+            y0[new] = xfix[-new.size :]
+            added += 1
+            continue
         tol = 1e-10 * (1.0 + float(np.abs(lam).max(initial=0.0)))
-        wrong = ((lam > tol) & (y[fix] > hi[fix])) | ((lam < -tol) & (y[fix] < lo[fix]))
+        wrong = ((lam > tol) & upper) | ((lam < -tol) & ~upper)
+        if wrong.any() and grow and min(ranks) < 3:
+            # held bounds the caller names (not y's): the face may be larger first
+            ranks = [min(3, r + 1) for r in ranks]
+            continue
         if wrong.any():  # a held bound pulls the wrong way: it is not active
             if release is not None:
                 release.extend(int(k) for k in fix[wrong])

@@ -375,7 +375,7 @@ def write_report(
     ]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
-    _plots(cells, laws, scenarios, out)
+    _plots(cells, [law for law, _ in result.ranking], scenarios, out)  # best first
     return path
 
 

@@ -407,18 +407,25 @@ def _face_project(y, S, lo, hi, off, visited=None):
 
 def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     """Gauss–Newton on (Y − δI + G(V Ω Vᵀ)) V = 0, ½ (VᵀV − I) = 0 (upper triangle) for a
-    face of rank r: unknowns V (4×r) and Ω (r×r). V is fixed only up to a rotation within the
-    face (V Q and Qᵀ Ω Q solve the same equations), so the gauge is fixed by taking Ω diagonal
-    (a rotation diagonalises it): 4r + r unknowns for 4r + r(r+1)/2 consistent equations, whose
-    Jacobian has full column rank at a regular solution, solved by the normal equations, with
-    backtracking on ‖F‖² (a full step from far outside the cone overshoots); no descent within
-    six halvings means this is not the face, and it returns None at once. Starts from the r
-    smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does not
-    converge. (On a UR5 transient this, the box freed before the rank-two face is tried and at
-    at most 12 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
+    face of rank r: unknowns V (4×r) and Ω (r×r symmetric, its upper triangle). V is fixed
+    only up to a rotation within the face (V Q and Qᵀ Ω Q solve the same equations); the gauge
+    is fixed by V₀ᵀV symmetric (V₀ the start, an orthogonal Procrustes condition, r(r−1)/2
+    equations): 4r + r(r+1)/2 unknowns for as many equations plus the gauge's, a Jacobian of
+    full column rank at a regular solution whatever Ω's spectrum — fixing the gauge by Ω
+    diagonal instead (this solver until this session) is ill-conditioned when Ω's two
+    eigenvalues are close, and stalled on the xArm7's last link (Ω ≈ diag(4.8, 4.65)): 70 of
+    579 rank-two solves of a 3 s run failed, 8 of 543 now. Solved by the normal equations,
+    with backtracking on ‖F‖² (a full step from far outside the cone overshoots); no descent
+    within six halvings means this is not the face, and it returns None at once. Starts from
+    the r smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does
+    not converge. (On a UR5 transient this, the box freed before the rank-two face is tried
+    and at most 12 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
     iu, ju, kk, Ir, up, low, off = _rank_indices(r)
     q, n4 = iu.size, 4 * r
+    gu, gv = np.triu_indices(r, 1)  # the gauge: (V₀ᵀV)[a, b] = (V₀ᵀV)[b, a] for a < b
+    ng = gu.size
     Vr = V[:, :r].copy()
+    V0 = Vr.copy()
     delta = 1e-12 * max(float(w[3]), 1e-300)
     Yd = Y - delta * _I4
     T1 = Gt.dot(Vr)  # T1[i, j, k, c] = Σ_l Gt[i, j, k, l] V[l, c]
@@ -429,27 +436,32 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     # of its argument, so the unknowns are Ω's upper triangle and the equations the upper
     # triangle of a symmetric matrix (a q×q solve; least squares if that is singular)
     Au = A[up]
-    om_u, info = _dgesv(Au[:, up] + Au[:, low] * off, rhs[up])[2:]
-    if info == 0:
-        om = np.zeros((r, r))
-        om[iu, ju] = om_u
-        om[ju, iu] = om_u
-    else:
-        om = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(r, r)
-        om = 0.5 * (om + om.T)
-    wd, Q = dsyevd(om, compute_v=1, lower=1)[:2]  # the gauge: Ω diagonal in the rotated V
-    Vr = Vr.dot(Q)
-    J = np.zeros((n4 + q, n4 + r))
+    om, info = _dgesv(Au[:, up] + Au[:, low] * off, rhs[up])[2:]
+    if info != 0:
+        full = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(r, r)
+        om = (0.5 * (full + full.T))[iu, ju]
+    twice = np.where(iu == ju, 1.0, 2.0)  # ∂/∂Ω_cd of V Ω Vᵀ: v_c v_dᵀ + v_d v_cᵀ off the diagonal
+    J = np.zeros((n4 + q + ng, n4 + q))
     Jo = np.zeros((q, 4, r))
+    Jg = np.zeros((ng, 4, r))
+    Jg[np.arange(ng), :, gv] += V0[:, gu].T
+    Jg[np.arange(ng), :, gu] -= V0[:, gv].T
+    J[n4 + q :, :n4] = Jg.reshape(ng, n4)
+    Om = np.zeros((r, r))
 
-    def resid(Vr, wd):
+    def resid(Vr, om):
+        Om[iu, ju] = om
+        Om[ju, iu] = om
         T1 = Gt.dot(Vr)  # T1[i, j, k, c] = Σ_l Gt[i, j, k, l] V[l, c]
-        H4 = T1 * wd  # Σ_l Gt[i, j, m, l] (V Ω)[l, e]
+        H4 = Gt.dot(Vr.dot(Om))  # Σ_l Gt[i, j, m, l] (V Ω)[l, e]
         X = Yd + H4.reshape(16, n4).dot(Vr.ravel()).reshape(4, 4)  # Y − δI + G(V Ω Vᵀ)
-        F = np.concatenate([X.dot(Vr).ravel(), 0.5 * (Vr.T.dot(Vr) - Ir)[iu, ju]])
+        P0 = V0.T.dot(Vr)
+        F = np.concatenate(
+            [X.dot(Vr).ravel(), 0.5 * (Vr.T.dot(Vr) - Ir)[iu, ju], (P0 - P0.T)[gu, gv]]
+        )
         return F, T1, H4, X
 
-    F, T1, H4, X = resid(Vr, wd)
+    F, T1, H4, X = resid(Vr, om)
     f0 = float(F.dot(F))
     for _ in range(20):
         # ∂(X V)/∂V: 2 Σ_j H4[i, j, m, e] V[j, a] + X[i, m] δ_ae, rows (i, a), columns (m, e)
@@ -459,31 +471,35 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
         J[:n4, :n4] = 2.0 * dV
         for a in range(r):
             J[a:n4:r, a:n4:r] += X
-        for c in range(r):  # ∂(X V)/∂ω_c = G(v_c v_cᵀ) V
-            J[:n4, n4 + c] = T1[:, :, :, c].dot(Vr[:, c]).dot(Vr).ravel()
+        for k in range(q):  # ∂(X V)/∂Ω_cd = G(v_c v_dᵀ + v_d v_cᵀ) V (G symmetric)
+            J[:n4, n4 + k] = twice[k] * T1[:, :, :, iu[k]].dot(Vr[:, ju[k]]).dot(Vr).ravel()
         Jo[:] = 0.0  # ∂ ½ (VᵀV − I)[i_k, j_k] / ∂V
         Jo[kk, :, iu] += 0.5 * Vr[:, ju].T
         Jo[kk, :, ju] += 0.5 * Vr[:, iu].T
-        J[n4:, :n4] = Jo.reshape(q, n4)
+        J[n4 : n4 + q, :n4] = Jo.reshape(q, n4)
         d, info = _dposv(J.T.dot(J), J.T.dot(F))[1:]  # Gauss–Newton: J has full column rank
         if info != 0:
             return None
-        if float(np.abs(d[n4:]).max()) <= tol * max(float(np.abs(wd).max()), 1e-300) and (
+        if float(np.abs(d[n4:]).max()) <= tol * max(float(np.abs(om).max()), 1e-300) and (
             float(np.abs(d[:n4]).max()) <= tol
         ):
             # quadratic convergence: the error after this step is ~ tol²
-            return np.diag(wd - d[n4:]), Vr - d[:n4].reshape(4, r)
+            om = om - d[n4:]
+            out = np.zeros((r, r))
+            out[iu, ju] = om
+            out[ju, iu] = om
+            return out, Vr - d[:n4].reshape(4, r)
         t = 1.0  # backtracking on ‖F‖²: a full step from far outside overshoots
         for _bt in range(6):
-            Vt, wt = Vr - t * d[:n4].reshape(4, r), wd - t * d[n4:]
-            Ft, T1t, H4t, Xt = resid(Vt, wt)
+            Vt, ot = Vr - t * d[:n4].reshape(4, r), om - t * d[n4:]
+            Ft, T1t, H4t, Xt = resid(Vt, ot)
             ft = float(Ft.dot(Ft))
             if ft < (1.0 - 1e-4 * t) * f0:
                 break
             t *= 0.5
         else:
             return None  # no descent: not this face
-        Vr, wd, F, T1, H4, X, f0 = Vt, wt, Ft, T1t, H4t, Xt, ft
+        Vr, om, F, T1, H4, X, f0 = Vt, ot, Ft, T1t, H4t, Xt, ft
     return None
 
 
@@ -670,7 +686,10 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None, upper=None, g
                 return None
             ranks = [min(3, r + 1) for r in ranks]  # a face of higher rank: y sat near one
             continue
-        x[fix] = xfix  # held exactly (the Newton steps keep them up to rounding)
+        if fix.size:
+            if float(np.abs(x[fix] - xfix).max()) > 1e-12 * scale:
+                return None  # a (near) singular step did not hold them: not a solution
+            x[fix] = xfix  # held exactly (the Newton steps keep them up to rounding)
         out = (x < lo) | (x > hi)
         if out.any():
             if not grow or added >= 2:

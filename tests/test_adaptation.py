@@ -141,8 +141,9 @@ def test_projection_is_the_metric_projection(diagonal):
 
 
 def test_the_exact_solvers_agree_on_one_body():
-    """The rank-one face solve, the face Newton and the interior-point method find the same
-    point, for pushes just outside the cone and past the mass bounds (the cases a run meets)."""
+    """The face solves (faces of rank one, two and three), the KKT Newton solve and the
+    interior-point method find the same point, for pushes just outside the cone and past the
+    mass bounds (the cases a run meets)."""
     from pinadapt import adaptation as A
 
     rng = np.random.default_rng(5)
@@ -152,14 +153,17 @@ def test_the_exact_solvers_agree_on_one_body():
     lo = np.array([1.2, -0.5, -0.5, -0.5, 0.0, -0.2, 0.0, -0.2, -0.2, 0.0])
     hi = np.array([1.8, 0.5, 0.5, 0.5, 0.4, 0.2, 0.4, 0.2, 0.2, 0.4])
     lmis = [(np.arange(10), floor)]
-    face = face2 = kkt = held = 0
+    face = face2 = face3 = kkt = held = 0
     for _ in range(300):
         S = rng.uniform(0.2, 5.0, 10)
         # a point on the cone's face (the floor plus a rank-three pseudo-inertia), pushed out
         P = physical.pseudo_inertia(pi0 - floor)
         w, V = np.linalg.eigh(P)
-        rank2 = rng.random() < 0.4  # a face of rank two (as UR5's near-symmetric wrist)
-        w[rng.choice(4, 2 if rank2 else 1, replace=False)] = 0.0
+        # a face of rank two (as UR5's near-symmetric wrist) or three (a point mass above the
+        # floor: the indirect law's estimate of the xArm7's last link)
+        rank = int(rng.choice([1, 2, 3], p=[0.45, 0.35, 0.2]))
+        rank2 = rank == 2
+        w[rng.choice(4, rank, replace=False)] = 0.0
         on = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
         y = on + rng.normal(0, 0.02, 10) * np.abs(pi0).clip(0.01)
         if rng.random() < 0.3:
@@ -167,12 +171,15 @@ def test_the_exact_solvers_agree_on_one_body():
         if ConvexSet(lo, hi, [("b", np.arange(10), floor)]).contains(y):
             continue
         inside = pi0 + 1e-6 * (0.5 * (lo + hi) - pi0)
-        xb = A._barrier_project(y, np.diag(S), lo, hi, lmis, inside)
+        # the reference to a duality gap of 1e-10 of the objective (the solver's default 1e-7
+        # guarantees only ‖x − x*‖ ≤ √(2·1e-7·f), looser than the 1e-5 of the step asked here)
+        xb = A._barrier_project(y, np.diag(S), lo, hi, lmis, inside, rtol=1e-10)
         step = np.sqrt((xb - y) @ (S * (xb - y)))
         xf = A._face_project(y, S, lo, hi, floor)
         if xf is not None:
             face += 1
             face2 += int(rank2)
+            face3 += int(rank == 3)
             held += int(not (lo[0] < y[0] < hi[0]))
             assert np.sqrt((xf - xb) @ (S * (xf - xb))) <= 1e-5 * step
         if lo[0] <= y[0] <= hi[0]:
@@ -182,7 +189,13 @@ def test_the_exact_solvers_agree_on_one_body():
                 assert np.sqrt((xk - xb) @ (S * (xk - xb))) <= 1e-5 * step
                 if xf is not None:
                     np.testing.assert_allclose(xf, xk, atol=1e-10 * (1 + np.abs(y).max()))
-    assert face >= 150 and face2 >= 40 and kkt >= 50 and held >= 50, (face, face2, kkt, held)
+    assert face >= 150 and face2 >= 40 and face3 >= 20 and kkt >= 50 and held >= 50, (
+        face,
+        face2,
+        face3,
+        kkt,
+        held,
+    )
 
 
 def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):

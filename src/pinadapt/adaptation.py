@@ -375,13 +375,22 @@ def _face_project(y, S, lo, hi, off, visited=None):
             if a is None and (freed or not held):
                 # with bounds held, a failed rank-one face is most often a wrong active set
                 # (measured on a UR5 transient: 94 of 121 rank-two solves under held bounds
-                # found no face); the box is freed first, the rank-two face tried after
-                sol2 = _face_newton_rank(Y, w, V, Gt, 2)
-                if sol2 is not None:
+                # found no face); the box is freed first, the faces of rank two and three tried
+                # after (rank three: P(x − f) a point mass, where the indirect law's estimate of
+                # the xArm7's last link sits — slow inertias, fast mass and first moments)
+                for rank in (2, 3):
+                    sol2 = _face_newton_rank(Y, w, V, Gt, rank)
+                    if sol2 is None:
+                        continue
                     Om, Vr = sol2
-                    if np.linalg.eigvalsh(Om)[0] >= -1e-10 * max(1.0, float(np.abs(Om).max())):
-                        a = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
-                        x = base + si * a
+                    if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
+                        continue
+                    ar = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
+                    xr = base + si * ar
+                    if dpotrf(PSEUDO_MAP.dot(xr - off).reshape(4, 4), lower=1, clean=0)[1]:
+                        continue  # not this face
+                    a, x, checked = ar, xr, True
+                    break
             if a is None:
                 if not held:
                     return None

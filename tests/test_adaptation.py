@@ -238,6 +238,34 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
     assert f(x) <= f(xb) * (1 + 1e-9)
 
 
+def test_the_face_kept_between_samples_is_only_a_start():
+    """Each body keeps the face of its last projection (rank, held bounds) and tries it first
+    (:func:`pinadapt.adaptation._face_at`); a reset forgets it, so a reset run repeats the first
+    bit for bit, and projecting with the face forgotten gives the same point."""
+    robot = pa.load_robot("xarm7")
+    sc = Scenario((PayloadEvent(0.2, pa.Payload(3.5, [0, 0, 0.05])),))
+    ctrl = pa.make_controller("indirect", robot)  # projection, its default off the reference arm
+    first = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.6)
+    cset = ctrl.rule.set
+    assert first.ok and cset._memo[0], "the last link's face was kept"
+    ctrl.reset()
+    assert not cset._memo[0]
+    again = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.6)
+    np.testing.assert_array_equal(again.tau, first.tau)
+    # the kept face against none: the same projection
+    rng = np.random.default_rng(3)
+    theta = again.signals["theta_hat"][-1]
+    S = ctrl.rule.S
+    for _ in range(20):
+        y = theta + rng.normal(0, 0.02, theta.size) * np.abs(theta).clip(1e-3)
+        if cset.contains(y):
+            continue
+        kept = cset.project(y, S, ctrl.rule._start(theta))
+        cset.forget()
+        fresh = cset.project(y, S, ctrl.rule._start(theta))
+        np.testing.assert_allclose(kept, fresh, rtol=0, atol=1e-9 * (1 + np.abs(y).max()))
+
+
 def test_box_only_projection_is_clipping_in_a_diagonal_metric():
     cset = ConvexSet(np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0]))
     y = np.array([40.0, -1.0, 5.0])

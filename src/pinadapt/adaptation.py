@@ -111,6 +111,14 @@ class ConvexSet:
         for _, idx, _ in self.bodies:
             in_body[idx] = True
         self._free = np.flatnonzero(~in_body)
+        # per body, the face the last projection found (rank, held bounds): tried first
+        self._memo: list[dict] = [{} for _ in self.bodies]
+
+    def forget(self) -> None:
+        """Drop the faces kept from earlier projections (a controller's reset calls it, so that
+        a reset run repeats the first one to the last bit)."""
+        for m in self._memo:
+            m.clear()
 
     # ------------------------------------------------------------------ membership
     def contains(self, x: np.ndarray) -> bool:
@@ -181,9 +189,9 @@ class ConvexSet:
                 x[f] = np.minimum(np.maximum(y[f], self.lo[f]), self.hi[f])
             if not self.bodies:
                 return x
-            for _, idx, off in self.bodies:
+            for (_, idx, off), memo in zip(self.bodies, self._memo, strict=True):
                 x[idx] = _solve(
-                    y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, off)], inside, idx
+                    y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, off)], inside, idx, memo
                 )
             return x
         lmis = [(idx, off) for _, idx, off in self.bodies]
@@ -193,7 +201,7 @@ class ConvexSet:
 _R10 = np.arange(10)
 
 
-def _solve(y, S, lo, hi, lmis, inside, sub):
+def _solve(y, S, lo, hi, lmis, inside, sub, memo=None):
     """Project y (a body's block ``sub`` of the whole vector, or all of it) onto box ∩ LMIs,
     trying the exact solvers from the cheapest: y itself when inside; for one body in a diagonal
     metric the rank-one face solve (:func:`_face_project`); the KKT Newton solve on the face of
@@ -211,7 +219,11 @@ def _solve(y, S, lo, hi, lmis, inside, sub):
         return y.copy()
     visited: list[tuple[np.ndarray, np.ndarray]] = []
     if sub is not None and S.ndim == 1:
-        x = _face_project(y, S, lo, hi, lmis[0][1], visited)
+        x = None
+        if memo:  # the face of the body's last projection first
+            x = _face_at(y, S, lo, hi, lmis[0][1], *memo["face"])
+        if x is None:
+            x = _face_project(y, S, lo, hi, lmis[0][1], visited, memo)
         if x is not None:
             return x
     if in_box:
@@ -328,7 +340,7 @@ def _max_step(x, dx, lo, hi, lmis, fin_lo, fin_hi, factors) -> float:
 _GT = np.einsum("ak,bk->abk", PSEUDO_MAP, PSEUDO_MAP)  # Σ_k M[a,k] M[b,k] s_k = _GT @ s
 
 
-def _face_project(y, S, lo, hi, off, visited=None):
+def _face_project(y, S, lo, hi, off, visited=None, memo=None):
     """The projection of one body in a diagonal metric S onto box ∩ {P(x − f) ⪰ 0} when one
     or two eigenvalues of the pseudo-inertia bind (a face of rank two by
     :func:`_face_newton_rank`, when the rank-one solution is not in the cone): the usual case
@@ -345,7 +357,8 @@ def _face_project(y, S, lo, hi, off, visited=None):
     the multipliers of the fixed bounds ≥ 0, x in the box and the cone), so the caller can fall
     back to the general solvers; a returned x is the exact projection (the problem is convex, so
     these conditions are sufficient). ``visited`` (a list) receives each held set it tried, as
-    (held at lo, held at hi)."""
+    (held at lo, held at hi); ``memo`` (a dict kept per body) the face it returns, as
+    ``memo["face"] = (rank, held at lo, held at hi)`` (see :func:`_face_at`)."""
     hold_lo, hold_hi = y < lo, y > hi
     freed = False
     for _ in range(6):  # active set on the box
@@ -358,6 +371,7 @@ def _face_project(y, S, lo, hi, off, visited=None):
         Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
         w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
         si = np.where(hold, 0.0, 1.0 / S)
+        rank = 0
         if w[0] >= 0.0:  # the cone does not bind: x is the box projection
             x, om, a = base, 0.0, np.zeros(10)
         else:  # the face of rank one first (also when more eigenvalues are < 0), then two
@@ -371,15 +385,15 @@ def _face_project(y, S, lo, hi, off, visited=None):
                 if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
                     a = None  # not the smallest eigenvector's face
                 else:
-                    checked = True
+                    checked, rank = True, 1
             if a is None and (freed or not held):
                 # with bounds held, a failed rank-one face is most often a wrong active set
                 # (measured on a UR5 transient: 94 of 121 rank-two solves under held bounds
                 # found no face); the box is freed first, the faces of rank two and three tried
                 # after (rank three: P(x − f) a point mass, where the indirect law's estimate of
                 # the xArm7's last link sits — slow inertias, fast mass and first moments)
-                for rank in (2, 3):
-                    sol2 = _face_newton_rank(Y, w, V, Gt, rank)
+                for r in (2, 3):
+                    sol2 = _face_newton_rank(Y, w, V, Gt, r)
                     if sol2 is None:
                         continue
                     Om, Vr = sol2
@@ -389,7 +403,7 @@ def _face_project(y, S, lo, hi, off, visited=None):
                     xr = base + si * ar
                     if dpotrf(PSEUDO_MAP.dot(xr - off).reshape(4, 4), lower=1, clean=0)[1]:
                         continue  # not this face
-                    a, x, checked = ar, xr, True
+                    a, x, checked, rank = ar, xr, True, r
                     break
             if a is None:
                 if not held:
@@ -410,8 +424,54 @@ def _face_project(y, S, lo, hi, off, visited=None):
                 continue
         if not checked and dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
             return None  # another face than the smallest eigenvector's
+        if memo is not None:
+            memo["face"] = (rank, hold_lo, hold_hi)
         return x
     return None
+
+
+def _face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi):
+    """The projection if it lies on the given face — the bounds ``hold_lo``/``hold_hi`` held
+    and ``rank`` eigenvalues of P(x − f) at 0 (0: the cone does not bind) — else None: one
+    solve of :func:`_face_project`'s, every KKT condition checked, no active-set steps. A body
+    that rides a face from sample to sample (the xArm7's last link, on a face of rank three
+    with its mass bound held) is projected by one solve instead of a search over held sets and
+    ranks."""
+    hold = hold_lo | hold_hi
+    base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
+    si = np.where(hold, 0.0, 1.0 / S)
+    if rank == 0:
+        a = np.zeros(10)
+        x = base
+    else:
+        Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
+        w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
+        if w[0] >= 0.0:
+            return None
+        Gt = _face_map(si)
+        if rank == 1:
+            sol = _face_newton(Y, w, V, Gt)
+            if sol is None or sol[0] < 0.0:
+                return None
+            a = sol[0] * PSEUDO_MAP.T.dot(np.outer(sol[1], sol[1]).ravel())
+        else:
+            sol = _face_newton_rank(Y, w, V, Gt, rank)
+            if sol is None:
+                return None
+            Om, Vr = sol
+            if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
+                return None
+            a = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
+        x = base + si * a
+    if ((x < lo) & ~hold).any() or ((x > hi) & ~hold).any():
+        return None
+    if hold.any():
+        mu = np.where(hold_hi, S * (y - hi) + a, S * (lo - y) - a)
+        if (hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))).any():
+            return None
+    if rank and dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+        return None
+    return x
 
 
 def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
@@ -824,6 +884,7 @@ class _SetRule(Gradient):
         self._inside = None
 
     def check_initial(self, theta: np.ndarray) -> None:
+        self.set.forget()  # a reset: no face kept from the run before
         bad = self.set.violations(theta)
         if bad:
             raise ParameterError(

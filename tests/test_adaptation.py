@@ -247,9 +247,9 @@ def test_the_face_kept_between_samples_is_only_a_start():
     ctrl = pa.make_controller("indirect", robot)  # projection, its default off the reference arm
     first = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.6)
     cset = ctrl.rule.set
-    assert first.ok and cset._memo[0], "the last link's face was kept"
+    assert first.ok and cset._memo[0][0], "the last link's face was kept"
     ctrl.reset()
-    assert not cset._memo[0]
+    assert not cset._memo
     again = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.6)
     np.testing.assert_array_equal(again.tau, first.tau)
     # the kept face against none: the same projection

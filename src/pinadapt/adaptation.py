@@ -111,14 +111,14 @@ class ConvexSet:
         for _, idx, _ in self.bodies:
             in_body[idx] = True
         self._free = np.flatnonzero(~in_body)
-        # per body, the face the last projection found (rank, held bounds): tried first
-        self._memo: list[dict] = [{} for _ in self.bodies]
+        # per caller (``slot``) and body, the face the last projection found (rank, held
+        # bounds): tried first
+        self._memo: dict[int, list[dict]] = {}
 
     def forget(self) -> None:
         """Drop the faces kept from earlier projections (a controller's reset calls it, so that
         a reset run repeats the first one to the last bit)."""
-        for m in self._memo:
-            m.clear()
+        self._memo.clear()
 
     # ------------------------------------------------------------------ membership
     def contains(self, x: np.ndarray) -> bool:
@@ -166,12 +166,14 @@ class ConvexSet:
         return self.slack(x) > 0.0
 
     # ------------------------------------------------------------------ projection
-    def project(self, y: np.ndarray, S: np.ndarray, inside) -> np.ndarray:
+    def project(self, y: np.ndarray, S: np.ndarray, inside, slot: int = 0) -> np.ndarray:
         """argmin over x in C of ½ (x − y)ᵀ S (x − y): the projection exact in the S-metric.
 
         ``S`` is symmetric positive definite (a matrix, or the diagonal of a diagonal one);
         ``inside`` a point strictly inside C where the search starts, or a function that
-        returns one (called only when an interior-point solve is needed).
+        returns one (called only when an interior-point solve is needed); ``slot``: which of
+        a law's projections this is (the combined law projects Θ_d and Θ̂_c each sample: each
+        keeps its own faces).
 
         With a diagonal S the problem splits: coordinates outside any body are clipped (exact),
         each body is solved alone. A body, or a non-diagonal S, is solved by a log-barrier
@@ -189,7 +191,10 @@ class ConvexSet:
                 x[f] = np.minimum(np.maximum(y[f], self.lo[f]), self.hi[f])
             if not self.bodies:
                 return x
-            for (_, idx, off), memo in zip(self.bodies, self._memo, strict=True):
+            memos = self._memo.get(slot)
+            if memos is None:
+                memos = self._memo[slot] = [{} for _ in self.bodies]
+            for (_, idx, off), memo in zip(self.bodies, memos, strict=True):
                 x[idx] = _solve(
                     y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, off)], inside, idx, memo
                 )
@@ -913,14 +918,14 @@ class _SetRule(Gradient):
         (C is convex and its slack concave, so the mix is strictly inside)."""
         return theta + 1e-6 * (self._inside - theta)
 
-    def project(self, y: np.ndarray, theta: np.ndarray, S: np.ndarray | None = None):
+    def project(self, y: np.ndarray, theta: np.ndarray, S: np.ndarray | None = None, slot: int = 0):
         if not math.isfinite(float(np.abs(y).sum())):
             # a non-finite step (an overflowing input or gain): returned as it is, so that the
             # law's step sees it in τ and raises, advancing nothing
             return np.full_like(y, math.nan)
         self.active_ += 1
         try:
-            return self.set.project(y, self.S if S is None else S, lambda: self._start(theta))
+            return self.set.project(y, self.S if S is None else S, lambda: self._start(theta), slot)
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
             if np.isfinite(y).all() and float(np.abs(y).max()) < 1e150:
                 raise  # a failure on sensible numbers is a bug: do not hide it
@@ -929,7 +934,7 @@ class _SetRule(Gradient):
     def constrain(self, theta: np.ndarray) -> np.ndarray:
         if self.set.contains(theta):
             return theta
-        return self.project(theta, self._inside)
+        return self.project(theta, self._inside, slot=1)
 
     def bound_switching(self, theta_s: np.ndarray, inc_s: np.ndarray) -> np.ndarray:
         b = self._s_bound

@@ -474,8 +474,8 @@ def _face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi):
         mu = np.where(hold_hi, S * (y - hi) + a, S * (lo - y) - a)
         if (hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))).any():
             return None
-    if rank and dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
-        return None
+    if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+        return None  # the cone (for rank 0 too: the box projection may leave it)
     return x
 
 

@@ -40,11 +40,11 @@ defaults are derived from the robot, keeping the paper's ratios:
   so parameters that are nominally zero still get a bound;
 - robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K), and ``robust_limit=True``
   (beyond the paper; on the reference arm only with a bounded adaptation rule): their adaptive
-  gains stop at the sampled-data damping limit λ_max(D(q_ref)⁻¹ (K + τ I))·dt = 1
-  (:func:`pinadapt.laws._vs.damping_bound`). τ̇_c = −c‖s‖² only grows, and under 1 mrad of
-  position noise ‖s‖ never reaches 0: unlimited, UR5's combined-robust law diverged at 6 s
-  (τ_0 = −8.6 with δ_s = 0.01, an 860 N·m·s/rad gain inside the boundary layer, against a
-  limit of 7.6); λ_f = 10 rad/s, R = 1;
+  gains together, −τ_c − τ_0/δ_s, stop at the sampled-data damping limit
+  λ_max(D(q_ref)⁻¹ (K + τ I))·dt = 1 (:func:`pinadapt.laws._vs.damping_bound`).
+  τ̇_c = −c‖s‖² only grows, and under 1 mrad of position noise ‖s‖ never reaches 0:
+  unlimited, UR5's combined-robust law diverged at 6 s (τ_0 = −8.6 with δ_s = 0.01, an
+  860 N·m·s/rad gain inside the boundary layer, against a limit of 7.6); λ_f = 10 rad/s, R = 1;
 - the computed-torque baseline: K_p = Λ², K_v = 2Λ (a weak baseline; the realism tests also
   hold the indirect law against computed torque with the indirect law's own feedback);
 - the indirect law's feedback D̂ (K_v q̃̇ + K_p q̃), scaled by the estimated inertia, not by

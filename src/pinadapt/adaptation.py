@@ -346,8 +346,8 @@ _GT = np.einsum("ak,bk->abk", PSEUDO_MAP, PSEUDO_MAP)  # Σ_k M[a,k] M[b,k] s_k 
 
 
 def _face_project(y, S, lo, hi, off, visited=None, memo=None):
-    """The projection of one body in a diagonal metric S onto box ∩ {P(x − f) ⪰ 0} when one
-    or two eigenvalues of the pseudo-inertia bind (a face of rank two by
+    """The projection of one body in a diagonal metric S onto box ∩ {P(x − f) ⪰ 0} when one,
+    two or three eigenvalues of the pseudo-inertia bind (faces of rank two and three by
     :func:`_face_newton_rank`, when the rank-one solution is not in the cone): the usual case
     (a step pushed the body just outside the cone, or its mass past a bound), solved on
     4-vectors instead of the 10-parameter KKT system of :func:`_kkt_project`.

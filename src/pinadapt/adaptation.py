@@ -378,19 +378,16 @@ def _face_project(y, S, lo, hi, off, visited=None, memo=None):
         si = np.where(hold, 0.0, 1.0 / S)
         rank = 0
         if w[0] >= 0.0:  # the cone does not bind: x is the box projection
-            x, om, a = base, 0.0, np.zeros(10)
+            x, a = base, np.zeros(10)
         else:  # the face of rank one first (also when more eigenvalues are < 0), then two
             Gt = _face_map(si)
-            a = None
-            sol = _face_newton(Y, w, V, Gt)
-            if sol is not None and sol[0] >= 0.0:
-                om, v = sol
-                a = om * PSEUDO_MAP.T.dot(np.outer(v, v).ravel())
+            a = _face_multipliers(Y, w, V, Gt, 1)
+            if a is not None:
                 x = base + si * a
-                if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
-                    a = None  # not the smallest eigenvector's face
-                else:
+                if _cone_ok(x, off):
                     checked, rank = True, 1
+                else:
+                    a = None  # not the smallest eigenvector's face
             if a is None and (freed or not held):
                 # with bounds held, a failed rank-one face is most often a wrong active set
                 # (measured on a UR5 transient: 94 of 121 rank-two solves under held bounds
@@ -398,36 +395,29 @@ def _face_project(y, S, lo, hi, off, visited=None, memo=None):
                 # after (rank three: P(x − f) a point mass, where the indirect law's estimate of
                 # the xArm7's last link sits — slow inertias, fast mass and first moments)
                 for r in (2, 3):
-                    sol2 = _face_newton_rank(Y, w, V, Gt, r)
-                    if sol2 is None:
+                    ar = _face_multipliers(Y, w, V, Gt, r)
+                    if ar is None:
                         continue
-                    Om, Vr = sol2
-                    if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
-                        continue
-                    ar = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
                     xr = base + si * ar
-                    if dpotrf(PSEUDO_MAP.dot(xr - off).reshape(4, 4), lower=1, clean=0)[1]:
-                        continue  # not this face
-                    a, x, checked, rank = ar, xr, True, r
-                    break
+                    if _cone_ok(xr, off):
+                        a, x, checked, rank = ar, xr, True, r
+                        break  # else not this face
             if a is None:
                 if not held:
                     return None
                 hold_lo, hold_hi = hold_lo & False, hold_hi & False  # retry with the box free
                 freed = True
                 continue
-            om = 1.0  # a already carries the multipliers: Mᵀ vec(V Ω Vᵀ)
         out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
         if out_lo.any() or out_hi.any():  # hold them at their bound
             hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
             continue
-        if held:  # the multipliers of the held bounds: S_k (x_k − y_k) − ω a_k + μ_hi − μ_lo = 0
-            mu = np.where(hold_hi, S * (y - hi) + om * a, S * (lo - y) - om * a)
-            wrong = hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))
+        if held:
+            wrong = _wrong_held(y, S, lo, hi, a, hold_lo, hold_hi)
             if wrong.any():  # that bound is not active: release it
                 hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
                 continue
-        if not checked and dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+        if not checked and not _cone_ok(x, off):
             return None  # another face than the smallest eigenvector's
         if memo is not None:
             memo["face"] = (rank, hold_lo, hold_hi)
@@ -453,30 +443,47 @@ def _face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi):
         w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
         if w[0] >= 0.0:
             return None
-        Gt = _face_map(si)
-        if rank == 1:
-            sol = _face_newton(Y, w, V, Gt)
-            if sol is None or sol[0] < 0.0:
-                return None
-            a = sol[0] * PSEUDO_MAP.T.dot(np.outer(sol[1], sol[1]).ravel())
-        else:
-            sol = _face_newton_rank(Y, w, V, Gt, rank)
-            if sol is None:
-                return None
-            Om, Vr = sol
-            if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
-                return None
-            a = PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
+        a = _face_multipliers(Y, w, V, _face_map(si), rank)
+        if a is None:
+            return None
         x = base + si * a
     if ((x < lo) & ~hold).any() or ((x > hi) & ~hold).any():
         return None
-    if hold.any():
-        mu = np.where(hold_hi, S * (y - hi) + a, S * (lo - y) - a)
-        if (hold & (mu < -1e-12 * (1.0 + np.abs(S * y)))).any():
-            return None
-    if dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1]:
+    if hold.any() and _wrong_held(y, S, lo, hi, a, hold_lo, hold_hi).any():
+        return None
+    if not _cone_ok(x, off):
         return None  # the cone (for rank 0 too: the box projection may leave it)
     return x
+
+
+def _cone_ok(x, off) -> bool:
+    """P(x − f) ≻ 0 (a Cholesky factor exists)."""
+    return dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1] == 0
+
+
+def _face_multipliers(Y, w, V, Gt, rank: int):
+    """Mᵀ vec(V Ω Vᵀ), what the face of the given rank adds to the held point (x = base + S⁻¹
+    times it), by :func:`_face_newton` or :func:`_face_newton_rank`; None when the solve fails
+    or its multipliers are not ⪰ 0."""
+    if rank == 1:
+        sol = _face_newton(Y, w, V, Gt)
+        if sol is None or sol[0] < 0.0:
+            return None
+        return sol[0] * PSEUDO_MAP.T.dot(np.outer(sol[1], sol[1]).ravel())
+    sol = _face_newton_rank(Y, w, V, Gt, rank)
+    if sol is None:
+        return None
+    Om, Vr = sol
+    if np.linalg.eigvalsh(Om)[0] < -1e-10 * max(1.0, float(np.abs(Om).max())):
+        return None
+    return PSEUDO_MAP.T.dot(Vr.dot(Om).dot(Vr.T).ravel())
+
+
+def _wrong_held(y, S, lo, hi, a, hold_lo, hold_hi) -> np.ndarray:
+    """The held bounds whose multiplier has the wrong sign (not active): from
+    S_k (x_k − y_k) − a_k + μ_hi − μ_lo = 0 with a = Mᵀ vec(V Ω Vᵀ)."""
+    mu = np.where(hold_hi, S * (y - hi) + a, S * (lo - y) - a)
+    return (hold_lo | hold_hi) & (mu < -1e-12 * (1.0 + np.abs(S * y)))
 
 
 def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):

@@ -495,7 +495,7 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     full column rank at a regular solution whatever Ω's spectrum — fixing the gauge by Ω
     diagonal instead (this solver until this session) is ill-conditioned when Ω's two
     eigenvalues are close, and stalled on the xArm7's last link (Ω ≈ diag(4.8, 4.65)): 70 of
-    579 rank-two solves of a 3 s run failed, 8 of 543 now. Solved by the normal equations,
+    579 rank-two solves of a 3 s run failed, 8 of 543 with this gauge. Solved by the normal equations,
     with backtracking on ‖F‖² (a full step from far outside the cone overshoots); no descent
     within six halvings means this is not the face, and it returns None at once. Starts from
     the r smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does

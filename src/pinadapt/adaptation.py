@@ -130,6 +130,19 @@ class ConvexSet:
                 return False
         return True
 
+    def membership(self, x: np.ndarray):
+        """None when x ∈ C (as :meth:`contains`), else what :meth:`project` needs to know of
+        x: (x in the box, for each body whether P(x_b − f_b) has no Cholesky factor), so that a
+        rule's projection does not repeat the test."""
+        in_box = not self._has_box or bool(((x >= self.lo) & (x <= self.hi)).all())
+        bad = [
+            bool(dpotrf(PSEUDO_MAP.dot(x[sl] - off).reshape(4, 4), lower=1, clean=0)[1])
+            for _, sl, off in self._lmi
+        ]
+        if in_box and not any(bad):
+            return None
+        return in_box, bad
+
     def slack(self, x: np.ndarray) -> float:
         """The smallest slack of x: min over bounds of the distance to them, and over bodies of
         λ_min(P) − ε (≥ 0 inside C, up to rounding)."""
@@ -166,14 +179,16 @@ class ConvexSet:
         return self.slack(x) > 0.0
 
     # ------------------------------------------------------------------ projection
-    def project(self, y: np.ndarray, S: np.ndarray, inside, slot: int = 0) -> np.ndarray:
+    def project(
+        self, y: np.ndarray, S: np.ndarray, inside, slot: int = 0, member=None
+    ) -> np.ndarray:
         """argmin over x in C of ½ (x − y)ᵀ S (x − y): the projection exact in the S-metric.
 
         ``S`` is symmetric positive definite (a matrix, or the diagonal of a diagonal one);
         ``inside`` a point strictly inside C where the search starts, or a function that
         returns one (called only when an interior-point solve is needed); ``slot``: which of
         a law's projections this is (the combined law projects Θ_d and Θ̂_c each sample: each
-        keeps its own faces).
+        keeps its own faces); ``member``: :meth:`membership` of y when the caller has it.
 
         With a diagonal S the problem splits: coordinates outside any body are clipped (exact),
         each body is solved alone. A body, or a non-diagonal S, is solved by a log-barrier
@@ -194,9 +209,18 @@ class ConvexSet:
             memos = self._memo.get(slot)
             if memos is None:
                 memos = self._memo[slot] = [{} for _ in self.bodies]
-            for (_, idx, off), memo in zip(self.bodies, memos, strict=True):
+            for b, ((_, idx, off), memo) in enumerate(zip(self.bodies, memos, strict=True)):
+                known = None if member is None else (True if member[0] else None, member[1][b])
                 x[idx] = _solve(
-                    y[idx], S[idx], self.lo[idx], self.hi[idx], [(_R10, off)], inside, idx, memo
+                    y[idx],
+                    S[idx],
+                    self.lo[idx],
+                    self.hi[idx],
+                    [(_R10, off)],
+                    inside,
+                    idx,
+                    memo,
+                    known,
                 )
             return x
         lmis = [(idx, off) for _, idx, off in self.bodies]
@@ -206,20 +230,28 @@ class ConvexSet:
 _R10 = np.arange(10)
 
 
-def _solve(y, S, lo, hi, lmis, inside, sub, memo=None):
+def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
     """Project y (a body's block ``sub`` of the whole vector, or all of it) onto box ∩ LMIs,
     trying the exact solvers from the cheapest: y itself when inside; for one body in a diagonal
     metric the rank-one face solve (:func:`_face_project`); the KKT Newton solve on the face of
     any rank (:func:`_kkt_project`), with the bounds y violates held (and released when their
     multiplier says they are not active, more held when the solution crosses them); the same
     with the held sets the face solve visited (:func:`_hinted`); the interior-point method
-    when all of these fail their optimality checks."""
-    in_box = not ((y < lo).any() or (y > hi).any())
-    bad = [
-        (idx, off)
-        for idx, off in lmis
-        if dpotrf(PSEUDO_MAP.dot(y[idx] - off).reshape(4, 4), lower=1, clean=0)[1]
-    ]
+    when all of these fail their optimality checks. ``known``, for one body: (y in the box,
+    or None when not known; whether y violates the body's LMI) from
+    :meth:`ConvexSet.membership`."""
+    if known is not None and known[0] is not None:
+        in_box = known[0]
+    else:
+        in_box = not ((y < lo).any() or (y > hi).any())
+    if known is not None:
+        bad = lmis if known[1] else []
+    else:
+        bad = [
+            (idx, off)
+            for idx, off in lmis
+            if dpotrf(PSEUDO_MAP.dot(y[idx] - off).reshape(4, 4), lower=1, clean=0)[1]
+        ]
     if in_box and not bad:
         return y.copy()
     visited: list[tuple[np.ndarray, np.ndarray]] = []
@@ -925,23 +957,33 @@ class _SetRule(Gradient):
         (C is convex and its slack concave, so the mix is strictly inside)."""
         return theta + 1e-6 * (self._inside - theta)
 
-    def project(self, y: np.ndarray, theta: np.ndarray, S: np.ndarray | None = None, slot: int = 0):
+    def project(
+        self,
+        y: np.ndarray,
+        theta: np.ndarray,
+        S: np.ndarray | None = None,
+        slot: int = 0,
+        member=None,
+    ):
         if not math.isfinite(float(np.abs(y).sum())):
             # a non-finite step (an overflowing input or gain): returned as it is, so that the
             # law's step sees it in τ and raises, advancing nothing
             return np.full_like(y, math.nan)
         self.active_ += 1
         try:
-            return self.set.project(y, self.S if S is None else S, lambda: self._start(theta), slot)
+            return self.set.project(
+                y, self.S if S is None else S, lambda: self._start(theta), slot, member
+            )
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
             if np.isfinite(y).all() and float(np.abs(y).max()) < 1e150:
                 raise  # a failure on sensible numbers is a bug: do not hide it
             return np.full_like(y, math.nan)  # y overflows the solvers: the step raises
 
     def constrain(self, theta: np.ndarray) -> np.ndarray:
-        if self.set.contains(theta):
+        member = self.set.membership(theta)
+        if member is None:
             return theta
-        return self.project(theta, self._inside, slot=1)
+        return self.project(theta, self._inside, slot=1, member=member)
 
     def bound_switching(self, theta_s: np.ndarray, inc_s: np.ndarray) -> np.ndarray:
         b = self._s_bound
@@ -958,9 +1000,10 @@ class Projection(_SetRule):
 
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
         y = theta + inc
-        if self.set.contains(y):
+        member = self.set.membership(y)
+        if member is None:
             return inc
-        return self.project(y, theta, S) - theta
+        return self.project(y, theta, S, member=member) - theta
 
 
 class Bregman(_SetRule):

@@ -533,10 +533,9 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     the r smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does
     not converge. (On a UR5 transient this, the box freed before the rank-two face is tried
     and at most 12 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
-    iu, ju, kk, Ir, up, low, off = _rank_indices(r)
+    iu, ju, _, Ir, up, low, off, gu, gv, kg, twice, Tjo = _rank_indices(r)
     q, n4 = iu.size, 4 * r
-    gu, gv = np.triu_indices(r, 1)  # the gauge: (V₀ᵀV)[a, b] = (V₀ᵀV)[b, a] for a < b
-    ng = gu.size
+    ng = gu.size  # the gauge: (V₀ᵀV)[a, b] = (V₀ᵀV)[b, a] for a < b (gu < gv)
     Vr = V[:, :r].copy()
     V0 = Vr.copy()
     delta = 1e-12 * max(float(w[3]), 1e-300)
@@ -553,12 +552,11 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     if info != 0:
         full = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(r, r)
         om = (0.5 * (full + full.T))[iu, ju]
-    twice = np.where(iu == ju, 1.0, 2.0)  # ∂/∂Ω_cd of V Ω Vᵀ: v_c v_dᵀ + v_d v_cᵀ off the diagonal
+    # twice: ∂/∂Ω_cd of V Ω Vᵀ is v_c v_dᵀ + v_d v_cᵀ off the diagonal
     J = np.zeros((n4 + q + ng, n4 + q))
-    Jo = np.zeros((q, 4, r))
     Jg = np.zeros((ng, 4, r))
-    Jg[np.arange(ng), :, gv] += V0[:, gu].T
-    Jg[np.arange(ng), :, gu] -= V0[:, gv].T
+    Jg[kg, :, gv] += V0[:, gu].T
+    Jg[kg, :, gu] -= V0[:, gv].T
     J[n4 + q :, :n4] = Jg.reshape(ng, n4)
     Om = np.zeros((r, r))
 
@@ -586,10 +584,8 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
             J[a:n4:r, a:n4:r] += X
         for k in range(q):  # ∂(X V)/∂Ω_cd = G(v_c v_dᵀ + v_d v_cᵀ) V (G symmetric)
             J[:n4, n4 + k] = twice[k] * T1[:, :, :, iu[k]].dot(Vr[:, ju[k]]).dot(Vr).ravel()
-        Jo[:] = 0.0  # ∂ ½ (VᵀV − I)[i_k, j_k] / ∂V
-        Jo[kk, :, iu] += 0.5 * Vr[:, ju].T
-        Jo[kk, :, ju] += 0.5 * Vr[:, iu].T
-        J[n4 : n4 + q, :n4] = Jo.reshape(q, n4)
+        # ∂ ½ (VᵀV − I)[i_k, j_k] / ∂V, linear in V: a product with a constant 0/½ matrix
+        J[n4 : n4 + q, :n4] = Vr.ravel().dot(Tjo).reshape(q, n4)
         d, info = _dposv(J.T.dot(J), J.T.dot(F))[1:]  # Gauss–Newton: J has full column rank
         if info != 0:
             return None
@@ -621,12 +617,36 @@ _rank_cache: dict[int, tuple] = {}
 
 def _rank_indices(r: int) -> tuple:
     """(iu, ju, arange(q), I_r, the flat indices of the upper triangle (a ≤ b) of an r×r
-    matrix and of its transpose, and 1.0 off the diagonal / 0.0 on it; cached per r)."""
+    matrix and of its transpose, 1.0 off the diagonal / 0.0 on it, the strict upper triangle
+    (a < b) and arange of its size, 2.0 off the diagonal / 1.0 on it; cached per r: building
+    them took ~60 µs of a ~400 µs rank-two solve), and the constant matrix T with
+    vec(V) T = the Jacobian of ½ (VᵀV − I)[i_k, j_k] in V, rows k, columns V's entries)."""
     out = _rank_cache.get(r)
     if out is None:
         iu, ju = np.triu_indices(r)
         up, low = iu * r + ju, ju * r + iu
-        out = (iu, ju, np.arange(iu.size), np.eye(r), up, low, (iu != ju).astype(float))
+        gu, gv = np.triu_indices(r, 1)
+        q = iu.size
+        Tjo = np.zeros((4, r, q, 4, r))  # [l, c, k, l', a]: ∂/∂V[l', a] gets ½ V[l, c]
+        for k in range(q):
+            for l4 in range(4):
+                Tjo[l4, ju[k], k, l4, iu[k]] += 0.5
+                Tjo[l4, iu[k], k, l4, ju[k]] += 0.5
+        Tjo = Tjo.reshape(4 * r, q * 4 * r)
+        out = (
+            iu,
+            ju,
+            np.arange(iu.size),
+            np.eye(r),
+            up,
+            low,
+            (iu != ju).astype(float),
+            gu,
+            gv,
+            np.arange(gu.size),
+            np.where(iu == ju, 1.0, 2.0),
+            Tjo,
+        )
         _rank_cache[r] = out
     return out
 

@@ -40,6 +40,25 @@ def replay_us(controller, states, *, repeat: int = 5) -> float:
     return best * 1e6
 
 
+def replay_each_us(controller, states, *, repeat: int = 5):
+    """The time of each ``controller.step`` of a replay (as :func:`replay_us`) in µs, the
+    smallest over ``repeat`` replays sample by sample (a step's own cost, without the
+    machine's interruptions), as a NumPy array."""
+    import numpy as np
+
+    best = np.full(len(states), np.inf)
+    clock = time.perf_counter
+    for _ in range(repeat):
+        controller.reset()
+        each = np.empty(len(states))
+        for k, s in enumerate(states):
+            t0 = clock()
+            controller.step(*s)
+            each[k] = clock() - t0
+        np.minimum(best, each, out=best)
+    return best * 1e6
+
+
 def record_states(controller, robot, q0, ref, n: int) -> list[tuple]:
     """``n`` closed-loop samples of ``controller`` on ``robot`` (semi-implicit Euler, 4 substeps
     per sample) from q0 at rest, tracking ``ref(t) -> (q_d, q̇_d, q̈_d)``: the states a

@@ -9,6 +9,11 @@ Each law first runs 500 steps in closed loop with its plant (the robot, semi-imp
 substeps) to record the states it sees; the timed part replays those states into the same,
 reset controller, so only step() is timed and the adaptive state evolves as on a real arm.
 
+A second table gives, for every rule that can bind, what a real-time loop budgets for: the
+number of times per 100 samples the rule changed a step (a projection that bound — the
+combined law projects both Θ_d and Θ̂_c — or the natural law's mass bound), and the median,
+99th percentile and largest step time (each step the fastest of five replays).
+
 Run: python benchmarks/bench_step.py
 """
 
@@ -16,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from _timing import per_call_us, print_table, record_states, replay_us
+from _timing import per_call_us, print_table, record_states, replay_each_us, replay_us
 
 import pinadapt as pa
 
@@ -27,6 +32,10 @@ ADAPTATIONS = ("gradient", "projection", "bregman")
 
 def record(c, robot, q0, ref):
     return record_states(c, robot, q0, ref, N)
+
+
+#: rows of the step-time distribution table, filled by bench_robot
+SPREAD: list[list[str]] = []
 
 
 def bench_robot(name: str) -> list[list[str]]:
@@ -55,7 +64,28 @@ def bench_robot(name: str) -> list[list[str]]:
                 c = pa.make_controller(law, robot, **opts)
             except pa.ParameterError:  # bregman on column unknowns (two-link arm)
                 continue
-            times[kind] = replay_us(c, record(c, robot, q0, ref))
+            states = record(c, robot, q0, ref)
+            times[kind] = replay_us(c, states)
+            if kind != "gradient":
+                each = replay_each_us(c, states, repeat=5)
+                c.reset()
+                c.rule.active_ = 0
+                for st in states:
+                    c.step(*st)
+                # projections (the combined law projects Θ_d and Θ̂_c) or mass-bound steps
+                bound = 100.0 * c.rule.active_ / len(states)
+                med, p99 = np.percentile(each, [50, 99])
+                SPREAD.append(
+                    [
+                        name,
+                        law,
+                        kind,
+                        f"{bound:.0f}",
+                        f"{med:.1f}",
+                        f"{p99:.1f}",
+                        f"{each.max():.1f}",
+                    ]
+                )
         g = times["gradient"]
         row = [name, str(robot.nv), law, f"{g:.1f}"]
         for kind in ADAPTATIONS[1:]:
@@ -68,6 +98,10 @@ def main() -> None:
     rows = [row for name in ROBOTS for row in bench_robot(name)]
     header = ["robot", "nv", "law", "gradient us", "projection us", "bregman us"]
     print_table([*header, "raw regressor us", "gradient/raw"], rows)
+    print()
+    print("step time over the replay, rules that can bind (each step: the fastest of 5 replays)")
+    spread = ["robot", "law", "rule", "acted /100 samples", "median us", "p99 us", "max us"]
+    print_table(spread, SPREAD)
     print()
     for robot, nv, law, step, proj, breg, raw, ratio in rows:
         if int(nv) < 7:

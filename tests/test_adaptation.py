@@ -198,6 +198,56 @@ def test_the_exact_solvers_agree_on_one_body():
     )
 
 
+def test_the_low_rank_face_solve_is_the_gauss_newton_one():
+    """Faces of rank two and three with no bound held: Newton on P(x − f) = U Uᵀ + δI
+    (_face_lowrank) and Gauss–Newton on (V, Ω) (_face_newton_rank) both find the projection,
+    which is known here by construction: y = x* − S⁻¹ Mᵀ vec(Z) with Z ⪰ 0 on the null space
+    of P(x* − f) satisfies every KKT condition at x*."""
+    from pinadapt import adaptation as A
+    from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
+
+    rng = np.random.default_rng(11)
+    nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
+    pi0 = nominal.toDynamicParameters()
+    floor = 0.1 * pi0
+    P = physical.pseudo_inertia(pi0 - floor)
+    solved = {2: 0, 3: 0}
+    both = 0
+    for _ in range(100):
+        S = np.exp(rng.normal(0.0, 1.5, 10))  # as anisotropic as the laws' metrics
+        rank = int(rng.choice([2, 3]))
+        w, V = np.linalg.eigh(P)
+        null = rng.choice(4, rank, replace=False)
+        w[null] = 0.0
+        x_star = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
+        Vn = V[:, null]
+        C = rng.normal(size=(rank, rank))
+        Z = Vn @ (C @ C.T + 0.1 * np.eye(rank)) @ Vn.T * rng.uniform(0.005, 0.05)
+        a_star = PSEUDO_MAP.T @ Z.ravel()
+        y = x_star - a_star / S
+        Y = physical.pseudo_inertia(y - floor)
+        wy, Vy = np.linalg.eigh(Y)
+        assert wy[0] < 0.0  # y is outside the cone
+        a = A._face_lowrank(y, S, floor, rank, wy, Vy)
+        b = A._face_newton_rank(Y, wy, Vy, A._face_map(1.0 / S), rank)
+        tol = 1e-10 * (1 + np.abs(x_star).max())
+        Za = None if a is None else (PSEUDO_INV.T @ a).reshape(4, 4)
+        if a is not None and np.linalg.eigvalsh(Za)[0] < -1e-10 * np.abs(Za).max():
+            a = None  # another stationary point, rejected by the caller (which falls back)
+        if a is not None:
+            np.testing.assert_allclose(y + a / S, x_star, rtol=0, atol=tol)
+            np.testing.assert_allclose(Za, Z, atol=1e-9 * np.abs(Z).max())
+            wx = np.linalg.eigvalsh(physical.pseudo_inertia(y + a / S - floor))
+            assert wx[0] > 0 and wx[rank - 1] <= 1e-9 * wx[3] < wx[rank]  # on it, inside
+            solved[rank] += 1
+        if b is not None and np.linalg.eigvalsh(b[0])[0] >= 0.0:  # its multiplier check
+            Om, Vr = b
+            xg = y + PSEUDO_MAP.T @ (Vr @ Om @ Vr.T).ravel() / S
+            np.testing.assert_allclose(xg, x_star, rtol=0, atol=tol)
+            both += int(a is not None)
+    assert solved[2] >= 20 and solved[3] >= 20 and both >= 30, (solved, both)
+
+
 def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
     """Recorded on the xArm7 (direct law, projection, pickup plus noise): y breaks only the last
     link's I_zz bound, but the projection also holds the mass bound and sits on a rank-two face

@@ -120,6 +120,35 @@ def test_pickup_lag_and_saturation_act_on_the_applied_torque_alike(tmp_path):
     np.testing.assert_allclose(a.tau, b.tau, atol=1e-9)
 
 
+def test_the_drives_armature_acts_alike_and_reaches_the_sweep(tmp_path):
+    """Rotor inertias per joint (load_robot's armature) in both plants: MuJoCo's dof_armature
+    is set from the Robot's (its mass matrix is checked against Pinocchio's CRBA at load); a
+    UR5 picking up 2 kg with the direct law runs alike on both, and a sweep's ``armature`` key
+    loads its arm with them."""
+    from pinadapt.sweep import sweep
+
+    A = [0.2, 0.2, 0.1, 0.05, 0.05, 0.02]
+    robot = pa.load_robot("ur5", armature=A)
+    sc = Scenario(payloads=(PayloadEvent(1.0, pa.Payload(2.0, [0, 0, 0.05])),))
+    a, b = _both(
+        lambda: pa.make_controller("direct", robot), reference=MultiSine(), scenario=sc, T=2.0
+    )
+    assert _gap(a, b)[0] <= SMOOTH_TOL
+    bare = simulate(pa.make_controller("direct", "ur5"), reference=MultiSine(), scenario=sc, T=2.0)
+    assert np.abs(bare.q - a.q).max() > 1e-4  # the armature changed the motion
+    s = sweep(
+        {"robot": "ur5", "law": "pd", "T": 0.2, "reference": "arm"},
+        grid={"armature": [None, A]},
+        workers=1,
+        progress=False,
+    )
+    rows = s.rows()
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert rows[0]["rms_error"] != rows[1]["rms_error"]
+    with pytest.raises(pa.ParameterError, match="expected shape"):
+        sweep({"robot": "ur5", "law": "pd", "T": 0.2, "armature": [0.1, 0.1]}, progress=False)
+
+
 def test_continuous_joints_map_to_angles():
     """Kinova's continuous joints are (cos, sin) in Pinocchio and an angle in MuJoCo."""
     a, b = _both(lambda: pa.make_controller("pd", "kinova"), reference=MultiSine(), T=1.0)

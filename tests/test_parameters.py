@@ -222,16 +222,57 @@ def test_inertia_matrix_is_the_regressors_and_crbas(params, robot):
             )
 
 
-def test_inertia_matrix_leaves_out_armature_like_the_regressors():
-    robot = pa.load_robot("two-link")  # a fresh model: its armature can be set
-    robot.model.armature = np.array([0.3, 0.1])
-    params = pa.Parameters(robot)
-    q = np.array([0.4, -0.9])
-    theta = params.theta()
-    cols = [
-        params.inertia_times(q, x)[0] @ theta + params.inertia_times(q, x)[1] for x in np.eye(2)
-    ]
-    np.testing.assert_allclose(params.inertia_matrix(q, theta), np.column_stack(cols), atol=1e-12)
+@pytest.mark.parametrize(("name", "unknown"), [("two-link", None), ("ur5", None), ("ur5", "base")])
+def test_every_form_carries_the_drives_armature(name, unknown):
+    """With rotor inertias A (load_robot's armature), every form's known part gains A q̈ (its
+    regressors carry none; Pinocchio's RNEA and CRBA do): plain and passive against the RNEA
+    and D v̇ + C v + G, the non-passive one (UR5's whole end body: the known model's RNEA)
+    against −½ Ḋ s + D v̇ + C q̇ + G, D x, D(q; Θ) and the momentum against the CRBA, the energy
+    against ½ q̇ᵀ D q̇ + potential (up to the base parameters' constant)."""
+    A = np.array([0.3, 0.1]) if name == "two-link" else np.linspace(0.05, 0.3, 6)
+    robot = pa.load_robot(name, armature=A)
+    assert np.array_equal(robot.model.armature, A)
+    params = pa.Parameters(robot, unknown)
+    theta = params.theta(robot)
+    m, d = robot.model, robot.model.createData()
+    energies = []
+    for q, dq, v, dv in _states(robot, n=4):
+        D = robot.D(q)
+        assert np.allclose(np.diag(D) - np.diag(pa.load_robot(name).D(q)), A, atol=1e-12)
+        C = robot.C(q, dq)
+        G = robot.G(q)
+        s = v
+        W, w0 = params.plain(q, dq, dv)
+        np.testing.assert_allclose(W @ theta + w0, pin.rnea(m, d, q, dq, dv), atol=1e-10)
+        W, w0 = params.passive(q, dq, v, dv)
+        np.testing.assert_allclose(W @ theta + w0, D @ dv + C @ v + G, atol=1e-10)
+        W, w0 = params.nonpassive(q, dq, s, dv)
+        Ddot = C + C.T
+        np.testing.assert_allclose(
+            W @ theta + w0, -0.5 * Ddot @ s + D @ dv + C @ dq + G, atol=1e-10
+        )
+        Yd, yd0 = params.inertia_times(q, v)
+        np.testing.assert_allclose(Yd @ theta + yd0, D @ v, atol=1e-10)
+        np.testing.assert_allclose(params.inertia_matrix(q, theta), D, atol=1e-10)
+        Yp, yp0, _, _ = params.momentum(q, dq)
+        np.testing.assert_allclose(Yp @ theta + yp0, D @ dq, atol=1e-10)
+        w, w0 = params.energy(q, dq)
+        kinetic = 0.5 * dq @ D @ dq
+        assert robot.kinetic_energy(q, dq) == pytest.approx(kinetic, rel=1e-12)
+        energies.append((w @ theta + w0, kinetic + robot.potential_energy(q)))
+    e = np.array(energies)
+    np.testing.assert_allclose(e[:, 0] - e[:, 1], (e[0, 0] - e[0, 1]), atol=1e-9)
+    if params.kind == "selection":
+        np.testing.assert_allclose(e[:, 0], e[:, 1], atol=1e-9)
+
+
+def test_the_reference_arms_kinetic_energy_keeps_its_armature():
+    """Pinocchio 4.1's computeKineticEnergy drops the armature of RevoluteUnaligned joints (the
+    reference arm's) though its CRBA has it: the Robot's kinetic energy is ½ q̇ᵀ D q̇ then."""
+    robot = pa.load_robot("two-link", armature=[0.2, 0.1])
+    q, dq = np.array([0.3, -0.5]), np.array([0.7, -1.1])
+    bare = pa.load_robot("two-link").kinetic_energy(q, dq)
+    assert robot.kinetic_energy(q, dq) == pytest.approx(bare + 0.5 * (0.2 * 0.49 + 0.1 * 1.21))
 
 
 def test_energy_form_equals_pinocchio_energy(params, robot):

@@ -207,6 +207,27 @@ def test_the_bench_picks_up_and_designs_for_the_users_payload(tmp_path, capsys):
         realistic_scenario(pa.load_robot("ur5"), ["pickup"], payload_mass=0.0)
 
 
+def test_the_bench_and_simulate_take_the_drives_armature(tmp_path, capsys):
+    """--armature (one value, or one per joint) reaches every run of a bench and the report
+    says it; simulate takes it too; a wrong count is a clear error."""
+    from pinadapt.cli import main
+    from pinadapt.sweep import read_table
+
+    out = tmp_path / "b"
+    argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "pd", "--scenarios",
+            "pickup", "--seeds", "1", "--T", "1.5", "--jobs", "1", "--armature", "0.1"]  # fmt: skip
+    assert main(argv) == 0
+    (row,) = read_table(out)
+    assert json.loads(row["options"])["armature"] == 0.1
+    assert "rotor inertia (armature) 0.1 kg m²" in (out / "report.md").read_text()
+    run = tmp_path / "s"
+    assert main(["simulate", "--robot", "ur5", "--law", "pd", "--T", "0.3", "--out", str(run),
+                 "--armature", *["0.1"] * 6]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["info", "--robot", "ur5", "--armature", "0.1", "0.2"]) == 2
+    assert "expected shape (6,), got (2,)" in capsys.readouterr().err
+
+
 def test_the_robust_terms_stop_at_the_sampled_limit(ur5):
     """Under noise ‖s‖ never reaches 0 and τ̇_c = −c‖s‖² grows the robust law's damping until
     the held-torque loop breaks: the paper's law (``robust_limit=False``) diverges. With the
@@ -245,6 +266,11 @@ def test_the_robust_terms_stop_at_the_sampled_limit(ur5):
 DEFAULTS_BAR = 0.02
 #: the laws the rule is about (every adaptive law of the paper's §3)
 DEFAULTS_LAWS = ("direct", "composite", "combined", "indirect")
+
+
+#: the drives' rotor inertia the armature tests give every joint [kg m²]: MuJoCo Menagerie's
+#: UR10e and xArm7 models use this value (untuned, by their notes); a URDF has none
+ARMATURE = 0.1
 
 
 def _worst_joint_after_pickup(robot, law, **options):
@@ -308,6 +334,28 @@ def test_the_defaults_track_a_rated_payload_on_the_other_arms(name, law):
     """The same rule on the other fixed-base arms of example-robot-data; the known misses are
     strict xfails (they fail loudly once met) and are in the README's table."""
     _defaults_rule(name, (law,))
+
+
+def test_ur10s_miss_is_its_urdfs_missing_drive_inertia():
+    """UR10's bare wrist (5·10⁻⁴ kg m² about its axis) caps its feedback at 2 ms, and the direct
+    law misses the bar there (a strict xfail above); with rotor inertias of 0.1 kg m² on every
+    joint (what a geared drive reflects; load_robot's armature) the defaults meet it."""
+    robot = pa.load_robot("ur10", armature=ARMATURE)
+    worst = _worst_joint_after_pickup(robot, "direct")
+    ct = _worst_joint_after_pickup(robot, "computed-torque")
+    assert worst <= DEFAULTS_BAR < ct, (worst, ct)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ur10", "xarm7"])
+@pytest.mark.parametrize("law", DEFAULTS_LAWS)
+def test_with_drive_inertia_the_light_wrists_meet_the_bar(name, law):
+    """The defaults rule on the two arms whose bare wrists miss it or ride the sampled limit,
+    with rotor inertias of 0.1 kg m² per joint (armature): every adaptive law meets it."""
+    robot = pa.load_robot(name, armature=ARMATURE)
+    ct = _worst_joint_after_pickup(robot, "computed-torque")
+    worst = _worst_joint_after_pickup(robot, law)
+    assert worst <= DEFAULTS_BAR and worst < ct, (worst, ct)
 
 
 def test_the_default_feedback_follows_the_loaded_inertia_within_the_sampled_limit(ur5):

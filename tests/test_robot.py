@@ -249,3 +249,25 @@ def test_the_shipped_urdf_by_path_is_the_reference_arm():
     assert pa.Parameters(robot).names == ("link2.m", "link2.I_yy", "link2.mc_x")
     ctrl = pa.make_controller("direct", urdf=str(path), P_ll=10, P_cc=10, Gamma=40, K_d=4)
     assert ctrl.p == 3
+
+
+def test_armature_by_number_per_joint_or_name_and_its_errors():
+    """load_robot's armature: the drives' rotor inertia, in Pinocchio's model.armature."""
+    assert np.array_equal(pa.load_robot("ur5", armature=0.1).model.armature, np.full(6, 0.1))
+    per = [0.1, 0.2, 0.3, 0.0, 0.05, 0.01]
+    assert np.array_equal(pa.load_robot("ur5", armature=per).model.armature, per)
+    named = pa.load_robot("ur5", armature={"wrist_3_joint": 0.05}).model.armature
+    assert np.array_equal(named, [0, 0, 0, 0, 0, 0.05])
+    assert not np.any(pa.load_robot("ur5").model.armature)
+    with pytest.raises(pa.ParameterError, match=r"expected shape \(6,\), got \(3,\)"):
+        pa.load_robot("ur5", armature=[0.1, 0.2, 0.3])
+    with pytest.raises(pa.ParameterError, match="wrist_1_joint must be a rotor inertia >= 0"):
+        pa.load_robot("ur5", armature={"wrist_1_joint": -0.1})
+    with pytest.raises(pa.ParameterError, match="every joint must be a rotor inertia >= 0"):
+        pa.load_robot("ur5", armature=float("nan"))
+    with pytest.raises(pa.UnknownNameError, match="unknown joint 'wrist_4_joint'"):
+        pa.load_robot("ur5", armature={"wrist_4_joint": 0.1})
+    with pytest.raises(pa.ParameterError, match="must be a number, 6 numbers"):
+        pa.load_robot("ur5", armature="heavy")
+    with pytest.raises(pa.ParameterError, match="not to an already loaded Robot"):
+        pa.load_robot(pa.load_robot("ur5"), armature=0.1)

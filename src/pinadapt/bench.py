@@ -64,6 +64,7 @@ def bench(
     engine: str | Sequence[str] = "pinocchio",
     adaptation: str | Sequence[str] | None = None,
     payload_max: float | None = None,
+    armature: object = None,
     out: str | Path | None = None,
     executor: Executor | None = None,
     jobs: int | None = None,
@@ -79,7 +80,9 @@ def bench(
     (the laws without physical parameters run once); ``engine``: likewise one engine or several
     (``law @engine``); ``seeds``: runs per law and scenario (the seed drives the noise and the
     model error); ``payload_max`` [kg]: the payload every scenario picks up and every law's
-    defaults are built for (default the arm's rated payload, else 20 % of its moving mass).
+    defaults are built for (default the arm's rated payload, else 20 % of its moving mass);
+    ``armature`` [kg m²]: the drives' rotor inertia, one number or one per joint (see
+    :func:`pinadapt.load_robot`; a URDF has none, and on a light wrist it decides the verdicts).
     """
     from .factory import LAWS
     from .sweep import sweep
@@ -97,6 +100,12 @@ def bench(
     rules = _names(adaptation, "adaptation", ADAPTATIONS)
     engines = _names(engine, "engine", ENGINES) or ["pinocchio"]
     base: dict = {"robot": robot, "T": float(T), "reference": "arm"}
+    if armature is not None:
+        from .robot import load_robot
+        from .sweep import _jsonable
+
+        load_robot(robot, armature=armature)  # a clear error before any run
+        base["armature"] = _jsonable(armature)
     if payload_max is not None:
         from .realism import positive_mass
 
@@ -142,7 +151,7 @@ def bench(
     result = BenchResult(out_path, rows, ranking, recommendation)
     if out_path is not None:
         result.report_path = write_report(
-            result, robot, float(T), int(seeds), ", ".join(engines), rules, payload_max
+            result, robot, float(T), int(seeds), ", ".join(engines), rules, payload_max, armature
         )
     return result
 
@@ -305,6 +314,7 @@ def write_report(
     engine: str,
     adaptation,
     payload_max: float | None = None,
+    armature: object = None,
 ):
     """``report.md``, ``heatmap.png`` and ``laws.png`` in the bench's folder."""
     out = result.out
@@ -327,7 +337,13 @@ def write_report(
             if payload_max is not None
             else "the rated payload"
         )
-        + " at t = 1 s. Means over the seeds "
+        + " at t = 1 s"
+        + (
+            ""
+            if armature is None
+            else f"; the drives' rotor inertia (armature) {np.asarray(armature).tolist()} kg m²"
+        )
+        + ". Means over the seeds "
         "that finished; a law that diverged in a seed ranks after every law that did not.",
         "",
         "## Recommendation",

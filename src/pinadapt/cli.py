@@ -75,8 +75,16 @@ def _fmt(a: np.ndarray) -> str:
     return np.array2string(np.asarray(a), precision=4, suppress_small=True, max_line_width=100)
 
 
+def _armature(args: argparse.Namespace):
+    """--armature A (every joint) or A1 … An (one per joint), or None."""
+    a = getattr(args, "armature", None)
+    if not a:
+        return None
+    return a[0] if len(a) == 1 else list(a)
+
+
 def cmd_info(args: argparse.Namespace) -> int:
-    robot = load_robot(args.robot, lock_joints=args.lock or ())
+    robot = load_robot(args.robot, lock_joints=args.lock or (), armature=_armature(args))
     unknown = args.unknown
     params = Parameters(robot, unknown, friction=args.friction)
     q = robot.q_reference
@@ -210,7 +218,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"--payload-time {args.payload_time:g} is outside the run [0, {args.T:g}] s"
         )
     out_dir = _prepare_out(args.out, args.force, "result", ("arrays.npz", "result.json", "run.png"))
-    robot = load_robot(args.robot, lock_joints=args.lock or ())
+    robot = load_robot(args.robot, lock_joints=args.lock or (), armature=_armature(args))
     if args.adaptation is not None:
         gains["adaptation"] = args.adaptation
     ctrl = make_controller(
@@ -419,6 +427,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             engine=args.engine,
             adaptation=args.adaptation,
             payload_max=args.payload_max,
+            armature=_armature(args),
             out=out,
             executor=executor,
             jobs=args.jobs,
@@ -478,6 +487,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--friction", action="store_true", help="add viscous and Coulomb unknowns")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
+    p.add_argument(
+        "--armature",
+        nargs="+",
+        type=_number("nonnegative"),
+        default=None,
+        metavar="KG_M2",
+        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
+        "joint or one per joint (a URDF has none; default none)",
+    )
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser(
@@ -487,6 +505,15 @@ def build_parser() -> argparse.ArgumentParser:
         "reference model, q(0) = (-pi/2, 0.57) and the §6 payload at t = 1 s.",
     )
     p.add_argument("--robot", default="two-link", help="URDF path or robot name (default two-link)")
+    p.add_argument(
+        "--armature",
+        nargs="+",
+        type=_number("nonnegative"),
+        default=None,
+        metavar="KG_M2",
+        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
+        "joint or one per joint (a URDF has none; default none)",
+    )
     p.add_argument("--law", default="combined", help="law name (pinadapt list); default combined")
     p.add_argument("--scenario", default="ideal", choices=["ideal", "disturbance", "unmodelled"])
     p.add_argument(
@@ -598,6 +625,15 @@ def build_parser() -> argparse.ArgumentParser:
         "them; resumable (rerun the same command to finish a killed bench).",
     )
     p.add_argument("--robot", default="ur5", help="URDF path or robot name (default ur5)")
+    p.add_argument(
+        "--armature",
+        nargs="+",
+        type=_number("nonnegative"),
+        default=None,
+        metavar="KG_M2",
+        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
+        "joint or one per joint (a URDF has none; default none)",
+    )
     p.add_argument("--out", required=True, help="output folder (table, runs, report, figures)")
     p.add_argument("--laws", nargs="*", default=None, help="laws to compare (default all)")
     p.add_argument(

@@ -17,10 +17,11 @@ rad over 20 s (``tests/test_engines.py``).
 
 The MuJoCo model: ``<visual>``/``<collision>`` dropped (no contacts, no meshes needed), fixed
 links kept as bodies (``fusestatic="false"``: UR5's ``tool0`` stays), joint limits, URDF
-``<dynamics>`` damping and friction, and armature switched off (neither engine models them;
-the Pinocchio plant has none), joints locked in the Robot made fixed at their locked value. At
-construction its mass matrix and bias forces are compared with Pinocchio's at a few states, and
-a URDF that the two import differently is an error naming the joint. A payload event adds the
+``<dynamics>`` damping and friction switched off (the Pinocchio plant has none), the armature
+set to the Robot's (``load_robot(..., armature=)``; zero unless given), joints locked in the
+Robot made fixed at their locked value. At construction its mass matrix and bias forces are
+compared with Pinocchio's at a few states, and a URDF that the two import differently is an
+error naming the joint. A payload event adds the
 payload to the MuJoCo body that carries it (its mass, centre of mass and principal inertia, then
 ``mj_setConst``), and the mass matrix is checked against Pinocchio's loaded model again.
 """
@@ -279,9 +280,9 @@ class MujocoEngine(Engine):
             ) from None
         m = self.m
         m.jnt_limited[:] = 0  # the Pinocchio plant has no joint limits
-        m.dof_damping[:] = 0.0  # nor URDF <dynamics> damping, friction or armature
+        m.dof_damping[:] = 0.0  # nor URDF <dynamics> damping or friction
         m.dof_frictionloss[:] = 0.0
-        m.dof_armature[:] = 0.0
+        m.dof_armature[:] = 0.0  # the Robot's, below
         m.opt.gravity[:] = robot.model.gravity.linear
         self.d = mj.MjData(m)
         # joints by name: MuJoCo's qpos/qvel addresses of each Pinocchio joint
@@ -295,6 +296,7 @@ class MujocoEngine(Engine):
             self._qadr.append(int(m.jnt_qposadr[jid]))
             self._vadr.append(int(m.jnt_dofadr[jid]))
             self._cont.append(pm.nqs[j] == 2)  # continuous: (cos, sin) in Pinocchio
+            m.dof_armature[int(m.jnt_dofadr[jid])] = float(pm.armature[pm.idx_vs[j]])
         if m.nv != robot.nv:
             raise RobotLoadError(
                 f"MuJoCo's model of {robot.name!r} has {m.nv} degrees of freedom, Pinocchio's "

@@ -176,6 +176,9 @@ class Parameters:
         self._E_swap[60:, :6] = E60
         self._E_nhalf = -0.5 * self._E_swap  # for the −½ Ḋ s of the non-passive form
         self._E_M = _spatial_inertia_map()
+        # the drives' rotor inertia (model.armature, see load_robot): a known term A q̈ of every
+        # form. Pinocchio's RNEA, CRBA and kinetic energy include it, its regressors do not:
+        # the regressor kernels add it to w0, the known-part RNEA ones have it already
         arm = np.asarray(self.model.armature, dtype=float)
         self._armature = arm.copy() if np.any(arm != 0.0) else None
         self._body0 = int(self._bodies[0]) if self._bodies.size else 0
@@ -419,6 +422,8 @@ class Parameters:
         Y -= pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, x1, self._zero_nv)
         W = Y[:, self._slice] if self._slice is not None else Y[:, self.cols]
         w0 = Y.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
+        if self._armature is not None:
+            w0 += self._armature * dv
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])
         return W, w0
@@ -449,7 +454,10 @@ class Parameters:
 
     def _plain(self, q, dq, ddq):
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq)
-        return self._finish(Y, dq)
+        W, w0 = self._finish(Y, dq)
+        if self._armature is not None:
+            w0 = w0 + self._armature * ddq
+        return W, w0
 
     def _blocks(self, m, d, x: np.ndarray, E: np.ndarray) -> np.ndarray:
         """c·Ḋ(q, q̇) x regressor restricted to the bodies with unknown columns (nv × 10·nb_u),
@@ -519,9 +527,11 @@ class Parameters:
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])
         if not self._has_pi0:
-            return W, np.zeros(self.nv)
+            return W, (np.zeros(self.nv) if self._armature is None else self._armature * dv)
         w0 = Y.dot(self.pi0)
         w0 += self._ddot_known(B, C, self._neg_half * s)
+        if self._armature is not None:
+            w0 += self._armature * dv
         return W, w0
 
     def _nonpassive_by_bodies(self, q, dq, s, dv):
@@ -579,7 +589,10 @@ class Parameters:
 
     def _inertia_times(self, q, x):
         Y = pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, self._zero_nv, x)
-        return self._finish(Y, None)
+        W, w0 = self._finish(Y, None)
+        if self._armature is not None:
+            w0 = w0 + self._armature * x
+        return W, w0
 
     def _inertia_matrix(self, q, theta):
         # D(q; Θ) is linear in the parameters: the nominal CRBA plus, per unknown body j,
@@ -591,10 +604,10 @@ class Parameters:
         dpi = pi[self._block_full]
         if self.kind == "base":
             D = np.zeros((self.nv, self.nv))
-        else:
-            D = pin.crba(m, d, q)
             if self._armature is not None:
-                D -= np.diag(self._armature)  # the regressors carry no armature
+                D += np.diag(self._armature)
+        else:
+            D = pin.crba(m, d, q)  # with the armature, as every form
             dpi -= self.pi_nominal[self._block_full]
         pin.computeJointJacobians(m, d, q)
         for k, j in enumerate(self._bodies):
@@ -612,6 +625,8 @@ class Parameters:
         out[:k] = row[self._slice] if self._slice is not None else row[self.cols]
         out[k:-1] = 0.0  # friction columns: their power is in power_loss
         out[-1] = row.dot(self.pi0)
+        if self._armature is not None:
+            out[-1] += 0.5 * float(self._armature.dot(dq * dq))
 
     def _energy(self, q, dq):
         m, d = self.model, self.data
@@ -620,6 +635,8 @@ class Parameters:
         )
         w = row[self.cols]
         w0 = float(row.dot(self.pi0))
+        if self._armature is not None:
+            w0 += 0.5 * float(self._armature.dot(dq * dq))
         if self.friction:
             w = np.concatenate([w, np.zeros(self.p - self.n_inertial)])
         return w, w0

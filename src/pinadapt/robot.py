@@ -11,6 +11,7 @@ import importlib.metadata
 import math
 import os
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -419,8 +420,13 @@ class Robot:
         return pin.aba(self.model, self.data, self._q(q), self._v(dq), self._v(tau, "tau")).copy()
 
     def kinetic_energy(self, q: object, dq: object) -> float:
-        """½ q̇ᵀ D q̇ [J]."""
-        return float(pin.computeKineticEnergy(self.model, self.data, self._q(q), self._v(dq)))
+        """½ q̇ᵀ D q̇ [J], the drives' rotor inertia (armature) included."""
+        q, dq = self._q(q), self._v(dq)
+        if np.any(self.model.armature):
+            # Pinocchio 4.1's computeKineticEnergy leaves the armature out on some joint types
+            # (RevoluteUnaligned: the reference arm's) where its CRBA, RNEA and ABA include it
+            return 0.5 * float(dq.dot(self.D(q)).dot(dq))
+        return float(pin.computeKineticEnergy(self.model, self.data, q, dq))
 
     def potential_energy(self, q: object) -> float:
         """Gravitational potential energy [J] (zero at the base frame's height)."""
@@ -633,12 +639,55 @@ def _build(path: Path, name: str) -> pin.Model:
         raise RobotLoadError(f"could not load URDF {str(path)!r}: {why}") from None
 
 
+def _armature_vector(model: pin.Model, armature: object) -> np.ndarray:
+    """The nv rotor inertias of ``armature`` (a number, nv numbers or {joint name: value})."""
+    names = [model.names[j] for j in range(1, model.njoints)]
+    if isinstance(armature, Mapping):
+        out = np.zeros(model.nv)
+        for jn, val in armature.items():
+            if jn not in names:
+                raise UnknownNameError(known_names_message("joint", str(jn), names))
+            j = model.getJointId(jn)
+            out[model.idx_vs[j] : model.idx_vs[j] + model.nvs[j]] = _armature_value(val, jn)
+        return out
+    try:
+        a = np.asarray(armature, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"armature must be a number, {model.nv} numbers or {{joint name: value}} [kg m^2], "
+            f"got {armature!r}"
+        ) from None
+    if a.ndim == 0:
+        return np.full(model.nv, _armature_value(float(a), "every joint"))
+    if a.shape != (model.nv,):
+        raise ParameterError(
+            f"armature must have one value per joint velocity: expected shape ({model.nv},), got "
+            f"{a.shape}"
+        )
+    for jn, val in zip(names if model.nv == len(names) else range(model.nv), a, strict=True):
+        _armature_value(float(val), str(jn))
+    return a.copy()
+
+
+def _armature_value(val: object, where: str) -> float:
+    try:
+        v = float(val)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        v = math.nan
+    if not math.isfinite(v) or v < 0:
+        raise ParameterError(
+            f"armature of {where} must be a rotor inertia >= 0 [kg m^2], got {val!r}"
+        )
+    return v
+
+
 def load_robot(
     source: str | os.PathLike | Robot,
     *,
     lock_joints: tuple[str, ...] | list[str] = (),
     package_dirs: tuple[str, ...] | list[str] = (),
     check_inertia: bool = True,
+    armature: object = None,
 ) -> Robot:
     """Load an arm.
 
@@ -657,6 +706,14 @@ def load_robot(
         m ≥ 0, principal moments ≥ 0 with the triangle inequality: a positive semi-definite
         pseudo-inertia) and that every moving body has mass; a failure names the link and the
         condition. ``False`` skips both (e.g. for massless virtual links between two joints).
+    armature
+        The drives' rotor inertia reflected to each joint, J_rotor · N² [kg m²] (a URDF has no
+        field for it, so none of the shipped arms carries one): one number for every joint, one
+        per joint (nv of them), or a mapping {joint name: value} (the rest 0). It is Pinocchio's
+        ``model.armature``: the plant's D(q) gains diag(A), and every law's model gets the known
+        term A q̈ (the regressors carry none, see :class:`pinadapt.Parameters`); on an arm whose
+        bare wrist weighs little (UR10's last link, 5·10⁻⁴ kg m²) it is what a real drive adds
+        (a UR10-size joint's gear reflects ~0.1 kg m²).
 
     A joint with a ``<mimic>`` element is refused unless it is locked (Pinocchio would import it
     as an independent degree of freedom).
@@ -664,6 +721,11 @@ def load_robot(
     if isinstance(source, Robot):
         if lock_joints:
             raise ParameterError("lock_joints applies to a URDF, not to an already loaded Robot")
+        if armature is not None:
+            raise ParameterError(
+                "armature applies when loading a URDF or a named arm, not to an already loaded "
+                "Robot (set robot.model.armature on a copy of its model instead)"
+            )
         return source
     if not isinstance(source, (str, os.PathLike)):
         raise RobotLoadError(
@@ -738,6 +800,8 @@ def load_robot(
         model = pin.buildReducedModel(model, ids, q_full)
     if check_inertia:
         _check_moving_bodies(model, name)
+    if armature is not None:
+        model.armature = _armature_vector(model, armature)
     robot = Robot(
         model,
         name=name,

@@ -37,6 +37,8 @@ Options of a run (the base, then the grid point, then the random sample):
                        ``seed`` seeds them (noise, the model error)
 ``reference``          ``"arm"``: :func:`pinadapt.realism.arm_reference` (velocity-limited,
                        from rest); default the §6 model on the reference arm, else a multi-sine
+``armature``           the drives' rotor inertia [kg m²], one number or one per joint
+                       (``load_robot(..., armature=)``); default none, the URDF's arm
 =====================  =============================================================
 
 ``samples`` draws N runs from distributions — ``("uniform", lo, hi)``, ``("loguniform", lo,
@@ -95,10 +97,17 @@ KEYS = (
     "engine",
     "realism",
     "reference",
+    "armature",
 )
 #: keys with a default that is left out of a run's options (and so of its id) unless set, so
 #: that adding them kept the ids of earlier sweeps
-OPTIONAL = {"adaptation": None, "engine": "pinocchio", "realism": None, "reference": None}
+OPTIONAL = {
+    "adaptation": None,
+    "engine": "pinocchio",
+    "realism": None,
+    "reference": None,
+    "armature": None,
+}
 DEFAULTS: dict[str, Any] = {
     "robot": "two-link",
     "law": "combined",
@@ -317,7 +326,7 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         from .robot import load_robot
         from .sim import simulate
 
-        robot = load_robot(opts["robot"])
+        robot = load_robot(opts["robot"], armature=opts.get("armature"))
         plant = robot
         realism = opts.get("realism")
         scenario = None
@@ -409,8 +418,10 @@ def _preflight(runs: list[dict]) -> None:
     from .engines import make_engine
     from .robot import load_robot
 
-    for robot in {str(r["options"]["robot"]) for r in runs}:
-        load_robot(robot)  # raises a clear RobotLoadError / UnknownNameError
+    pairs = {(str(r["options"]["robot"]), json.dumps(r["options"].get("armature"))) for r in runs}
+    for robot, armature in pairs:
+        # a clear RobotLoadError / UnknownNameError / ParameterError before any run
+        load_robot(robot, armature=json.loads(armature))
     for engine in {str(r["options"].get("engine", OPTIONAL["engine"])) for r in runs}:
         make_engine(engine)  # an unknown engine, or MuJoCo not installed
 

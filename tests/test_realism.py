@@ -223,6 +223,7 @@ def test_the_bench_and_simulate_take_the_drives_armature(tmp_path, capsys):
     run = tmp_path / "s"
     assert main(["simulate", "--robot", "ur5", "--law", "pd", "--T", "0.3", "--out", str(run),
                  "--armature", *["0.1"] * 6]) == 0  # fmt: skip
+    assert pa.results.Result.load(run).options["armature"] == [0.1] * 6  # kept in the Result
     capsys.readouterr()
     assert main(["info", "--robot", "ur5", "--armature", "0.1", "0.2"]) == 2
     assert "expected shape (6,), got (2,)" in capsys.readouterr().err

@@ -445,6 +445,7 @@ def simulate(
         "robot": robot.name,
         "urdf": str(robot.urdf_path) if robot.urdf_path else None,
         "locked_joints": list(robot.locked_joints),
+        "armature": np.asarray(robot.model.armature, dtype=float).tolist(),
         "reference": reference.to_dict(),
         "scenario": scenario.to_dict(),
         "T": T,

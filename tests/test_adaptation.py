@@ -248,6 +248,59 @@ def test_the_low_rank_face_solve_is_the_gauss_newton_one():
     assert solved[2] >= 20 and solved[3] >= 20 and both >= 30, (solved, both)
 
 
+def test_the_low_rank_face_solve_with_a_bound_held():
+    """The same with the mass held at an upper bound that y crosses (the xArm7's case): y =
+    x* − S⁻¹ (Mᵀ vec Z − μ e_m), μ > 0 the bound's multiplier, makes x* the projection onto
+    {P(x − f) ⪰ 0, m ≤ m*}. Where the low-rank KKT solve ends with a multiplier ⪰ 0 (as its
+    caller checks; else the caller falls back) it is x*, and its entry a_m = μ + S_m (m* − y_m)
+    gives the caller the bound's multiplier; the (V, Ω) solve agrees where it converges.
+    (Measured on 200 such draws: the low-rank solve finds 85, the (V, Ω) one 67, never one
+    the other missed.)"""
+    from pinadapt import adaptation as A
+    from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
+
+    rng = np.random.default_rng(12)
+    nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
+    pi0 = nominal.toDynamicParameters()
+    floor = 0.1 * pi0
+    P = physical.pseudo_inertia(pi0 - floor)
+    held = np.zeros(10, dtype=bool)
+    held[0] = True
+    solved = {2: 0, 3: 0}
+    for _ in range(120):
+        S = np.exp(rng.normal(0.0, 1.5, 10))
+        rank = int(rng.choice([2, 3]))
+        w, V = np.linalg.eigh(P)
+        null = rng.choice(4, rank, replace=False)
+        w[null] = 0.0
+        x_star = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
+        Vn = V[:, null]
+        C = rng.normal(size=(rank, rank))
+        Z = Vn @ (C @ C.T + 0.1 * np.eye(rank)) @ Vn.T * rng.uniform(0.005, 0.05)
+        a_star = PSEUDO_MAP.T @ Z.ravel()
+        mu = abs(a_star[0]) + rng.uniform(0.01, 0.1)
+        y = x_star - (a_star - mu * np.eye(10)[0]) / S
+        assert y[0] > x_star[0]  # y crosses the bound m ≤ m*
+        base = y.copy()
+        base[0] = x_star[0]
+        Yb = physical.pseudo_inertia(base - floor)
+        wb, Vb = np.linalg.eigh(Yb)
+        si = np.where(held, 0.0, 1.0 / S)
+        a = A._face_lowrank(y, S, floor, rank, wb, Vb, base, held)
+        tol = 1e-10 * (1 + np.abs(x_star).max())
+        if a is not None and np.linalg.eigvalsh((PSEUDO_INV.T @ a).reshape(4, 4))[0] >= (
+            -1e-10 * np.abs(a).max()
+        ):  # as the caller checks: else another stationary point, and the caller falls back
+            np.testing.assert_allclose(base + si * a, x_star, rtol=0, atol=tol)
+            assert a[0] - S[0] * (x_star[0] - y[0]) == pytest.approx(mu, rel=1e-6)
+            solved[rank] += 1
+        b = A._face_newton_rank(Yb, wb, Vb, A._face_map(si), rank)
+        if b is not None and np.linalg.eigvalsh(b[0])[0] >= 0.0:
+            xg = base + si * (PSEUDO_MAP.T @ (b[1] @ b[0] @ b[1].T).ravel())
+            np.testing.assert_allclose(xg, x_star, rtol=0, atol=tol)
+    assert solved[2] >= 15 and solved[3] >= 15, solved
+
+
 def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
     """Recorded on the xArm7 (direct law, projection, pickup plus noise): y breaks only the last
     link's I_zz bound, but the projection also holds the mass bound and sits on a rank-two face

@@ -427,7 +427,7 @@ def _face_project(y, S, lo, hi, off, visited=None, memo=None):
                 # after (rank three: P(x − f) a point mass, where the indirect law's estimate of
                 # the xArm7's last link sits — slow inertias, fast mass and first moments)
                 for r in (2, 3):
-                    ar = _face_multipliers(Y, w, V, Gt, r, None if held else (y, S, off))
+                    ar = _face_multipliers(Y, w, V, Gt, r, (y, S, off, base, hold))
                     if ar is None:
                         continue
                     xr = base + si * ar
@@ -475,8 +475,7 @@ def _face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi):
         w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
         if w[0] >= 0.0:
             return None
-        free = None if hold.any() else (y, S, off)
-        a = _face_multipliers(Y, w, V, _face_map(si), rank, free)
+        a = _face_multipliers(Y, w, V, _face_map(si), rank, (y, S, off, base, hold))
         if a is None:
             return None
         x = base + si * a
@@ -494,18 +493,25 @@ def _cone_ok(x, off) -> bool:
     return dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1] == 0
 
 
-def _face_multipliers(Y, w, V, Gt, rank: int, free=None):
+def _face_multipliers(Y, w, V, Gt, rank: int, face=None):
     """Mᵀ vec(V Ω Vᵀ), what the face of the given rank adds to the held point (x = base + S⁻¹
-    times it), by :func:`_face_newton` or, for a face of rank two or three,
-    :func:`_face_lowrank` when no bound is held (``free`` = (y, S, f)) and
-    :func:`_face_newton_rank` otherwise or when that fails; None when the solve fails or its
+    times it; on a held coordinate, its entry is that bound's multiplier plus S (b − y)), by
+    :func:`_face_newton` or, for a face of rank two or three, :func:`_face_lowrank` (``face`` =
+    (y, S, f, base, held)) and :func:`_face_newton_rank` when that does not converge (or, with
+    bounds held, finds a multiplier that is not ⪰ 0); None when the solve fails or its
     multipliers are not ⪰ 0."""
-    if rank > 1 and free is not None:
-        a = _face_lowrank(*free, rank, w, V)
+    if rank > 1 and face is not None:
+        a = _face_lowrank(*face[:3], rank, w, V, *face[3:])
         if a is not None:
             Z = PSEUDO_INV.T.dot(a).reshape(4, 4)  # the multiplier: Mᵀ vec(Z) = a
             if dsyevd(Z, compute_v=0, lower=1)[0][0] >= -1e-10 * float(np.abs(Z).max()):
                 return a
+            if not face[4].any():
+                # converged with no bound held: the multiplier decides. Where it is not ⪰ 0
+                # the (V, Ω) solve did not find the face either (none of 8 such solves in
+                # five 3 s runs on UR5, Panda and xArm7, against 100 where both found it and
+                # 18 where only this one did): not tried again (~0.4 ms off the slowest steps)
+                return None
     if rank == 1:
         sol = _face_newton(Y, w, V, Gt)
         if sol is None or sol[0] < 0.0:
@@ -621,7 +627,7 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     return None
 
 
-def _face_lowrank(y, S, off, rank, w, V, *, tol=1e-8, iters=12):
+def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iters=12):
     """The face of rank two or three with no bound held, by Newton's method on its low-rank
     parametrisation (Burer & Monteiro, Math. Program. 2003): P(x − f) = U Uᵀ + δ I with U a
     4×k matrix, k = 4 − rank, so that x(U) = f + N vec(U Uᵀ + δ I) (N = M⁻¹ on symmetric
@@ -635,7 +641,19 @@ def _face_lowrank(y, S, off, rank, w, V, *, tol=1e-8, iters=12):
     the solution; returns S (x − y), or None after ``iters`` steps. The caller checks Z ⪰ 0,
     the rest of the KKT conditions are those of :func:`_face_project`. Measured on UR5's and
     the Panda's binding samples: the same points as :func:`_face_newton_rank` to 1.5e-15 in
-    5–7 steps, 2–3× faster (~140 µs against 250–450 µs)."""
+    5–7 steps, 2–3× faster (~140 µs against 250–450 µs).
+
+    With bounds held (``held``, at their values in ``base``; w, V then Y's at ``base``) the
+    problem gains the equality constraints x_H(U) = b_H: Newton on its KKT system,
+    Jᵀ a = 0 with a_F = S_F (x_F − y_F) and a_H the held coordinates' unknowns (each that
+    bound's multiplier plus S (b − y)), and x_H(U) = b_H — an (4k + h)-square system, solved
+    as it is (indefinite); the result is returned as a (x_H snapped to b_H by the caller's
+    x = base + S⁻¹ a, which leaves a_H out); a_H starts at the least-squares minimiser of
+    ‖Jᵀ a‖ at the start U. On the xArm7's binding samples with the mass bound held: the same
+    points as :func:`_face_newton_rank` on all 604, in 4–10 steps, ~100–230 µs against
+    ~300."""
+    if held is not None and held.any():
+        return _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters)
     k = 4 - rank
     n = 4 * k
     NT = _lowrank_map(k)
@@ -676,6 +694,66 @@ def _face_lowrank(y, S, off, rank, w, V, *, tol=1e-8, iters=12):
             P = U.dot(U.T)
             P.flat[::5] += delta
             return S * (off + PSEUDO_INV.dot(P.ravel()) - y)
+    return None
+
+
+def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters):
+    """:func:`_face_lowrank` with the bounds ``held`` at their values in ``base``."""
+    k = 4 - rank
+    n = 4 * k
+    NT = _lowrank_map(k)
+    hi = np.flatnonzero(held)
+    h = hi.size
+    delta = 1e-12 * max(float(w[3]), 1e-300)
+    U = V[:, rank:] * np.sqrt(np.maximum(w[rank:], 1e-300))
+    yd = y - off - delta * _N_EYE  # x − y = N vec(U Uᵀ) − yd
+    bd = (base - off - delta * _N_EYE)[hi]  # the held coordinates' N vec(U Uᵀ)
+    SF = np.where(held, 0.0, S)
+    # start a_H where Jᵀ a is smallest at U's start (least squares, h unknowns): from
+    # a_H = S (b − y) instead, 5 of 200 xArm7 samples did not converge in 12 steps, none this way
+    a = SF * (0.5 * NT.dot(U.ravel()).reshape(10, n).dot(U.ravel()) - yd)
+    gF = 2.0 * PSEUDO_INV.T.dot(a).reshape(4, 4).dot(U).ravel()
+    B = np.stack([2.0 * PSEUDO_INV[j].reshape(4, 4).dot(U).ravel() for j in hi], axis=1)
+    aH = -np.linalg.lstsq(B, gF, rcond=None)[0]
+    K = np.zeros((n + h, n + h))
+    Kv = K[:n, :n].reshape(4, k, 4, k)
+    rhs = np.empty(n + h)
+    gd = np.empty((4, 2))
+    for _ in range(iters):
+        u = U.ravel()
+        J = NT.dot(u).reshape(10, n)
+        xm = 0.5 * J.dot(u)  # N vec(U Uᵀ)
+        a = SF * (xm - yd)
+        a[hi] = aH
+        Z = PSEUDO_INV.T.dot(a).reshape(4, 4)
+        Hg = (J.T * SF).dot(J)
+        K[:n, :n] = Hg
+        for c in range(k):
+            Kv[:, c, :, c] += 2.0 * Z
+        if k == 2:  # the gauge, as in _face_lowrank (x_H does not see it either)
+            gd[:, 0] = U[:, 1]
+            gd[:, 1] = -U[:, 0]
+            g = gd.ravel()
+            scale = max(float(Hg.trace()), 1e-300) / (n * float(g.dot(g)))
+            K[:n, :n] += np.outer(g, g * scale)
+        JH = J[hi]
+        K[:n, n:] = JH.T
+        K[n:, :n] = JH
+        rhs[:n] = 2.0 * Z.dot(U).ravel()
+        rhs[n:] = xm[hi] - bd
+        d, info = _dgesv(K, rhs)[2:]
+        if info != 0 or not math.isfinite(float(d[0])):
+            return None
+        U = U - d[:n].reshape(4, k)
+        aH = aH - d[n:]
+        if float(np.abs(d[:n]).max()) <= tol * float(np.abs(U).max()) and float(
+            np.abs(d[n:]).max()
+        ) <= tol * max(float(np.abs(aH).max()), 1e-300):  # the multipliers converged too
+            P = U.dot(U.T)
+            P.flat[::5] += delta
+            a = SF * (off + PSEUDO_INV.dot(P.ravel()) - y)
+            a[hi] = aH
+            return a
     return None
 
 

@@ -261,6 +261,8 @@ def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
             x = _face_at(y, S, lo, hi, lmis[0][1], *memo["face"])
         if x is None:
             x = _face_project(y, S, lo, hi, lmis[0][1], visited, memo)
+        if x is None:
+            x = _face_ranks(y, S, lo, hi, lmis[0][1], visited, memo)
         if x is not None:
             return x
     if in_box:
@@ -457,6 +459,75 @@ def _face_project(y, S, lo, hi, off, visited=None, memo=None):
     return None
 
 
+def _face_ranks(y, S, lo, hi, off, visited, memo=None):
+    """After :func:`_face_project` failed: the faces of rank two and three, each with its own
+    active set on the box (:func:`_face_search`) started from the held sets the face solve
+    visited (the two largest, and the largest with each of its bounds released in turn) —
+    where the estimate is pressed into several bounds at once (UR10 with 0.1 kg m² drives
+    under the paper's 0.1 s lag: its last link's inertia bounds and mass held on a face of
+    rank two), whose mixed search over ranks cycled and left 440 of 2.3 thousand projections
+    of a 3 s run to the interior-point method (~20 ms each; 42 with these starts, and the run
+    5.8 s instead of 38 s, profiled)."""
+    starts, seen = [], set()
+
+    def add(hold_lo, hold_hi):
+        key = hold_lo.tobytes() + hold_hi.tobytes()
+        if key not in seen:
+            seen.add(key)
+            starts.append((hold_lo, hold_hi))
+
+    ordered = sorted(visited, key=lambda h: -int((h[0] | h[1]).sum()))
+    for hold_lo, hold_hi in ordered[:2]:
+        add(hold_lo, hold_hi)
+    if ordered:  # the largest with one bound released: a bound y crosses need not be active,
+        # and at a wrong held set the face solve does not converge, so its multiplier's sign
+        # cannot say which (UR10 above: y crosses four inertia bounds, three are active)
+        hold_lo, hold_hi = ordered[0]
+        for k in np.flatnonzero(hold_lo | hold_hi):
+            drop = np.arange(hold_lo.size) != k
+            add(hold_lo & drop, hold_hi & drop)
+    for rank in (2, 3):
+        for hold_lo, hold_hi in starts:
+            x = _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo)
+            if x is not None:
+                return x
+    return None
+
+
+def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None):
+    """The projection on a face of the given rank, an active set on the box from the held
+    bounds given (those the solution crosses held, those whose multiplier has the wrong sign
+    released, at most eight solves); every KKT condition checked, else None."""
+    hold_lo, hold_hi = hold_lo.copy(), hold_hi.copy()
+    for _ in range(8):
+        hold = hold_lo | hold_hi
+        base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
+        si = np.where(hold, 0.0, 1.0 / S)
+        Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
+        w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
+        if w[0] >= 0.0:
+            return None
+        a = _face_multipliers(Y, w, V, _face_map(si), rank, (y, S, off, base, hold))
+        if a is None:
+            return None
+        x = base + si * a
+        out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
+        if out_lo.any() or out_hi.any():
+            hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
+            continue
+        if hold.any():
+            wrong = _wrong_held(y, S, lo, hi, a, hold_lo, hold_hi)
+            if wrong.any():
+                hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
+                continue
+        if not _cone_ok(x, off):
+            return None
+        if memo is not None:
+            memo["face"] = (rank, hold_lo, hold_hi)
+        return x
+    return None
+
+
 def _face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi):
     """The projection if it lies on the given face — the bounds ``hold_lo``/``hold_hi`` held
     and ``rank`` eigenvalues of P(x − f) at 0 (0: the cone does not bind) — else None: one
@@ -501,7 +572,8 @@ def _face_multipliers(Y, w, V, Gt, rank: int, face=None):
     bounds held, finds a multiplier that is not ⪰ 0); None when the solve fails or its
     multipliers are not ⪰ 0."""
     if rank > 1 and face is not None:
-        a = _face_lowrank(*face[:3], rank, w, V, *face[3:])
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging Newton: None below
+            a = _face_lowrank(*face[:3], rank, w, V, *face[3:])
         if a is not None:
             Z = PSEUDO_INV.T.dot(a).reshape(4, 4)  # the multiplier: Mᵀ vec(Z) = a
             if dsyevd(Z, compute_v=0, lower=1)[0][0] >= -1e-10 * float(np.abs(Z).max()):
@@ -688,7 +760,7 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
             if info != 0:
                 return None
         U = U - d.reshape(4, k)
-        if not math.isfinite(float(d[0])):
+        if not math.isfinite(float(np.abs(U).sum())):
             return None
         if float(np.abs(d).max()) <= tol * float(np.abs(U).max()):
             P = U.dot(U.T)
@@ -746,6 +818,8 @@ def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters):
             return None
         U = U - d[:n].reshape(4, k)
         aH = aH - d[n:]
+        if not math.isfinite(float(np.abs(U).sum() + np.abs(aH).sum())):
+            return None
         if float(np.abs(d[:n]).max()) <= tol * float(np.abs(U).max()) and float(
             np.abs(d[n:]).max()
         ) <= tol * max(float(np.abs(aH).max()), 1e-300):  # the multipliers converged too

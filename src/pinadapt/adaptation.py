@@ -494,23 +494,28 @@ def _face_ranks(y, S, lo, hi, off, visited, memo=None):
     return None
 
 
-def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None):
-    """The projection on a face of the given rank, an active set on the box from the held
-    bounds given (those the solution crosses held, those whose multiplier has the wrong sign
-    released, at most eight solves); every KKT condition checked, else None."""
+def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None, steps=8):
+    """The projection on a face of the given rank (0: the cone does not bind) by an active set
+    on the box from the held bounds given — those the solution crosses held, those whose
+    multiplier has the wrong sign released, at most ``steps`` solves —, every KKT condition
+    checked, else None; ``memo`` receives the face found."""
     hold_lo, hold_hi = hold_lo.copy(), hold_hi.copy()
-    for _ in range(8):
+    for _ in range(steps):
         hold = hold_lo | hold_hi
         base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
         si = np.where(hold, 0.0, 1.0 / S)
-        Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
-        w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
-        if w[0] >= 0.0:
-            return None
-        a = _face_multipliers(Y, w, V, _face_map(si), rank, (y, S, off, base, hold))
-        if a is None:
-            return None
-        x = base + si * a
+        if rank == 0:
+            a = np.zeros(10)
+            x = base
+        else:
+            Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
+            w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
+            if w[0] >= 0.0:
+                return None
+            a = _face_multipliers(Y, w, V, _face_map(si), rank, (y, S, off, base, hold))
+            if a is None:
+                return None
+            x = base + si * a
         out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
         if out_lo.any() or out_hi.any():
             hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
@@ -521,7 +526,7 @@ def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None):
                 hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
                 continue
         if not _cone_ok(x, off):
-            return None
+            return None  # the cone (for rank 0 too: the box projection may leave it)
         if memo is not None:
             memo["face"] = (rank, hold_lo, hold_hi)
         return x
@@ -531,32 +536,10 @@ def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None):
 def _face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi):
     """The projection if it lies on the given face — the bounds ``hold_lo``/``hold_hi`` held
     and ``rank`` eigenvalues of P(x − f) at 0 (0: the cone does not bind) — else None: one
-    solve of :func:`_face_project`'s, every KKT condition checked, no active-set steps. A body
-    that rides a face from sample to sample (the xArm7's last link, on a face of rank three
-    with its mass bound held) is projected by one solve instead of a search over held sets and
-    ranks."""
-    hold = hold_lo | hold_hi
-    base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
-    si = np.where(hold, 0.0, 1.0 / S)
-    if rank == 0:
-        a = np.zeros(10)
-        x = base
-    else:
-        Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
-        w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
-        if w[0] >= 0.0:
-            return None
-        a = _face_multipliers(Y, w, V, _face_map(si), rank, (y, S, off, base, hold))
-        if a is None:
-            return None
-        x = base + si * a
-    if ((x < lo) & ~hold).any() or ((x > hi) & ~hold).any():
-        return None
-    if hold.any() and _wrong_held(y, S, lo, hi, a, hold_lo, hold_hi).any():
-        return None
-    if not _cone_ok(x, off):
-        return None  # the cone (for rank 0 too: the box projection may leave it)
-    return x
+    solve of :func:`_face_search`, no active-set steps. A body that rides a face from sample
+    to sample (the xArm7's last link, on a face of rank three with its mass bound held) is
+    projected by one solve instead of a search over held sets and ranks."""
+    return _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, steps=1)
 
 
 def _cone_ok(x, off) -> bool:

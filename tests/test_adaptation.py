@@ -305,9 +305,10 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
     """Recorded on the xArm7 (direct law, projection, pickup plus noise): y breaks only the last
     link's I_zz bound, but the projection also holds the mass bound and sits on a rank-two face
     of the cone. The face solve cycles between the held sets {I_zz} and {} (its rank-two Newton
-    starts far from the multipliers, ~5 against ~0.03); the KKT solve, growing the held set by
-    the bound its solution crosses, finds the projection without the interior-point method
-    (which it used to need on 33 of 1024 such samples of a 3 s run, 29 ms each)."""
+    starts far from the multipliers, ~5 against ~0.03); the per-rank active-set search
+    (_face_ranks: rank two, the bound its solution crosses held) finds the projection without
+    the interior-point method (which this used to need on 33 of 1024 such samples of a 3 s
+    run, 29 ms each; a KKT solve that grew its held set found it in between)."""
     from pinadapt import adaptation as A
 
     y = np.array([3.743085630790451, 0.36530306469031176, -0.03094644655198713,

@@ -233,12 +233,13 @@ _R10 = np.arange(10)
 def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
     """Project y (a body's block ``sub`` of the whole vector, or all of it) onto box ∩ LMIs,
     trying the exact solvers from the cheapest: y itself when inside; for one body in a diagonal
-    metric the rank-one face solve (:func:`_face_project`); the KKT Newton solve on the face of
-    any rank (:func:`_kkt_project`), with the bounds y violates held (and released when their
-    multiplier says they are not active, more held when the solution crosses them); the same
-    with the held sets the face solve visited (:func:`_hinted`); the interior-point method
-    when all of these fail their optimality checks. ``known``, for one body: (y in the box,
-    or None when not known; whether y violates the body's LMI) from
+    metric the face solves (the kept face, :func:`_face_project`, :func:`_face_ranks`) and
+    else the interior-point method; otherwise (several bodies, or a metric that is not
+    diagonal) the KKT Newton solve on the face of any rank (:func:`_kkt_project`), with the
+    bounds y violates held (and released when their multiplier says they are not active, more
+    held when the solution crosses them), the same with other held sets (:func:`_hinted`), and
+    the interior-point method when all of these fail their optimality checks. ``known``, for
+    one body: (y in the box, or None when not known; whether y violates the body's LMI) from
     :meth:`ConvexSet.membership`."""
     if known is not None and known[0] is not None:
         in_box = known[0]
@@ -265,6 +266,10 @@ def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
             x = _face_ranks(y, S, lo, hi, lmis[0][1], visited, memo)
         if x is not None:
             return x
+        # the face solves failed: the 10-parameter KKT solves below would find the projection
+        # in 3 of 1122 tries (9 ms each) on UR10 under the 0.1 s lag, the one case measured
+        # that gets here, where the interior-point method takes ~17 ms: it goes there at once
+        return _barrier_fallback(y, S, lo, hi, lmis, inside, sub)
     if in_box:
         x = _kkt_project(y, S, lo, hi, lmis, bad)
         if x is not None:

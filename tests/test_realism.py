@@ -317,7 +317,11 @@ def _known(reason):
         ("ur3", "composite"),
         ("ur3", "combined"),
         ("ur3", "indirect"),
-        pytest.param("ur10", "direct", marks=_known("0.026 rad: 10 kg on a 5e-4 kg m² wrist")),
+        pytest.param(
+            "ur10",
+            "direct",
+            marks=_known("0.026 rad: 10 kg on a 5e-4 kg m² wrist (met with drives)"),
+        ),
         pytest.param("ur10", "composite", marks=_known("0.028 rad")),
         pytest.param("ur10", "combined", marks=_known("0.025 rad")),
         pytest.param("ur10", "indirect", marks=_known("0.051 rad")),

@@ -46,3 +46,9 @@ def test_read_result_example(workdir):
     out = _run("read_result.py", "out/combined", cwd=workdir)
     assert "law: combined | status: ok" in out
     assert "final estimate:" in out
+
+
+def test_light_wrist_drives_example(workdir):
+    out = _run("light_wrist_drives.py", cwd=workdir)
+    bare, drives = (float(line.split("worst joint ")[1].split()[0]) for line in out.splitlines())
+    assert bare > 0.02 > drives  # the bar of the defaults, missed bare, met with the drives

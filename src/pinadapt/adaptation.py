@@ -471,8 +471,11 @@ def _face_ranks(y, S, lo, hi, off, visited, memo=None):
     where the estimate is pressed into several bounds at once (UR10 with 0.1 kg m² drives
     under the paper's 0.1 s lag: its last link's inertia bounds and mass held on a face of
     rank two), whose mixed search over ranks cycled and left 440 of 2.3 thousand projections
-    of a 3 s run to the interior-point method (~20 ms each; 42 with these starts, and the run
-    5.8 s instead of 38 s, profiled)."""
+    of a 3 s run to the interior-point method (~20 ms each; 42 with these starts). Each start
+    gets four steps of the low-rank solve alone, rank three only the visited sets (every face
+    these found on UR10 was of rank two, in at most three steps): a failed call costs ~5 ms
+    (median; 16 ms at most), and that 3 s run takes 3.3 s instead of 19.1 s without this
+    search (the bare UR10, where it finds one in nine, 12.9 s instead of 14.7 s)."""
     starts, seen = [], set()
 
     def add(hold_lo, hold_hi):
@@ -484,6 +487,7 @@ def _face_ranks(y, S, lo, hi, off, visited, memo=None):
     ordered = sorted(visited, key=lambda h: -int((h[0] | h[1]).sum()))
     for hold_lo, hold_hi in ordered[:2]:
         add(hold_lo, hold_hi)
+    n_visited = len(starts)
     if ordered:  # the largest with one bound released: a bound y crosses need not be active,
         # and at a wrong held set the face solve does not converge, so its multiplier's sign
         # cannot say which (UR10 above: y crosses four inertia bounds, three are active)
@@ -492,18 +496,23 @@ def _face_ranks(y, S, lo, hi, off, visited, memo=None):
             drop = np.arange(hold_lo.size) != k
             add(hold_lo & drop, hold_hi & drop)
     for rank in (2, 3):
-        for hold_lo, hold_hi in starts:
-            x = _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo)
+        # rank three from the visited sets only: the released ones never found a face of rank
+        # three in the runs measured (all their finds were of rank two)
+        for hold_lo, hold_hi in starts if rank == 2 else starts[:n_visited]:
+            # the low-rank solve only (it found every face the (V, Ω) one did), four steps
+            # (the faces found on UR10 took at most three): a start is cheap to give up on
+            x = _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo, 4, False)
             if x is not None:
                 return x
     return None
 
 
-def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None, steps=8):
+def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None, steps=8, fallback=True):
     """The projection on a face of the given rank (0: the cone does not bind) by an active set
     on the box from the held bounds given — those the solution crosses held, those whose
     multiplier has the wrong sign released, at most ``steps`` solves —, every KKT condition
-    checked, else None; ``memo`` receives the face found."""
+    checked, else None; ``memo`` receives the face found; ``fallback``: see
+    :func:`_face_multipliers`."""
     hold_lo, hold_hi = hold_lo.copy(), hold_hi.copy()
     for _ in range(steps):
         hold = hold_lo | hold_hi
@@ -517,7 +526,8 @@ def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None, steps=8):
             w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
             if w[0] >= 0.0:
                 return None
-            a = _face_multipliers(Y, w, V, _face_map(si), rank, (y, S, off, base, hold))
+            face = (y, S, off, base, hold)
+            a = _face_multipliers(Y, w, V, _face_map(si), rank, face, fallback)
             if a is None:
                 return None
             x = base + si * a
@@ -552,13 +562,13 @@ def _cone_ok(x, off) -> bool:
     return dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1] == 0
 
 
-def _face_multipliers(Y, w, V, Gt, rank: int, face=None):
+def _face_multipliers(Y, w, V, Gt, rank: int, face=None, fallback=True):
     """Mᵀ vec(V Ω Vᵀ), what the face of the given rank adds to the held point (x = base + S⁻¹
     times it; on a held coordinate, its entry is that bound's multiplier plus S (b − y)), by
     :func:`_face_newton` or, for a face of rank two or three, :func:`_face_lowrank` (``face`` =
     (y, S, f, base, held)) and :func:`_face_newton_rank` when that does not converge (or, with
-    bounds held, finds a multiplier that is not ⪰ 0); None when the solve fails or its
-    multipliers are not ⪰ 0."""
+    bounds held, finds a multiplier that is not ⪰ 0; not with ``fallback=False``); None when
+    the solve fails or its multipliers are not ⪰ 0."""
     if rank > 1 and face is not None:
         with np.errstate(over="ignore", invalid="ignore"):  # a diverging Newton: None below
             a = _face_lowrank(*face[:3], rank, w, V, *face[3:])
@@ -572,6 +582,8 @@ def _face_multipliers(Y, w, V, Gt, rank: int, face=None):
                 # five 3 s runs on UR5, Panda and xArm7, against 100 where both found it and
                 # 18 where only this one did): not tried again (~0.4 ms off the slowest steps)
                 return None
+        if not fallback:
+            return None
     if rank == 1:
         sol = _face_newton(Y, w, V, Gt)
         if sol is None or sol[0] < 0.0:

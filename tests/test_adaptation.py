@@ -198,6 +198,28 @@ def test_the_exact_solvers_agree_on_one_body():
     )
 
 
+#: the body of the face-solve tests: 1.5 kg, its centre of mass 5 cm up, a light inertia
+_FACE_BODY = pin.Inertia(
+    1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015])
+).toDynamicParameters()
+
+
+def _face_case(rng, floor):
+    """A projection known by construction: a metric S as anisotropic as the laws' (e^{±1.5σ}),
+    a point x* on a face of rank two or three of {P(x − f) ⪰ 0}, a multiplier Z ⪰ 0 on the null
+    space of P(x* − f) and a* = Mᵀ vec Z; returns (S, rank, x*, Z, a*)."""
+    S = np.exp(rng.normal(0.0, 1.5, 10))
+    rank = int(rng.choice([2, 3]))
+    w, V = np.linalg.eigh(physical.pseudo_inertia(_FACE_BODY - floor))
+    null = rng.choice(4, rank, replace=False)
+    w[null] = 0.0
+    x_star = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
+    Vn = V[:, null]
+    C = rng.normal(size=(rank, rank))
+    Z = Vn @ (C @ C.T + 0.1 * np.eye(rank)) @ Vn.T * rng.uniform(0.005, 0.05)
+    return S, rank, x_star, Z, physical.PSEUDO_MAP.T @ Z.ravel()
+
+
 def test_the_low_rank_face_solve_is_the_gauss_newton_one():
     """Faces of rank two and three with no bound held: Newton on P(x − f) = U Uᵀ + δI
     (_face_lowrank) and Gauss–Newton on (V, Ω) (_face_newton_rank) both find the projection,
@@ -207,23 +229,11 @@ def test_the_low_rank_face_solve_is_the_gauss_newton_one():
     from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
 
     rng = np.random.default_rng(11)
-    nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
-    pi0 = nominal.toDynamicParameters()
-    floor = 0.1 * pi0
-    P = physical.pseudo_inertia(pi0 - floor)
+    floor = 0.1 * _FACE_BODY
     solved = {2: 0, 3: 0}
     both = 0
     for _ in range(100):
-        S = np.exp(rng.normal(0.0, 1.5, 10))  # as anisotropic as the laws' metrics
-        rank = int(rng.choice([2, 3]))
-        w, V = np.linalg.eigh(P)
-        null = rng.choice(4, rank, replace=False)
-        w[null] = 0.0
-        x_star = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
-        Vn = V[:, null]
-        C = rng.normal(size=(rank, rank))
-        Z = Vn @ (C @ C.T + 0.1 * np.eye(rank)) @ Vn.T * rng.uniform(0.005, 0.05)
-        a_star = PSEUDO_MAP.T @ Z.ravel()
+        S, rank, x_star, Z, a_star = _face_case(rng, floor)
         y = x_star - a_star / S
         Y = physical.pseudo_inertia(y - floor)
         wy, Vy = np.linalg.eigh(Y)
@@ -260,24 +270,12 @@ def test_the_low_rank_face_solve_with_a_bound_held():
     from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
 
     rng = np.random.default_rng(12)
-    nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
-    pi0 = nominal.toDynamicParameters()
-    floor = 0.1 * pi0
-    P = physical.pseudo_inertia(pi0 - floor)
+    floor = 0.1 * _FACE_BODY
     held = np.zeros(10, dtype=bool)
     held[0] = True
     solved = {2: 0, 3: 0}
     for _ in range(120):
-        S = np.exp(rng.normal(0.0, 1.5, 10))
-        rank = int(rng.choice([2, 3]))
-        w, V = np.linalg.eigh(P)
-        null = rng.choice(4, rank, replace=False)
-        w[null] = 0.0
-        x_star = floor + physical.from_pseudo_inertia(V @ np.diag(w) @ V.T)
-        Vn = V[:, null]
-        C = rng.normal(size=(rank, rank))
-        Z = Vn @ (C @ C.T + 0.1 * np.eye(rank)) @ Vn.T * rng.uniform(0.005, 0.05)
-        a_star = PSEUDO_MAP.T @ Z.ravel()
+        S, rank, x_star, _, a_star = _face_case(rng, floor)
         mu = abs(a_star[0]) + rng.uniform(0.01, 0.1)
         y = x_star - (a_star - mu * np.eye(10)[0]) / S
         assert y[0] > x_star[0]  # y crosses the bound m ≤ m*

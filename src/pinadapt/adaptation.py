@@ -237,8 +237,8 @@ def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
     else the interior-point method; otherwise (several bodies, or a metric that is not
     diagonal) the KKT Newton solve on the face of any rank (:func:`_kkt_project`), with the
     bounds y violates held (and released when their multiplier says they are not active, more
-    held when the solution crosses them), the same with other held sets (:func:`_hinted`), and
-    the interior-point method when all of these fail their optimality checks. ``known``, for
+    held when the solution crosses them), and the interior-point method when these fail their
+    optimality checks. ``known``, for
     one body: (y in the box, or None when not known; whether y violates the body's LMI) from
     :meth:`ConvexSet.membership`."""
     if known is not None and known[0] is not None:
@@ -255,8 +255,8 @@ def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
         ]
     if in_box and not bad:
         return y.copy()
-    visited: list[tuple[np.ndarray, np.ndarray]] = []
     if sub is not None and S.ndim == 1:
+        visited: list[tuple[np.ndarray, np.ndarray]] = []
         x = None
         if memo:  # the face of the body's last projection first
             x = _face_at(y, S, lo, hi, lmis[0][1], *memo["face"])
@@ -274,7 +274,6 @@ def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
         x = _kkt_project(y, S, lo, hi, lmis, bad)
         if x is not None:
             return x
-        return _hinted(y, S, lo, hi, lmis, inside, sub, visited)
     else:  # the bounds y violates held at their value, the LMIs of the clipped point active
         xc = np.minimum(np.maximum(y, lo), hi)
         bad = [
@@ -292,26 +291,6 @@ def _solve(y, S, lo, hi, lmis, inside, sub, memo=None, known=None):
                 break
             # release the held bounds that are not active (all of them if the solve failed)
             fix = np.setdiff1d(fix, release) if release else fix[:0]
-    return _hinted(y, S, lo, hi, lmis, inside, sub, visited)
-
-
-def _hinted(y, S, lo, hi, lmis, inside, sub, visited):
-    """Before the interior-point method: the KKT Newton solve with the box bounds held that the
-    face solve's active set visited (a bound y does not violate can be active: on a light
-    wrist, the mass bound with the inertia bound and a face of rank two — an active set the
-    face solve cycles around when its rank-two Newton starts far from the multipliers), the
-    largest set first; each result passes every optimality check, or is not returned."""
-    seen = set()
-    for hold_lo, hold_hi in sorted(visited, key=lambda h: -int((h[0] | h[1]).sum())):
-        hold = hold_lo | hold_hi
-        key = hold_lo.tobytes() + hold_hi.tobytes()
-        if not hold.any() or key in seen or len(seen) >= 2:
-            continue
-        seen.add(key)
-        fix = np.flatnonzero(hold)
-        x = _kkt_project(y, S, lo, hi, lmis, lmis, fix=fix, upper=hold_hi[fix], grow=True)
-        if x is not None:
-            return x
     return _barrier_fallback(y, S, lo, hi, lmis, inside, sub)
 
 
@@ -944,7 +923,7 @@ def _face_map(si: np.ndarray) -> np.ndarray:
     return Gt
 
 
-def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None, upper=None, grow=False):
+def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None, grow=False):
     """The projection when y is inside the bounds and only LMIs bind (the usual case: one step
     pushed a body just outside the consistent cone).
 
@@ -959,8 +938,7 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None, upper=None, g
     caller can fall back to the interior-point solve; a returned x is the exact projection
     (the problem is convex, so these conditions are sufficient).
 
-    ``fix``: coordinates held at a bound (equality rows in the Newton system) — the bound y
-    violates, or with ``upper`` (a bool per held coordinate) the upper or the lower one; their
+    ``fix``: coordinates held at the bound y violates (equality rows in the Newton system); their
     multipliers must then have the sign of an active bound, else None, with the coordinates
     whose bound is not active appended to ``release``. With ``grow`` the held set is a guess to
     improve: a free coordinate that the solve pushes out of the box is held at that bound too
@@ -968,12 +946,8 @@ def _kkt_project(y, S, lo, hi, lmis, active, fix=(), release=None, upper=None, g
     first makes the face one rank larger."""
     n = y.size
     fix = np.asarray(fix, dtype=int)
-    if upper is None:
-        upper = y[fix] > hi[fix]
-        xfix = np.minimum(np.maximum(y[fix], lo[fix]), hi[fix])
-    else:
-        upper = np.asarray(upper, dtype=bool)
-        xfix = np.where(upper, hi[fix], lo[fix])
+    upper = y[fix] > hi[fix]
+    xfix = np.minimum(np.maximum(y[fix], lo[fix]), hi[fix])
     MT = PSEUDO_MAP.T
     Sm = S if S.ndim == 2 else np.diag(S)
     scale = 1.0 + float(np.abs(y).max())

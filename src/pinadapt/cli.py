@@ -83,6 +83,18 @@ def _armature(args: argparse.Namespace):
     return a[0] if len(a) == 1 else list(a)
 
 
+def _add_armature(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--armature",
+        nargs="+",
+        type=_number("nonnegative"),
+        default=None,
+        metavar="KG_M2",
+        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
+        "joint or one per joint (a URDF has none; default none)",
+    )
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot, lock_joints=args.lock or (), armature=_armature(args))
     unknown = args.unknown
@@ -487,15 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--friction", action="store_true", help="add viscous and Coulomb unknowns")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
-    p.add_argument(
-        "--armature",
-        nargs="+",
-        type=_number("nonnegative"),
-        default=None,
-        metavar="KG_M2",
-        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
-        "joint or one per joint (a URDF has none; default none)",
-    )
+    _add_armature(p)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser(
@@ -505,15 +509,7 @@ def build_parser() -> argparse.ArgumentParser:
         "reference model, q(0) = (-pi/2, 0.57) and the §6 payload at t = 1 s.",
     )
     p.add_argument("--robot", default="two-link", help="URDF path or robot name (default two-link)")
-    p.add_argument(
-        "--armature",
-        nargs="+",
-        type=_number("nonnegative"),
-        default=None,
-        metavar="KG_M2",
-        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
-        "joint or one per joint (a URDF has none; default none)",
-    )
+    _add_armature(p)
     p.add_argument("--law", default="combined", help="law name (pinadapt list); default combined")
     p.add_argument("--scenario", default="ideal", choices=["ideal", "disturbance", "unmodelled"])
     p.add_argument(
@@ -625,15 +621,7 @@ def build_parser() -> argparse.ArgumentParser:
         "them; resumable (rerun the same command to finish a killed bench).",
     )
     p.add_argument("--robot", default="ur5", help="URDF path or robot name (default ur5)")
-    p.add_argument(
-        "--armature",
-        nargs="+",
-        type=_number("nonnegative"),
-        default=None,
-        metavar="KG_M2",
-        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
-        "joint or one per joint (a URDF has none; default none)",
-    )
+    _add_armature(p)
     p.add_argument("--out", required=True, help="output folder (table, runs, report, figures)")
     p.add_argument("--laws", nargs="*", default=None, help="laws to compare (default all)")
     p.add_argument(

@@ -713,7 +713,8 @@ def load_robot(
         ``model.armature``: the plant's D(q) gains diag(A), and every law's model gets the known
         term A q̈ (the regressors carry none, see :class:`pinadapt.Parameters`); on an arm whose
         bare wrist weighs little (UR10's last link, 5·10⁻⁴ kg m²) it is what a real drive adds
-        (a UR10-size joint's gear reflects ~0.1 kg m²).
+        (MuJoCo Menagerie's UR10e and xArm7 models use 0.1 kg m² per joint, untuned by their
+        own notes; not measured here).
 
     A joint with a ``<mimic>`` element is refused unless it is locked (Pinocchio would import it
     as an independent degree of freedom).

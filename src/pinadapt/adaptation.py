@@ -591,7 +591,7 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8):
     is fixed by V₀ᵀV symmetric (V₀ the start, an orthogonal Procrustes condition, r(r−1)/2
     equations): 4r + r(r+1)/2 unknowns for as many equations plus the gauge's, a Jacobian of
     full column rank at a regular solution whatever Ω's spectrum — fixing the gauge by Ω
-    diagonal instead (this solver until this session) is ill-conditioned when Ω's two
+    diagonal instead (an earlier version of this solver) is ill-conditioned when Ω's two
     eigenvalues are close, and stalled on the xArm7's last link (Ω ≈ diag(4.8, 4.65)): 70 of
     579 rank-two solves of a 3 s run failed, 8 of 543 with this gauge. Solved by the normal equations,
     with backtracking on ‖F‖² (a full step from far outside the cone overshoots); no descent

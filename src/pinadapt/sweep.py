@@ -461,7 +461,7 @@ class SweepResult:
     new_rows: list[dict]
 
     def rows(self) -> list[dict]:
-        """Every finished row of this sweep's runs (this session's and earlier ones), by index
+        """Every finished row of this sweep's runs (this call's and earlier calls'), by index
         (a folder may hold other sweeps' rows too, as a bench's does)."""
         if self.out is None:
             return sorted(self.new_rows, key=lambda r: r["index"])

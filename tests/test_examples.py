@@ -52,3 +52,24 @@ def test_light_wrist_drives_example(workdir):
     out = _run("light_wrist_drives.py", cwd=workdir)
     bare, drives = (float(line.split("worst joint ")[1].split()[0]) for line in out.splitlines())
     assert bare > 0.02 > drives  # the bar of the defaults, missed bare, met with the drives
+
+
+def test_realtime_loop_example(workdir):
+    """The loop a user runs on the arm: it tracks, reads the payload off, measures each step,
+    and a corrupted reading is held over (the step raised and advanced nothing) without ending
+    the loop."""
+    out = _run("realtime_loop.py", "--T", "3", "--fault", "2.0", cwd=workdir)
+    lines = out.splitlines()
+    assert lines[0].startswith("t = 2.000 s: NonFiniteError: q contains a non-finite value")
+    assert "1500 samples" in lines[1] and "1 held" in lines[1]
+    worst = float(lines[2].split("worst joint ")[1].split()[0])
+    assert worst < 0.005  # direct with projection on UR5, 2 kg: ~7e-4 rad
+    mass = float(lines[3].split(": ")[1].split()[0])
+    assert abs(mass - 2.0) < 0.05
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "realtime_loop.py"), "--T", "1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "--T must be above 1.5 s" in proc.stderr

@@ -144,7 +144,7 @@ def test_the_exact_solvers_agree_on_one_body():
     """The face solves (faces of rank one, two and three), the KKT Newton solve and the
     interior-point method find the same point, for pushes just outside the cone and past the
     mass bounds (the cases a run meets)."""
-    from pinadapt import adaptation as A
+    from pinadapt import projection as A
 
     rng = np.random.default_rng(5)
     nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
@@ -225,7 +225,7 @@ def test_the_low_rank_face_solve_is_the_gauss_newton_one():
     (_face_lowrank) and Gauss–Newton on (V, Ω) (_face_newton_rank) both find the projection,
     which is known here by construction: y = x* − S⁻¹ Mᵀ vec(Z) with Z ⪰ 0 on the null space
     of P(x* − f) satisfies every KKT condition at x*."""
-    from pinadapt import adaptation as A
+    from pinadapt import projection as A
     from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
 
     rng = np.random.default_rng(11)
@@ -266,7 +266,7 @@ def test_the_low_rank_face_solve_with_a_bound_held():
     gives the caller the bound's multiplier; the (V, Ω) solve agrees where it converges.
     (Measured on 200 such draws: the low-rank solve finds 85, the (V, Ω) one 67, never one
     the other missed.)"""
-    from pinadapt import adaptation as A
+    from pinadapt import projection as A
     from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
 
     rng = np.random.default_rng(12)
@@ -307,7 +307,7 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
     (_face_ranks: rank two, the bound its solution crosses held) finds the projection without
     the interior-point method (which this used to need on 33 of 1024 such samples of a 3 s
     run, 29 ms each; a KKT solve that grew its held set found it in between)."""
-    from pinadapt import adaptation as A
+    from pinadapt import projection as A
 
     y = np.array([3.743085630790451, 0.36530306469031176, -0.03094644655198713,
                   0.11459110208309703, 0.032281021262007915, 0.0017914344928951673,
@@ -342,7 +342,7 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps(monkeypatch):
 
 def test_the_face_kept_between_samples_is_only_a_start():
     """Each body keeps the face of its last projection (rank, held bounds) and tries it first
-    (:func:`pinadapt.adaptation._face_at`); a reset forgets it, so a reset run repeats the first
+    (:func:`pinadapt.projection._face_at`); a reset forgets it, so a reset run repeats the first
     bit for bit, and projecting with the face forgotten gives the same point."""
     robot = pa.load_robot("xarm7")
     sc = Scenario((PayloadEvent(0.2, pa.Payload(3.5, [0, 0, 0.05])),))

@@ -453,11 +453,15 @@ def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None, steps=8, 
     hold_lo, hold_hi = hold_lo.copy(), hold_hi.copy()
     for _ in range(steps):
         hold = hold_lo | hold_hi
-        base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
-        si = np.where(hold, 0.0, 1.0 / S)
+        held = bool(hold.any())
+        if held:
+            base = np.where(hold_lo, lo, np.where(hold_hi, hi, y))
+            si = np.where(hold, 0.0, 1.0 / S)
+        else:  # the usual case, a kept face with no bound held: the same arrays, fewer calls
+            base, si = y, 1.0 / S
         if rank == 0:
             a = np.zeros(10)
-            x = base
+            x = base.copy()
         else:
             Y = PSEUDO_MAP.dot(base - off).reshape(4, 4)
             w, V = dsyevd(Y, compute_v=1, lower=1)[:2]
@@ -468,11 +472,14 @@ def _face_search(y, S, lo, hi, off, rank, hold_lo, hold_hi, memo=None, steps=8, 
             if a is None:
                 return None
             x = base + si * a
-        out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
+        if held:
+            out_lo, out_hi = (x < lo) & ~hold, (x > hi) & ~hold
+        else:
+            out_lo, out_hi = x < lo, x > hi
         if out_lo.any() or out_hi.any():
             hold_lo, hold_hi = hold_lo | out_lo, hold_hi | out_hi
             continue
-        if hold.any():
+        if held:
             wrong = _wrong_held(y, S, lo, hi, a, hold_lo, hold_hi)
             if wrong.any():
                 hold_lo, hold_hi = hold_lo & ~wrong, hold_hi & ~wrong
@@ -858,8 +865,9 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8):
         if info != 0:
             return None
         v = v - d[:4]
-        om = om - d[4]
-        if abs(d[4]) <= tol * abs(om) and float(np.abs(d[:4]).max()) <= tol:
+        d0, d1, d2, d3, d4 = d.tolist()
+        om = om - d4
+        if abs(d4) <= tol * abs(om) and max(abs(d0), abs(d1), abs(d2), abs(d3)) <= tol:
             return om, v  # quadratic convergence: the error after this step is ~ tol²
         Gv = Gt.dot(v)
         gv = Gv.dot(v)

@@ -22,7 +22,7 @@ the place of the hardware. The loop is what you would run on the arm:
 hard real-time loop belongs in the driver's thread): ``sleep`` gives the core back between
 samples, ``spin`` busy-waits on it. Without it the loop runs as fast as it can and only
 measures. Measured on this project's 2-core machine (UR5, direct law with projection, 500 Hz):
-back to back and with ``spin`` the step's median is 25–45 µs, with ``sleep`` 100–160 µs and
+back to back and with ``spin`` the step's median is 25–45 µs, with ``sleep`` 100–170 µs and
 once 5 ms — a step after a sleep starts with cold caches and a core that may have idled.
 Time the step in the loop you run, not only in a benchmark.
 """

@@ -456,7 +456,7 @@ class Parameters:
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq)
         W, w0 = self._finish(Y, dq)
         if self._armature is not None:
-            w0 = w0 + self._armature * ddq
+            w0 += self._armature * ddq  # w0 is a fresh array of _finish
         return W, w0
 
     def _blocks(self, m, d, x: np.ndarray, E: np.ndarray) -> np.ndarray:
@@ -591,7 +591,7 @@ class Parameters:
         Y = pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, self._zero_nv, x)
         W, w0 = self._finish(Y, None)
         if self._armature is not None:
-            w0 = w0 + self._armature * x
+            w0 += self._armature * x  # w0 is a fresh array of _finish
         return W, w0
 
     def _inertia_matrix(self, q, theta):

@@ -7,6 +7,7 @@ import pytest
 
 import pinadapt as pa
 from pinadapt import defaults as D
+from pinadapt.preset import PAPER
 
 
 @pytest.fixture(scope="module")
@@ -76,10 +77,10 @@ def test_body_box_holds_the_body_and_a_payload_within_reach():
 
 def test_whole_bodies_and_the_paper_setup():
     params = pa.Parameters(pa.load_robot("two-link"))
-    assert D.is_paper_setup(params) and D.whole_bodies(params) == []
+    assert PAPER.applies(params) and D.whole_bodies(params) == []
     ur5 = pa.Parameters(pa.load_robot("ur5"))
     ((body, idx),) = D.whole_bodies(ur5)
-    assert not D.is_paper_setup(ur5) and idx.tolist() == list(range(10))
+    assert not PAPER.applies(ur5) and idx.tolist() == list(range(10))
     assert ur5.robot.body_names[body] == "wrist_3_link"
 
 

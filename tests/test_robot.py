@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import textwrap
+import warnings
 
 import analytic_two_link as ana
 import numpy as np
@@ -241,14 +242,57 @@ def test_user_urdf_path_loads_and_resolves_package_dirs(tmp_path):
     assert isinstance(robot.model, pin.Model)
 
 
-def test_the_shipped_urdf_by_path_is_the_reference_arm():
-    """make_controller(..., urdf="robots/two_link.urdf") gets the paper's unknowns and gains."""
-    path = pa.robot.robots_dir() / "two_link.urdf"
+def test_the_reference_arm_is_known_by_its_file_not_its_name(tmp_path):
+    """The shipped URDF by its path, and a copy of it under another name, are the paper's arm:
+    its unknowns and its gains."""
+    import shutil
+
+    copy = tmp_path / "my_arm.urdf"
+    shutil.copy(pa.robot.robots_dir() / "two_link.urdf", copy)
+    for source in (pa.robot.robots_dir() / "two_link.urdf", copy):
+        robot = pa.load_robot(str(source))
+        assert robot.arm == "two-link"
+        assert pa.Parameters(robot).names == ("link2.m", "link2.I_yy", "link2.mc_x")
+        ctrl = pa.make_controller("direct", robot)
+        assert ctrl.p == 3 and np.array_equal(ctrl.gains.P_ll, 10 * np.eye(2))
+    # one inertia changed: another arm, the generic defaults
+    text = copy.read_text()
+    changed = tmp_path / "heavier.urdf"
+    changed.write_text(text.replace('<mass value="', '<mass value="1', 1))
+    other = pa.load_robot(str(changed))
+    assert other.arm is None and other.default_unknowns is None
+
+
+@pytest.mark.parametrize("name", list(pa.robot.EXAMPLE_ROBOTS))
+def test_an_arm_by_name_and_by_path_gives_the_same_controller(name):
+    """Defaults follow what the URDF holds: the same file loaded by its example-robot-data name
+    or by its path (its robot named after the file) gives the same controller."""
+    entry = pa.robot.EXAMPLE_ROBOTS[name]
+    by_name = pa.load_robot(name)
+    by_path = pa.load_robot(
+        str(pa.robot.example_robot_data_dir() / entry.urdf), lock_joints=entry.lock
+    )
+    assert by_path.arm == by_name.arm == name
+    np.testing.assert_array_equal(by_path.q_reference, by_name.q_reference)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pa.AssumptionWarning)
+        a = pa.make_controller("composite", by_name)
+        b = pa.make_controller("composite", by_path)
+    assert a.options() == b.options()
+
+
+def test_an_unknown_arm_says_which_allowance_it_assumed(tmp_path):
+    text = (pa.robot.example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf").read_text()
+    path = tmp_path / "my_ur5.urdf"
+    path.write_text(text.replace('<mass value="0.1879"', '<mass value="0.2879"'))
     robot = pa.load_robot(str(path))
-    assert robot.name == "two-link"
-    assert pa.Parameters(robot).names == ("link2.m", "link2.I_yy", "link2.mc_x")
-    ctrl = pa.make_controller("direct", urdf=str(path), P_ll=10, P_cc=10, Gamma=40, K_d=4)
-    assert ctrl.p == 3
+    assert robot.arm is None
+    with pytest.warns(pa.AssumptionWarning, match=r"allowance of 3\.\d+ kg.*payload_max=<kg>"):
+        pa.make_controller("direct", robot)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pa.AssumptionWarning)
+        pa.make_controller("direct", robot, payload_max=5.0)  # given: nothing assumed
+        pa.make_controller("direct", "ur5")  # known: its rated payload
 
 
 def test_armature_by_number_per_joint_or_name_and_its_errors():

@@ -2,6 +2,8 @@
 
 from . import physical, results
 from .errors import (
+    AssumptionWarning,
+    BoundWarning,
     ControllerError,
     GainError,
     NonFiniteError,
@@ -16,6 +18,7 @@ from .factory import LAWS, default_options, list_laws, make_controller
 from .gains import LinearGains
 from .laws import Controller
 from .parameters import FRICTION_KINDS, Parameters
+from .preset import PAPER, PaperPreset
 from .robot import (
     EXAMPLE_ROBOTS,
     PARAMETER_COLUMNS,
@@ -32,12 +35,16 @@ __all__ = [
     "EXAMPLE_ROBOTS",
     "FRICTION_KINDS",
     "LAWS",
+    "PAPER",
     "PARAMETER_COLUMNS",
+    "AssumptionWarning",
+    "BoundWarning",
     "Controller",
     "ControllerError",
     "GainError",
     "LinearGains",
     "NonFiniteError",
+    "PaperPreset",
     "ParameterError",
     "Parameters",
     "Payload",

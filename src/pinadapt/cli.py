@@ -14,7 +14,8 @@ import numpy as np
 
 from .errors import BoundWarning, PinadaptError, riding_message
 from .parameters import Parameters
-from .robot import EXAMPLE_ROBOTS, load_robot, reference_payload
+from .preset import PAPER
+from .robot import EXAMPLE_ROBOTS, load_robot
 
 
 def _number(kind: str):
@@ -111,8 +112,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"G(q) = {_fmt(robot.G(q))}")
     print(f"potential energy = {robot.potential_energy(q):.4f} J")
     truth = None
-    if robot.name == "two-link" and not robot.payloads:
-        truth = params.theta(robot.with_payload(reference_payload()))
+    if PAPER.applies(params) and not robot.payloads:
+        truth = params.theta(robot.with_payload(PAPER.payload()))
     print(f"\nunknown parameters ({params.kind}, p = {params.p}):")
     header = f"  {'name':32s} {'nominal':>12s}" + (
         f" {'with payload':>14s}" if truth is not None else ""
@@ -230,9 +231,9 @@ def _estimate_table(result, event, robot=None, T=None) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from .defaults import default_pickup, default_reference
     from .factory import make_controller
     from .plots import plot_run
-    from .reference import MultiSine, ReferenceModel
     from .sim import PayloadEvent, paper_scenario, simulate
 
     gains = dict(args.gain or [])
@@ -241,7 +242,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if clash:
         raise PinadaptError(f"--gain cannot set {', '.join(clash)}")
     if args.payload_time is None:
-        args.payload_time = 1.0  # the §6 pickup (after the end of a shorter run: no pickup)
+        args.payload_time = (
+            PAPER.payload_time
+        )  # the §6 pickup (after the end of a shorter run: no pickup)
         if args.payload is not None and args.T <= args.payload_time:
             raise PinadaptError(
                 f"--payload is picked up at t = {args.payload_time:g} s (--payload-time), "
@@ -259,20 +262,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     ctrl = make_controller(
         args.law, robot, unknown=args.unknown, friction=args.friction, dt=args.dt, **gains
     )
-    paper_arm = robot.name == "two-link"
+    paper_arm = PAPER.is_arm(robot)
     if args.payload is not None:
         event = PayloadEvent(args.payload_time, args.payload, args.payload_body)
-    elif paper_arm:
-        event = PayloadEvent(args.payload_time, reference_payload())
     else:
-        from .robot import Payload
-
-        event = PayloadEvent(args.payload_time, Payload.point(1.0), args.payload_body)
+        event = default_pickup(robot, args.payload_time, body=args.payload_body)
     scenario = paper_scenario(args.scenario, args.eta, payload=event, nv=robot.nv)
-    if paper_arm:
-        reference, q0 = ReferenceModel(), (-math.pi / 2, 0.57)
-    else:
-        reference, q0 = MultiSine(), None
+    reference = default_reference(robot)
+    q0 = PAPER.q0 if paper_arm else None
     with warnings.catch_warnings():  # said below, as a line of the report
         warnings.simplefilter("ignore", BoundWarning)
         result = simulate(

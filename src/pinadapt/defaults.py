@@ -120,6 +120,7 @@ from .adaptation import ADAPTATIONS, DEFAULT_WORK, Adaptation
 from .errors import GainError, UnknownNameError, known_names_message
 from .gains import LinearGains
 from .parameters import Parameters
+from .preset import PAPER
 from .robot import PARAMETER_COLUMNS, Robot
 
 __all__ = [
@@ -137,14 +138,16 @@ __all__ = [
     "RATED_PAYLOAD",
     "SAMPLED_MARGIN",
     "adaptation_rates",
+    "allowance_assumption",
     "bare_inertia",
     "body_box",
     "capped_feedback",
     "computed_torque_gains",
     "default_adaptation",
     "default_options",
+    "default_pickup",
+    "default_reference",
     "fast_columns",
-    "is_paper_setup",
     "loaded_robot",
     "payload_allowance",
     "postures",
@@ -165,16 +168,6 @@ RATED_PAYLOAD: dict[str, float] = {
     "xarm7": 3.5,
     "two-link": 20.0,  # the §6 payload
 }
-
-
-def is_paper_setup(params: Parameters) -> bool:
-    """Whether ``params`` are the paper's §6 setup (the reference arm, its three unknowns),
-    where every default is the paper's own number."""
-    return params.robot.name == "two-link" and params.names == (
-        "link2.m",
-        "link2.I_yy",
-        "link2.mc_x",
-    )
 
 
 def _kind(col: str) -> str:
@@ -320,20 +313,9 @@ def default_options(
 ) -> dict[str, Any]:
     """The default options of every law for ``params`` at sample time ``dt`` (see the module
     docstring)."""
-    if is_paper_setup(params):
+    if PAPER.applies(params):
         lam = 4.0
-        out: dict[str, Any] = {
-            "P_ll": 10.0,
-            "P_cc": 10.0,
-            "Gamma": 40.0,
-            "K_d": 4.0,
-            "P_s": 4.0,
-            "Gamma_1": 1.0 if law in ("combined", "combined-robust") else 2.0,
-            "delta": 1e-3,
-            "theta_bar": np.array([32.0, 6.0, 13.0]),
-            "c": 1.25,
-            "c_0": 1.25,
-        }
+        out: dict[str, Any] = PAPER.options(law)
     else:
         lam = 4.0
         robot = params.robot
@@ -356,7 +338,7 @@ def default_options(
             robust_limit=True,
         )
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
-    if law == "composite" and not is_paper_setup(params):
+    if law == "composite" and not PAPER.applies(params):
         # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
         # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY (at R = 1 the filtered term, 35×
         # faster, cost UR10 0.046 rad and diverged under noise on UR3 and UR10)
@@ -367,7 +349,7 @@ def default_options(
         d = np.diag(params._inertia_matrix(params.robot.q_reference, params.theta()))
         inv = 1.0 / d
         R = inv / inv.mean()
-        if not is_paper_setup(params):
+        if not PAPER.applies(params):
             # the gradient estimator, masses and first moments fast, the rest slow, in the
             # metric of the weighted error; the computed-torque feedback of the loaded arm
             out.update(computed_torque_gains(params.robot, dt, payload_max))
@@ -389,8 +371,8 @@ def default_options(
             _, r_w = regressor_scales(params, K)
             out.update(
                 estimator="least-squares",
-                forgetting=1.0,
-                K_d=90.0 / np.maximum(r_w, 1e-9 * r_w.max()),
+                forgetting=PAPER.indirect_forgetting,
+                K_d=PAPER.indirect_p0 / np.maximum(r_w, 1e-9 * r_w.max()),
                 margin=0.2,
                 R=R,
             )
@@ -439,16 +421,63 @@ def switching_bounds(params: Parameters, theta: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------- bounded adaptation
 def payload_allowance(robot: Robot, payload_max: object = None) -> float:
     """The payload [kg] the defaults are built for: ``payload_max`` when given (≥ 0), else the
-    arm's rated payload (:data:`RATED_PAYLOAD`), else 20 % of its moving mass — what an arm of
-    that size can be expected to carry, so its wrist's feedback and bounds allow for it."""
+    rated payload of a known arm (:data:`RATED_PAYLOAD`, by :attr:`Robot.arm`: what the URDF
+    holds, not its name), else 20 % of its moving mass — what an arm of that size can be
+    expected to carry, so its wrist's feedback allows for it. The last case is an assumption:
+    :func:`allowance_assumption` words it, and :func:`pinadapt.make_controller` warns with it."""
     if payload_max is not None:
         m = float(payload_max)  # type: ignore[arg-type]
         if not np.isfinite(m) or m < 0:
             raise GainError(f"payload_max must be a mass >= 0 [kg], got {payload_max!r}")
         return m
-    if robot.name in RATED_PAYLOAD:
-        return RATED_PAYLOAD[robot.name]
+    if robot.arm in RATED_PAYLOAD:
+        return RATED_PAYLOAD[robot.arm]
     return 0.2 * float(robot.inertial_parameters()[0::10].sum())
+
+
+def allowance_assumption(robot: Robot, payload_max: object = None) -> str | None:
+    """The sentence that says which payload allowance the defaults assumed and how to give the
+    real one, or None when the user gave it or the arm's rated payload is known."""
+    if payload_max is not None or robot.arm in RATED_PAYLOAD:
+        return None
+    M = payload_allowance(robot)
+    return (
+        f"pinadapt knows no rated payload for robot {robot.name!r}: its default feedback "
+        f"assumes a payload allowance of {M:.3g} kg (20 % of its moving mass); give the arm's "
+        "rated payload with payload_max=<kg> (CLI: --gain payload_max=<kg>)"
+    )
+
+
+def default_reference(robot: Robot, seed: int = 0):
+    """The reference trajectory a run follows when the user gives none: the §6 reference model
+    on the paper's arm, else a multi-sine about the arm's reference posture."""
+    from .reference import MultiSine
+
+    return PAPER.reference() if PAPER.is_arm(robot) else MultiSine(seed=seed)
+
+
+def default_pickup(
+    robot: Robot,
+    time: float | None = None,
+    mass: float | None = None,
+    com: object = None,
+    body: str | None = None,
+):
+    """The payload event of a run when the user names no payload: the §6 payload at t = 1 s
+    on the paper's arm (its mass scaled to ``mass`` if given), else a point mass of ``mass``
+    (default 1 kg) at ``com`` (default the frame origin) of ``body`` (default the end body)."""
+    from .robot import Payload
+    from .sim import PayloadEvent
+
+    t = PAPER.payload_time if time is None else float(time)
+    if PAPER.is_arm(robot) and body in (None, PAPER.body):
+        ref = PAPER.payload()
+        payload = ref if mass is None else Payload(mass, ref.com, ref.inertia * (mass / ref.mass))
+    else:
+        payload = Payload.point(
+            1.0 if mass is None else mass, (0.0, 0.0, 0.0) if com is None else com
+        )
+    return PayloadEvent(t, payload, body)
 
 
 def body_box(pi: np.ndarray, m_max: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -490,8 +519,8 @@ def default_adaptation(
         raise UnknownNameError(known_names_message("adaptation", kind, ADAPTATIONS))
     p, robot = params.p, params.robot
     theta = params.theta()
-    if is_paper_setup(params):
-        lo, hi = np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0])
+    if PAPER.applies(params):
+        lo, hi = PAPER.bounds()
     else:
         M = payload_allowance(robot, payload_max)
         radius = 0.25 if payload_radius is None else float(payload_radius)  # type: ignore[arg-type]

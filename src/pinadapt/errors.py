@@ -60,6 +60,11 @@ class ResultError(PinadaptError, FileNotFoundError):
     The message names the file and what is wrong."""
 
 
+class AssumptionWarning(UserWarning):
+    """A default was derived from an assumption the user may want to replace (e.g. the payload
+    allowance of an arm pinadapt does not know); the message says which and how."""
+
+
 class BoundWarning(UserWarning):
     """An estimate sat at one of its bounds for most of a run: the bound may exclude the truth
     (a default bound guessed from a payload allowance, say). The message names the parameter,

@@ -8,6 +8,7 @@ its reason; this module only checks the options a law takes and builds it.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Any
 
 import numpy as np
@@ -15,11 +16,13 @@ import numpy as np
 from .adaptation import Adaptation
 from .defaults import (
     RATED_PAYLOAD,
+    allowance_assumption,
     default_adaptation,
     default_options,
     payload_allowance,
 )
 from .errors import (
+    AssumptionWarning,
     GainError,
     ParameterError,
     PinadaptError,
@@ -223,6 +226,9 @@ def _build(name, entry, params, allowed, options):
     payload_max = options.get("payload_max")
     if payload_max is not None:
         payload_allowance(params.robot, payload_max)  # a clear error before anything else
+    assumption = allowance_assumption(params.robot, payload_max)
+    if assumption is not None:
+        warnings.warn(assumption, AssumptionWarning, stacklevel=3)
     defaults = default_options(params, name, dt, payload_max=payload_max)
     opts = {k: options.get(k, defaults.get(k)) for k in allowed if k in options or k in defaults}
     opts.pop("payload_max", None)

@@ -218,6 +218,7 @@ class Robot:
         locked_joints: tuple[str, ...] = (),
         payloads: tuple[tuple[str, Payload], ...] = (),
         default_unknowns: dict[str, tuple[str, ...]] | None = None,
+        arm: str | None = None,
     ) -> None:
         _check_model(model, name)
         self.model = model
@@ -232,6 +233,10 @@ class Robot:
         )
         #: The unknowns a controller adapts when the user does not say (see Parameters).
         self.default_unknowns = default_unknowns
+        #: The known arm this model's URDF is (a key of :data:`EXAMPLE_ROBOTS`, or
+        #: ``"two-link"``), recognised by the file's joints and inertials, not by its name or
+        #: path; None for an arm pinadapt does not know. The defaults follow it.
+        self.arm = arm
         self._lock_q: np.ndarray | None = None  # full configuration the locked joints froze at
 
     # ------------------------------------------------------------------ structure
@@ -366,6 +371,7 @@ class Robot:
             locked_joints=self.locked_joints,
             payloads=self.payloads if payloads is None else payloads,
             default_unknowns=self.default_unknowns,
+            arm=self.arm,
         )
         robot._lock_q = self._lock_q
         return robot
@@ -632,6 +638,67 @@ def _diagnose_urdf(path: Path) -> str:
     return ""
 
 
+def _fingerprint(model: pin.Model) -> str:
+    """A digest of what a URDF's model holds: every joint's type, parent and placement and every
+    body's inertia, rounded to 9 significant digits (the same file, wherever it lies and
+    whatever its robot is called, gives the same digest)."""
+    import hashlib
+
+    rows = []
+    for j in range(1, model.njoints):
+        rows.append(model.joints[j].shortname())
+        M = model.jointPlacements[j]
+        nums = np.concatenate(
+            [
+                [model.parents[j]],
+                M.translation,
+                M.rotation.ravel(),
+                model.inertias[j].toDynamicParameters(),
+            ]
+        )
+        rows.append(
+            np.array2string(np.asarray(nums, dtype=float) + 0.0, precision=9, separator=",")
+        )
+    return hashlib.sha256("|".join(rows).encode()).hexdigest()
+
+
+_KNOWN_DIGESTS: dict[str, list[str]] | None = None
+
+
+def _known_digests() -> dict[str, list[str]]:
+    """{digest of the full model: the known arms whose file it is}, built once per process
+    from the shipped reference arm and example-robot-data's files."""
+    global _KNOWN_DIGESTS
+    if _KNOWN_DIGESTS is None:
+        table: dict[str, list[str]] = {}
+        files = {"two-link": robots_dir() / "two_link.urdf"}
+        try:
+            erd = example_robot_data_dir()
+            files.update({k: erd / e.urdf for k, e in EXAMPLE_ROBOTS.items()})
+        except RobotLoadError:
+            pass
+        for key, path in files.items():
+            if path.is_file():
+                model, exc, _ = _quietly(lambda path=path: pin.buildModelFromUrdf(str(path)))
+                if exc is None:
+                    table.setdefault(_fingerprint(model), []).append(key)
+        _KNOWN_DIGESTS = table
+    return _KNOWN_DIGESTS
+
+
+def _recognise(model: pin.Model, lock: tuple[str, ...]) -> str | None:
+    """The known arm whose URDF ``model`` was built from (None if none is): of the entries
+    sharing that file (Panda with its finger, Panda without), the one whose locked joints the
+    user named, else the first."""
+    keys = _known_digests().get(_fingerprint(model))
+    if not keys:
+        return None
+    for key in keys:
+        if key != "two-link" and set(EXAMPLE_ROBOTS[key].lock) == set(lock):
+            return key
+    return keys[0]
+
+
 def _build(path: Path, name: str) -> pin.Model:
     model, exc, said = _quietly(lambda: pin.buildModelFromUrdf(str(path)))
     if exc is None:
@@ -770,18 +837,10 @@ def load_robot(
     lock = tuple(lock_joints)
     dirs = list(package_dirs)
     default_unknowns = None
-    reference_urdf = robots_dir() / "two_link.urdf"
-    if text not in REFERENCE_NAMES and text.lower().endswith(".urdf"):
-        try:  # the shipped reference URDF given by its path is the reference arm
-            if Path(text).expanduser().resolve() == reference_urdf.resolve():
-                text = REFERENCE_NAMES[0]
-        except OSError:
-            pass
+    arm: str | None = None
     if text in REFERENCE_NAMES:
-        path = reference_urdf
-        name = "two-link"
-        # The paper's unknowns (§6): θ1 = m2, θ2 = m2 l_c2² + I2, θ3 = m2 l_c2 of link 2.
-        default_unknowns = {"link2": ("m", "I_yy", "mc_x")}
+        path = robots_dir() / "two_link.urdf"
+        name = arm = "two-link"
         dirs.append(str(path.parent))
     elif text in EXAMPLE_ROBOTS:
         entry = EXAMPLE_ROBOTS[text]
@@ -790,7 +849,7 @@ def load_robot(
         srdf = erd / entry.srdf if entry.srdf else None
         reference = entry.reference
         lock = tuple(dict.fromkeys(entry.lock + lock))  # the entry's and the user's, each once
-        name = text
+        name = arm = text
         dirs.append(str(erd.parent.parent))  # package://example-robot-data/robots/...
     elif text.lower().endswith(".urdf") or Path(text).is_file():
         path = Path(text).expanduser()
@@ -809,6 +868,17 @@ def load_robot(
         )
 
     model = _build(path, name)
+    if arm is None:  # a file given by its path: a known arm is known by what the file holds
+        arm = _recognise(model, lock)
+        if arm is not None and arm != "two-link":
+            entry = EXAMPLE_ROBOTS[arm]
+            erd = example_robot_data_dir()
+            srdf = erd / entry.srdf if entry.srdf else None
+            reference = entry.reference
+            lock = lock or entry.lock
+    if arm == "two-link":
+        # The paper's unknowns (§6): θ1 = m2, θ2 = m2 l_c2² + I2, θ3 = m2 l_c2 of link 2.
+        default_unknowns = {"link2": ("m", "I_yy", "mc_x")}
     _check_urdf(path, name, lock, check_inertia)
     q_ref = pin.neutral(model)
     if srdf is not None and srdf.is_file():
@@ -848,6 +918,7 @@ def load_robot(
         q_reference=q_ref if q_ref.size == model.nq else None,
         locked_joints=lock,
         default_unknowns=default_unknowns,
+        arm=arm,
     )
     robot._lock_q = q_full if lock else None
     return robot

@@ -48,9 +48,8 @@ from .errors import (
     riding_message,
 )
 from .laws.base import Controller
-from .reference import MultiSine, ReferenceModel
 from .results import Result, compute_metrics
-from .robot import Payload, Robot, reference_payload
+from .robot import Payload, Robot
 
 __all__ = [
     "DisturbancePhase",
@@ -241,7 +240,9 @@ def paper_scenario(
     arm), plus the disturbances (83) or the actuator dynamics (84) with ``eta``."""
     if name not in SCENARIOS:
         raise UnknownNameError(known_names_message("scenario", name, SCENARIOS))
-    pickup = (PayloadEvent(1.0, reference_payload()) if payload is None else payload,)
+    from .preset import PAPER
+
+    pickup = (PayloadEvent(PAPER.payload_time, PAPER.payload()) if payload is None else payload,)
     if name == "ideal":
         return Scenario(pickup, name="ideal")
     if name == "disturbance":
@@ -362,7 +363,9 @@ def simulate(
         raise ParameterError(f"T = {T} s is shorter than one sample of {dt} s")
     _check_memory(n, controller, T, dt)
     if reference is None:
-        reference = ReferenceModel() if robot.nv == 2 else MultiSine()
+        from .defaults import default_reference
+
+        reference = default_reference(robot)
     times = np.arange(n) * dt
     Qd, dQd, ddQd = reference.sample(robot, times)
     nq, nv = robot.nq, robot.nv

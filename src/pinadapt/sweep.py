@@ -286,16 +286,12 @@ def expand(
 
 
 def _scenario(opts: dict, robot):
-    from .robot import Payload, reference_payload
-    from .sim import PayloadEvent, paper_scenario
+    from .defaults import default_pickup
+    from .sim import paper_scenario
 
-    mass = opts["payload_mass"]
-    if robot.name == "two-link" and opts["payload_body"] in (None, "link2"):
-        ref = reference_payload()
-        payload = ref if mass is None else Payload(mass, ref.com, ref.inertia * (mass / ref.mass))
-    else:
-        payload = Payload.point(1.0 if mass is None else mass, opts["payload_com"])
-    event = PayloadEvent(opts["payload_time"], payload, opts["payload_body"])
+    event = default_pickup(
+        robot, opts["payload_time"], opts["payload_mass"], opts["payload_com"], opts["payload_body"]
+    )
     sc = paper_scenario(opts["scenario"], opts["eta"], payload=event, nv=robot.nv)
     k = float(opts["disturbance_scale"])
     if sc.disturbances and k != 1.0:
@@ -318,8 +314,9 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
     row["options"] = json.dumps(opts, sort_keys=True)
     t0 = time.perf_counter()
     try:
+        from .defaults import default_reference
         from .factory import make_controller
-        from .reference import MultiSine, ReferenceModel
+        from .preset import PAPER
         from .robot import load_robot
         from .sim import simulate
 
@@ -361,10 +358,9 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
             from .realism import arm_reference
 
             ref, q0 = arm_reference(plant), None
-        elif robot.name == "two-link":
-            ref, q0 = ReferenceModel(), (-math.pi / 2, 0.57)
         else:
-            ref, q0 = MultiSine(seed=int(opts["seed"])), None
+            ref = default_reference(robot, seed=int(opts["seed"]))
+            q0 = PAPER.q0 if PAPER.is_arm(robot) else None
         with warnings.catch_warnings():  # a bound the estimate rode: the row's "riding"
             warnings.simplefilter("ignore", BoundWarning)
             res = simulate(

@@ -90,3 +90,30 @@ def test_the_factory_takes_its_defaults_from_here(ur5):
     ctrl = pa.make_controller("direct", ur5)
     np.testing.assert_array_equal(np.diag(ctrl.K_d), opts["K_d"])
     np.testing.assert_allclose(np.diag(ctrl.gains.P_ll), opts["P_ll"])
+
+
+_REQUIRED = {
+    "direct": ("K_d",),
+    "indirect": ("K_d", "K_v", "K_p"),
+    "composite": ("K_d",),
+    "vsc": (),
+    "vsa1": ("P_s",),
+    "vsa2": ("P_s",),
+    "vsa3": ("P_s",),
+    "combined": ("K_d", "P_s"),
+    "combined-robust": ("K_d", "P_s"),
+}
+
+
+@pytest.mark.parametrize("robot", ["two-link", "ur5"])
+@pytest.mark.parametrize("law", list(_REQUIRED))
+def test_a_law_class_built_directly_agrees_with_the_factory(robot, law):
+    """One layer of defaults: a law class given only the gains that define it (and the
+    factory's linear gains) fills in every other option as the factory does."""
+    params = pa.Parameters(pa.load_robot(robot))
+    made = pa.make_controller(law, params=params)
+    entry = pa.LAWS[law]
+    opts = D.default_options(params, law, made.dt)
+    given = {k: opts[k] for k in _REQUIRED[law]}
+    direct = entry.cls(pa.Parameters(pa.load_robot(robot)), made.gains, **entry.fixed, **given)
+    assert direct.options() == made.options()

@@ -131,12 +131,16 @@ __all__ = [
     "CT_MARGIN",
     "CT_RATE",
     "FEEDBACK_RATE",
+    "FILTER_RATE",
+    "INDIRECT_MARGIN",
     "INDIRECT_SLOW_RATE",
     "INERTIA_MARGIN",
     "PAYLOAD_GYRATION",
     "POSTURE_SPREAD",
     "RATED_PAYLOAD",
+    "ROBUST_FRACTION",
     "SAMPLED_MARGIN",
+    "LawDefaults",
     "adaptation_rates",
     "allowance_assumption",
     "bare_inertia",
@@ -152,6 +156,8 @@ __all__ = [
     "payload_allowance",
     "postures",
     "regressor_scales",
+    "robust_gains",
+    "robust_limit",
     "sampled_inertia_bound",
     "sampled_limit",
     "switching_bounds",
@@ -202,6 +208,30 @@ CT_RATE = 20.0
 CT_MARGIN = 0.2
 #: γ [1/s] of the indirect law's estimator for every unknown but masses and first moments
 INDIRECT_SLOW_RATE = 0.05
+
+
+#: the indirect law's floor on the smallest eigenvalue of D̂(q), as a fraction of the nominal
+#: D(q_ref)'s (below it the law moves Θ̂ back towards Θ̂(0))
+INDIRECT_MARGIN = 0.2
+#: λ_f [rad/s] of the prediction-error filters (composite, indirect, the combined law's Θ_d)
+FILTER_RATE = 10.0
+#: the robust terms' adaptive gains as a fraction of the mean feedback: c = c_0 = 0.1 mean K
+ROBUST_FRACTION = 0.1
+
+
+def robust_gains(K: np.ndarray) -> float:
+    """c = c_0 of the robust terms (62)–(63), (80)–(81): :data:`ROBUST_FRACTION` × the mean of
+    diag K (the paper gives none; on its arm, 1.25 of K = 12.5): the gain they add grows at a
+    rate set by the law's own feedback."""
+    K = np.asarray(K, dtype=float)
+    return ROBUST_FRACTION * float(np.mean(np.diag(K) if K.ndim == 2 else K))
+
+
+def robust_limit(params: Parameters, bounded: bool) -> bool:
+    """Whether the robust terms' gains stop at the sampled-data damping limit (beyond the
+    paper): always off the paper's setup; on it only with a bounded adaptation rule, so the
+    paper's own runs stay the paper's."""
+    return bool(bounded) if PAPER.applies(params) else True
 
 
 #: half-width [rad] of the postures about q_ref at which the sampled-data limits are checked
@@ -333,11 +363,10 @@ def default_options(
             Gamma_1=1.0,
             delta=np.maximum(1e-3 * np.sqrt(r_w), 1e-9),
             theta_bar=switching_bounds(params, theta),
-            c=0.1 * K.mean(),
-            c_0=0.1 * K.mean(),
-            robust_limit=True,
+            c=robust_gains(K),
+            c_0=robust_gains(K),
         )
-    out.update(K_p=lam**2, K_v=2 * lam, lambda_f=10.0, R=1.0)
+    out.update(K_p=lam**2, K_v=2 * lam, lambda_f=FILTER_RATE, R=1.0)
     if law == "composite" and not PAPER.applies(params):
         # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
         # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY (at R = 1 the filtered term, 35×
@@ -358,9 +387,10 @@ def default_options(
             rate = np.where(fast_columns(params), ADAPT_RATE_GRAVITY, INDIRECT_SLOW_RATE)
             out.update(
                 estimator="gradient",
+                forgetting=0.0,
                 K_d=rate / c_w,
                 K_d_slow=ADAPT_RATE / c_w,  # bregman's γ is matched to it, as for the other laws
-                margin=0.2,
+                margin=INDIRECT_MARGIN,
                 R=R,
                 adaptation="projection",
             )
@@ -373,10 +403,69 @@ def default_options(
                 estimator="least-squares",
                 forgetting=PAPER.indirect_forgetting,
                 K_d=PAPER.indirect_p0 / np.maximum(r_w, 1e-9 * r_w.max()),
-                margin=0.2,
+                margin=INDIRECT_MARGIN,
                 R=R,
             )
     return out
+
+
+class LawDefaults:
+    """The defaults of one law on one arm at one sample time, computed on first use: what the
+    factory passes, and what a law class built directly fills in for an option left None (so
+    the two agree)."""
+
+    def __init__(self, params: Parameters, law: str, dt: float = 0.002, payload_max=None):
+        self.params, self.law, self.dt, self.payload_max = params, law, float(dt), payload_max
+        self._options: dict[str, Any] | None = None
+
+    @property
+    def options(self) -> dict[str, Any]:
+        if self._options is None:
+            self._options = default_options(
+                self.params, self.law, self.dt, payload_max=self.payload_max
+            )
+        return self._options
+
+    def fill(self, key: str, given: object) -> Any:
+        """``given``, or the default of ``key`` when it is None."""
+        return self.options[key] if given is None else given
+
+    def switching(self, kind: str | None = None, delta: object = None, alpha: object = None):
+        """The switching function of a VS law: ``kind`` default ``"sgn"`` for the VSC law (the
+        paper's) and the smoothed ``"frac"`` s/(|s|+δ) of (75) for the others, δ default the
+        law's (:func:`default_options`'s ``delta``), α default 1."""
+        from .smoothing import Switching
+
+        kind = kind or ("sgn" if self.law == "vsc" else "frac")
+        return Switching(kind, self.fill("delta", delta), alpha or 1.0)
+
+    def adaptation(self, Lambda: float, kind: str | None = None, **spec) -> Adaptation:
+        """The law's adaptation rule: ``kind`` (default the law's, :func:`default_options`'s
+        ``adaptation``, else the paper's ``"gradient"``) with the bounds of
+        :func:`default_adaptation`; ``Lambda`` is the largest eigenvalue of the law's Λ.
+        The indirect law keeps ε = 0.5 (it inverts D̂); bregman's γ is matched to the slow
+        rule K_d_slow unless ``K_d`` was given (``spec["K_d_given"]``)."""
+        K_d_given = bool(spec.pop("K_d_given", False))
+        kind = kind or self.options.get("adaptation") or "gradient"
+        if kind == "gradient":
+            given = sorted(k for k, v in spec.items() if v is not None)
+            if given:
+                from .errors import ParameterError
+
+                raise ParameterError(
+                    f"option(s) {', '.join(given)} bound the adaptation, which is 'gradient' "
+                    "(the paper's, unbounded): add adaptation='projection' or 'bregman'"
+                )
+            return Adaptation(names=self.params.names)
+        if spec.get("epsilon") is None and self.law == "indirect":
+            spec["epsilon"] = 0.5
+        spec.pop("payload_max", None)
+        rule = default_adaptation(
+            self.params, kind, payload_max=self.payload_max, dt=self.dt, Lambda=Lambda, **spec
+        )
+        if kind == "bregman" and not K_d_given and "K_d_slow" in self.options:
+            rule.match = np.asarray(self.options["K_d_slow"], dtype=float)
+        return rule
 
 
 def regressor_scales(

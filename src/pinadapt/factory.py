@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from .adaptation import Adaptation
 from .defaults import (
     RATED_PAYLOAD,
+    LawDefaults,
     allowance_assumption,
     default_adaptation,
     default_options,
@@ -24,7 +24,6 @@ from .defaults import (
 from .errors import (
     AssumptionWarning,
     GainError,
-    ParameterError,
     PinadaptError,
     UnknownNameError,
     known_names_message,
@@ -40,7 +39,6 @@ from .laws.vsa import VSA
 from .laws.vsc import VSC
 from .parameters import Parameters
 from .robot import Robot, load_robot
-from .smoothing import Switching
 
 __all__ = [
     "COMMON_OPTIONS",
@@ -229,7 +227,8 @@ def _build(name, entry, params, allowed, options):
     assumption = allowance_assumption(params.robot, payload_max)
     if assumption is not None:
         warnings.warn(assumption, AssumptionWarning, stacklevel=3)
-    defaults = default_options(params, name, dt, payload_max=payload_max)
+    law_defaults = LawDefaults(params, name, dt, payload_max)
+    defaults = law_defaults.options
     opts = {k: options.get(k, defaults.get(k)) for k in allowed if k in options or k in defaults}
     opts.pop("payload_max", None)
     gains = LinearGains.create(
@@ -241,30 +240,14 @@ def _build(name, entry, params, allowed, options):
     opts.pop("theta0", None)
     if "adaptation" in allowed:
         spec = {k: opts.pop(k, None) for k in ADAPT_OPTIONS}
-        kind = spec.pop("adaptation") or defaults.get("adaptation") or "gradient"
-        if kind != "gradient":
-            if spec["epsilon"] is None and name == "indirect":
-                spec["epsilon"] = 0.5
-            lam_max = float(np.linalg.eigvals(gains.Lambda).real.max())
-            kwargs["adaptation"] = default_adaptation(
-                params, kind, payload_max=payload_max, dt=dt, Lambda=lam_max, **spec
-            )
-            if kind == "bregman" and "K_d" not in options and "K_d_slow" in defaults:
-                kwargs["adaptation"].match = np.asarray(defaults["K_d_slow"], dtype=float)
-        elif any(v is not None for v in spec.values()):
-            given = sorted(k for k, v in spec.items() if v is not None)
-            raise ParameterError(
-                f"option(s) {', '.join(given)} bound the adaptation, which is 'gradient' (the "
-                "paper's, unbounded): add adaptation='projection' or 'bregman'"
-            )
-        else:
-            kwargs["adaptation"] = Adaptation(names=params.names)
+        lam_max = float(np.linalg.eigvals(gains.Lambda).real.max())
+        kwargs["adaptation"] = law_defaults.adaptation(
+            lam_max, spec.pop("adaptation"), K_d_given="K_d" in options, **spec
+        )
     if "switching" in allowed:
-        default_kind = "sgn" if name == "vsc" else "frac"
-        kind = opts.pop("switching", None) or default_kind
-        delta = opts.pop("delta", 1e-3)
-        alpha = opts.pop("alpha", None) or 1.0
-        kwargs["switching"] = Switching(kind, delta, alpha)
+        kwargs["switching"] = law_defaults.switching(
+            opts.pop("switching", None), opts.pop("delta", None), opts.pop("alpha", None)
+        )
     kwargs.update({k: v for k, v in opts.items() if k in entry.options})
     kwargs.update(entry.fixed)
     return entry.cls(params, gains, **kwargs)

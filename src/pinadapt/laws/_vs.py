@@ -48,6 +48,16 @@ class RobustTerms:
         self.tau_0 = self.gains_[1:]
         self.bound = None
 
+    @classmethod
+    def make(cls, c, c_0, law_switching: Switching, delta_s: float, gains) -> RobustTerms:
+        """The robust terms of a law with linear gains ``gains``; c, c_0 default to
+        :func:`pinadapt.defaults.robust_gains` of its K."""
+        from .. import defaults
+
+        c = defaults.robust_gains(gains.K) if c is None else c
+        c_0 = defaults.robust_gains(gains.K) if c_0 is None else c_0
+        return cls(c, c_0, law_switching, delta_s, gains.K.shape[0])
+
     @property
     def bound(self) -> float | None:
         """With ``robust_limit``: the largest damping the two gains may reach together,

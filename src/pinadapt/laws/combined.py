@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import defaults
 from ..adaptation import Adaptation
 from ..errors import GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
@@ -47,17 +48,17 @@ class Combined(Controller):
         *,
         K_d: object,
         P_s: object,
-        Gamma_1: object,
-        delta: object = 1e-3,
+        Gamma_1: object = None,
+        delta: object = None,
         switching: Switching | None = None,
         algorithm: int = 3,
         theta_bar: object | None = None,
         theta_d_law: str = "direct",
-        lambda_f: float = 10.0,
+        lambda_f: float = defaults.FILTER_RATE,
         R: float = 1.0,
         robust: bool = False,
-        c: float = 1.0,
-        c_0: float = 0.1,
+        c: float | None = None,
+        c_0: float | None = None,
         delta_s: float = 0.01,
         robust_limit: bool | None = None,
         adaptation: Adaptation | str | None = None,
@@ -66,6 +67,9 @@ class Combined(Controller):
     ) -> None:
         self.params = params
         p = params.p
+        law = defaults.LawDefaults(params, self.name, dt)
+        Gamma_1 = law.fill("Gamma_1", Gamma_1)
+        theta_bar = law.fill("theta_bar", theta_bar)
         if algorithm not in (2, 3):
             raise GainError(f"the combined law uses VSA Algorithm 3 (or 2), got {algorithm!r}")
         if theta_d_law not in THETA_D_LAWS:
@@ -75,15 +79,13 @@ class Combined(Controller):
         self.K_d = gain_matrix(K_d, p, "K_d")
         self.P_s = diag_gain(P_s, p, "P_s")
         self.Gamma_1 = diag_gain(Gamma_1, p, "Gamma_1", allow_zero=True)
-        if algorithm == 2 and theta_bar is None:
-            raise GainError("the combined law with VSA Algorithm 2 needs the bounds theta_bar")
         self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
-        self.switching = Switching("frac", delta) if switching is None else switching  # (75)
+        self.switching = law.switching(delta=delta) if switching is None else switching  # (75)
         self.predictor = (
             EnergyPredictor(params, lambda_f, dt) if theta_d_law == "composite" else None
         )
         self.R = float(R)
-        self.robust = RobustTerms(c, c_0, self.switching, delta_s, params.nv) if robust else None
+        self.robust = RobustTerms.make(c, c_0, self.switching, delta_s, gains) if robust else None
         if robust:
             self.name = "combined-robust"
             self.section = "§5.2"
@@ -93,7 +95,11 @@ class Combined(Controller):
         self._retract = self.rule.retract
         self._bound_s = self.rule.bound_switching
         super().__init__(params, gains, dt=dt, theta0=theta0)
-        limit = self.rule.bounded if robust_limit is None else bool(robust_limit)
+        limit = (
+            defaults.robust_limit(params, self.rule.bounded)
+            if robust_limit is None
+            else bool(robust_limit)
+        )
         if self.robust is not None and limit:
             self.robust.limit(self.robot, self.gains.K, self.dt)
         # dt folded into the gains of the Euler increments of (71) and (73)

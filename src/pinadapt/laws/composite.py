@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import defaults
 from ..adaptation import Adaptation
 from ..errors import UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
@@ -41,8 +42,8 @@ class Composite(Controller):
         gains: LinearGains,
         *,
         K_d: object,
-        lambda_f: float = 10.0,
-        R: object = 1.0,
+        lambda_f: float = defaults.FILTER_RATE,
+        R: object = None,
         prediction: str = "energy",
         feedforward: str = "passive",
         adaptation: Adaptation | str | None = None,
@@ -50,6 +51,7 @@ class Composite(Controller):
         theta0: np.ndarray | None = None,
     ) -> None:
         self.params = params
+        R = defaults.LawDefaults(params, self.name, dt).fill("R", R)
         if prediction not in PREDICTIONS:
             raise UnknownNameError(known_names_message("prediction", prediction, PREDICTIONS))
         self.prediction = prediction

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg.lapack import dposv, dpotrf
 
+from .. import defaults
 from ..adaptation import Adaptation
 from ..errors import ControllerError, GainError, UnknownNameError, known_names_message
 from ..gains import LinearGains, gain_matrix
@@ -49,16 +50,22 @@ class Indirect(Controller):
         K_d: object,
         K_v: object,
         K_p: object,
-        lambda_f: float = 10.0,
-        estimator: str = "gradient",
-        forgetting: float = 0.0,
-        margin: float = 0.1,
-        R: object = 1.0,
+        lambda_f: float = defaults.FILTER_RATE,
+        estimator: str | None = None,
+        forgetting: float | None = None,
+        margin: float = defaults.INDIRECT_MARGIN,
+        R: object = None,
         adaptation: Adaptation | str | None = None,
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
         self.params = params
+        law = defaults.LawDefaults(params, self.name, dt)
+        estimator = law.fill("estimator", estimator)
+        forgetting = law.fill("forgetting", forgetting)
+        R = law.fill("R", R)
+        if adaptation is None:
+            adaptation = law.adaptation(float(np.linalg.eigvals(gains.Lambda).real.max()))
         if estimator not in ESTIMATORS:
             raise UnknownNameError(known_names_message("estimator", estimator, ESTIMATORS))
         self.estimator = estimator

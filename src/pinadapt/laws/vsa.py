@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import defaults
 from ..errors import GainError
 from ..gains import LinearGains
 from ..parameters import Parameters
@@ -39,14 +40,14 @@ class VSA(Controller):
         *,
         algorithm: int,
         P_s: object,
-        Gamma_1: object = 0.0,
+        Gamma_1: object = None,
         theta_bar: object | None = None,
         switching: Switching | None = None,
         robust: bool = False,
-        c: float = 1.0,
-        c_0: float = 0.1,
+        c: float | None = None,
+        c_0: float | None = None,
         delta_s: float = 0.01,
-        robust_limit: bool = False,
+        robust_limit: bool | None = None,
         feedforward: str = "passive",
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
@@ -57,18 +58,22 @@ class VSA(Controller):
         self.name = f"vsa{self.algorithm}"
         self.section = "§4.2" + (" + §4.3" if robust else "")
         p = params.p
+        law = defaults.LawDefaults(params, self.name, dt)
+        Gamma_1 = 0.0 if algorithm == 1 else law.fill("Gamma_1", Gamma_1)
+        if algorithm == 2:
+            theta_bar = law.fill("theta_bar", theta_bar)
         self.P_s = diag_gain(P_s, p, "P_s")
         self.Gamma_1 = (
             np.zeros(p) if algorithm == 1 else diag_gain(Gamma_1, p, "Gamma_1", allow_zero=True)
         )
-        if algorithm == 2 and theta_bar is None:
-            raise GainError("VSA Algorithm 2 needs the parameter bounds theta_bar")
         self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
-        self.switching = Switching("frac") if switching is None else switching
+        self.switching = law.switching() if switching is None else switching
         self.feedforward = check_feedforward(feedforward)
-        self.robust = RobustTerms(c, c_0, self.switching, delta_s, params.nv) if robust else None
+        self.robust = RobustTerms.make(c, c_0, self.switching, delta_s, gains) if robust else None
         self._phi = self.switching.for_size(p)
         super().__init__(params, gains, dt=dt, theta0=theta0)
+        if robust_limit is None:
+            robust_limit = defaults.robust_limit(params, bounded=False)
         if self.robust is not None and robust_limit:  # beyond the paper (see damping_bound)
             self.robust.limit(self.robot, self.gains.K, self.dt)
         # Euler increments of the bound update: dt Θ̇_s = −dt P_s F1 F − dt Γ1 (Θ_s [+ Θ̄])

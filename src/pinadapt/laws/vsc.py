@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import defaults
 from ..gains import LinearGains
 from ..parameters import Parameters
 from ..smoothing import Switching
@@ -30,14 +31,15 @@ class VSC(Controller):
         params: Parameters,
         gains: LinearGains,
         *,
-        theta_bar: object,
+        theta_bar: object = None,
         switching: Switching | None = None,
         feedforward: str = "passive",
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
     ) -> None:
-        self.theta_bar = bounds(theta_bar, params.p)
-        self.switching = Switching("sgn") if switching is None else switching
+        law = defaults.LawDefaults(params, self.name, dt)
+        self.theta_bar = bounds(law.fill("theta_bar", theta_bar), params.p)
+        self.switching = law.switching() if switching is None else switching
         self._phi = self.switching.for_size(params.p)
         self._neg_bar = -self.theta_bar
         self.feedforward = check_feedforward(feedforward)

@@ -117,3 +117,51 @@ def test_a_law_class_built_directly_agrees_with_the_factory(robot, law):
     given = {k: opts[k] for k in _REQUIRED[law]}
     direct = entry.cls(pa.Parameters(pa.load_robot(robot)), made.gains, **entry.fixed, **given)
     assert direct.options() == made.options()
+
+
+def test_no_default_bound_excludes_the_truth(tmp_path):
+    """The §6 arm under another name (a gram heavier first link, so not the paper's arm), its
+    paper's unknowns of link 2 and the §6 gains given: the indirect law's default rule off the
+    paper's arm (the projection) has no upper bound the user did not give, so it tracks as the
+    unbounded gradient rule does (it used to stop the mass at a 22.5 kg guess while the payload
+    makes link 2 31.4 kg: 0.35 rad RMS)."""
+    import re
+
+    from pinadapt.sim import PayloadEvent, paper_scenario, simulate
+
+    text = (pa.robot.robots_dir() / "two_link.urdf").read_text()
+    mass = re.findall(r'<mass value="([^"]*)"', text)[0]
+    path = tmp_path / "arm.urdf"
+    path.write_text(text.replace(f'<mass value="{mass}"', f'<mass value="{float(mass) + 1e-3}"'))
+    robot = pa.load_robot(str(path))
+    assert robot.arm is None
+    gains = dict(P_ll=10, P_cc=10, Gamma=40, K_d=4, K_v=8, K_p=16)
+    rms = {}
+    for rule in ("projection", "gradient"):
+        with pytest.warns(pa.AssumptionWarning, match="allowance of 5.45 kg"):
+            ctrl = pa.make_controller(
+                "indirect", robot, unknown=PAPER.unknowns, adaptation=rule, **gains
+            )
+        if rule == "projection":
+            assert np.isposinf(ctrl.rule.set.hi[:2]).all()  # m2 and I_yy: no guessed ceiling
+        sc = paper_scenario("ideal", payload=PayloadEvent(1.0, PAPER.payload(), "link2"))
+        res = simulate(ctrl, PAPER.reference(), scenario=sc, T=6.0, q0=PAPER.q0)
+        assert res.ok
+        rms[rule] = float(np.sqrt(np.mean(res.e[res.t >= 4.0] ** 2)))
+    assert rms["projection"] <= rms["gradient"] * (1 + 1e-6) + 1e-9
+    assert rms["projection"] < 1e-3
+
+
+def test_the_default_bounds_are_the_signs_and_the_users_statement(ur5):
+    """Off the paper's arm the default set is physical consistency (the LMI with its margin)
+    and the signs every body has (m ≥ 0, the diagonal of its inertia ≥ 0); a payload_radius is
+    the user's statement of what the arm may carry, and builds the box of body_box."""
+    params = pa.Parameters(ur5)
+    rule = D.default_adaptation(params, dt=0.002, Lambda=4.0)
+    finite_hi = np.flatnonzero(np.isfinite(rule.theta_max))
+    sampled = [k for k, _ in D.sampled_inertia_bound(params, 0.002, 4.0)]
+    assert finite_hi.tolist() == sampled  # only the sampled-data limit on the joint's axis
+    assert np.array_equal(np.isfinite(rule.theta_min), np.isin(np.arange(10), [0, 4, 6, 9]))
+    boxed = D.default_adaptation(params, payload_radius=0.25, payload_max=5.0)
+    lo, _ = D.body_box(params.pi_nominal[-10:], 1.5 * params.pi_nominal[-10] + 5.0, 0.25)
+    assert np.all(np.isfinite(boxed.theta_max)) and boxed.theta_min.tolist() == lo.tolist()

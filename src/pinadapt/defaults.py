@@ -569,6 +569,11 @@ def default_pickup(
     return PayloadEvent(t, payload, body)
 
 
+#: the signs a body's ten parameters always have (m ≥ 0 and the inertia about the frame
+#: origin's diagonal ≥ 0), the default lower bounds where no pseudo-inertia LMI holds them
+_SIGN_LO = np.array([0.0, -np.inf, -np.inf, -np.inf, 0.0, -np.inf, 0.0, -np.inf, -np.inf, 0.0])
+
+
 def body_box(pi: np.ndarray, m_max: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Bounds on the ten parameters of any body of mass <= m_max within ``radius`` of the frame
     origin (see the module docstring)."""
@@ -611,27 +616,28 @@ def default_adaptation(
     if PAPER.applies(params):
         lo, hi = PAPER.bounds()
     else:
-        M = payload_allowance(robot, payload_max)
-        radius = 0.25 if payload_radius is None else float(payload_radius)  # type: ignore[arg-type]
-        if not np.isfinite(radius) or radius <= 0:
-            raise GainError(f"payload_radius must be a length > 0 [m], got {payload_radius!r}")
         pi = params.pi_nominal
-        full_lo, full_hi = np.zeros(pi.size), np.zeros(pi.size)
-        for b in range(robot.nb):
-            blk = pi[10 * b : 10 * b + 10]
-            full_lo[10 * b : 10 * b + 10], full_hi[10 * b : 10 * b + 10] = body_box(
-                blk, 1.5 * float(blk[0]) + M, radius
-            )
+        full_lo, full_hi = np.tile(_SIGN_LO, robot.nb), np.full(pi.size, np.inf)
+        if payload_radius is not None:  # the user's statement of what the arm may carry
+            M = payload_allowance(robot, payload_max)
+            radius = float(payload_radius)  # type: ignore[arg-type]
+            if not np.isfinite(radius) or radius <= 0:
+                raise GainError(f"payload_radius must be a length > 0 [m], got {payload_radius!r}")
+            for b in range(robot.nb):
+                blk = pi[10 * b : 10 * b + 10]
+                full_lo[10 * b : 10 * b + 10], full_hi[10 * b : 10 * b + 10] = body_box(
+                    blk, 1.5 * float(blk[0]) + M, radius
+                )
         ni = params.n_inertial
         if params.kind == "selection":
             lo_i, hi_i = full_lo[params.cols], full_hi[params.cols]
-        else:  # interval image under the base map θ = T π
+        else:  # interval image under the base map θ = T π (a zero entry contributes nothing)
             T = params.T
-            lo_i = np.where(T > 0, T * full_lo, T * full_hi).sum(axis=1)
-            hi_i = np.where(T > 0, T * full_hi, T * full_lo).sum(axis=1)
-        bar = switching_bounds(params, theta)[ni:]
+            with np.errstate(invalid="ignore"):
+                lo_i = np.where(T > 0, T * full_lo, np.where(T < 0, T * full_hi, 0.0)).sum(axis=1)
+                hi_i = np.where(T > 0, T * full_hi, np.where(T < 0, T * full_lo, 0.0)).sum(axis=1)
         lo = np.concatenate([lo_i, np.zeros(p - ni)])
-        hi = np.concatenate([hi_i, bar])
+        hi = np.concatenate([hi_i, np.full(p - ni, np.inf)])
         for k, bound in sampled_inertia_bound(params, dt, Lambda):
             if theta[k] < bound < hi[k]:
                 hi[k] = bound

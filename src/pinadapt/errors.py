@@ -88,6 +88,6 @@ def riding_message(diagnostics: dict, share: float = RIDING_SHARE) -> str | None
     ]
     return (
         "the estimate rode a bound for most of the run: " + "; ".join(parts) + ". A bound "
-        "that the truth lies beyond holds the estimate there; give theta_min/theta_max (or "
-        "payload_max, which sets the default mass bounds) that contain the real values"
+        "that the truth lies beyond holds the estimate there; give theta_min/theta_max "
+        "(or payload_max with payload_radius, which set the box) that contain the real values"
     )

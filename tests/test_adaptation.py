@@ -3,8 +3,6 @@ general-purpose solver), the natural law, and their closed-loop behaviour."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -345,7 +343,7 @@ def test_the_face_kept_between_samples_is_only_a_start():
     ctrl = pa.make_controller("indirect", robot)  # projection, its default off the reference arm
     first = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.6)
     cset = ctrl.rule.set
-    assert first.ok and cset._memo[0][0], "the last link's face was kept"
+    assert first.ok and first.diagnostics["kept_face"] > 0, "a body's face was kept and used"
     ctrl.reset()
     assert not cset._memo
     again = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.6)
@@ -391,7 +389,9 @@ def _set_violation(ctrl, theta):
 
 @pytest.mark.parametrize("robot_name", ["ur5", "panda_arm"])
 def test_projection_keeps_every_sample_in_the_set(robot_name):
-    """Gains 100x the default and a 2 kg pickup: gradient leaves the set, projection never."""
+    """Gains 100x the default and a 2 kg pickup: gradient leaves the set, projection never (on
+    Panda both runs diverge at these gains: with no guessed mass ceiling in the default set,
+    nothing but consistency holds the estimate, and every sample up to the end is in it)."""
     robot = pa.load_robot(robot_name)
     kd = 100 * np.asarray(pa.default_options(pa.Parameters(robot), "direct")["K_d"])
     sc = Scenario((PayloadEvent(0.3, pa.Payload(2.0, [0, 0, 0.05])),))
@@ -400,7 +400,7 @@ def test_projection_keeps_every_sample_in_the_set(robot_name):
     for kind in ("gradient", "projection"):
         ctrl = pa.make_controller("direct", robot, K_d=kd, adaptation=kind)
         res = simulate_full(ctrl, MultiSine(), scenario=sc, T=0.8)
-        assert res.ok or kind == "gradient", res.message  # gradient may diverge (Panda does)
+        assert res.ok or kind == "gradient" or robot_name == "panda_arm", res.message
         th = res.signals["theta_hat"]
         out[kind] = max(_set_violation(probe, x) for x in th)
         if kind == "projection":
@@ -536,4 +536,5 @@ def test_default_bounds_contain_the_loaded_truth():
             loaded = robot.with_payload(pa.Payload(mass, com))
             assert cset.strictly_inside(params.theta(loaded)), (name, com)
         assert cset.strictly_inside(params.theta())
-    assert math.isfinite(spec.theta_max.sum())
+    # no ceiling guessed from the allowance: only the sampled-data limit on the last axis
+    assert np.isfinite(spec.theta_max).sum() == 1

@@ -181,7 +181,7 @@ class Parameters:
         # the regressor kernels add it to w0, the known-part RNEA ones have it already
         arm = np.asarray(self.model.armature, dtype=float)
         self._armature = arm.copy() if np.any(arm != 0.0) else None
-        self._body0 = int(self._bodies[0]) if self._bodies.size else 0
+        self._body_ids = [int(b) for b in self._bodies]
         self._JJ = np.empty((12, self.nv))
         self._blocks_identity = np.array_equal(
             self._cols_in_blocks, np.arange(10 * self._bodies.size)
@@ -392,12 +392,22 @@ class Parameters:
         return self._ddot(q, dq, x)
 
     # ------------------------------------------------------------------ unchecked kernels
-    def _finish(self, Yfull: np.ndarray, dq: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        # Yfull is a fresh array from Pinocchio: a slice of it is safe to hand out.
-        W = Yfull[:, self._slice] if self._slice is not None else Yfull[:, self.cols]
-        w0 = Yfull.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
+    def _columns(
+        self, Y: np.ndarray, dq: np.ndarray | None, accel: np.ndarray | None, extra=None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(W, w0) of a form from the whole robot's regressor ``Y`` of that form: the unknown
+        columns (plus ``extra``, the unknown blocks' part of a term Y lacks), the friction
+        columns at ``dq``, and w0 = Y π0 + A ``accel`` — the one place the drives' rotor inertia
+        A (``model.armature``, which Pinocchio's regressors leave out) enters a torque form.
+        ``Y`` is a fresh array from Pinocchio: a slice of it is safe to hand out."""
+        W = Y[:, self._slice] if self._slice is not None else Y[:, self.cols]
+        if extra is not None:
+            W = W + extra
+        w0 = Y.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
+        if self._armature is not None and accel is not None:
+            w0 += self._armature * accel
         if self.friction:
-            W = np.hstack([W, *self._friction_blocks(dq)])  # type: ignore[arg-type]
+            W = np.hstack([W, *self._friction_blocks(dq)])
         return W, w0
 
     def _friction_blocks(self, dq: np.ndarray | None) -> list[np.ndarray]:
@@ -420,13 +430,7 @@ class Parameters:
             return self._passive_by_bodies(q, dq, x0, x1, dv)
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, x0, dv)
         Y -= pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, x1, self._zero_nv)
-        W = Y[:, self._slice] if self._slice is not None else Y[:, self.cols]
-        w0 = Y.dot(self.pi0) if self._has_pi0 else np.zeros(self.nv)
-        if self._armature is not None:
-            w0 += self._armature * dv
-        if self.friction:
-            W = np.hstack([W, *self._friction_blocks(dq)])
-        return W, w0
+        return self._columns(Y, dq, dv)
 
     def _passive_by_bodies(self, q, dq, x0, x1, dv):
         """The passive form when a model of the known part exists (whole bodies unknown), in
@@ -438,25 +442,28 @@ class Parameters:
         mn, dn = self._model_known_ng, self._data_known_ng
         w0 = pin.rnea(mk, dk, q, x0, dv)
         w0 -= pin.rnea(mn, dn, q, x1, self._zero_nv)
-        nb = self._bodies.size
-        B = np.empty((self.nv, 10 * nb))
         phis = [
-            pin.jointBodyRegressor(mk, dk, int(j)) - pin.jointBodyRegressor(mn, dn, int(j))
-            for j in self._bodies
+            pin.jointBodyRegressor(mk, dk, j) - pin.jointBodyRegressor(mn, dn, j)
+            for j in self._body_ids
         ]
         pin.computeJointJacobians(mk, dk, q)
-        for k, (j, phi) in enumerate(zip(self._bodies, phis, strict=True)):
-            B[:, 10 * k : 10 * k + 10] = pin.getJointJacobian(mk, dk, int(j), pin.LOCAL).T.dot(phi)
+        blocks = [
+            pin.getJointJacobian(mk, dk, j, pin.LOCAL).T.dot(phi)
+            for j, phi in zip(self._body_ids, phis, strict=True)
+        ]
+        return self._known_and(_joined(blocks, self.nv), dq, w0)
+
+    def _plain(self, q, dq, ddq):
+        return self._columns(
+            pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq), dq, ddq
+        )
+
+    def _known_and(self, B: np.ndarray, dq, w0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(W, w0) of a form computed by bodies: the unknown columns of the blocks ``B``, the
+        friction columns at ``dq``; w0 from the known part's model (which carries the armature)."""
         W = self._unknown_of(B)
         if self.friction:
             W = np.hstack([W, *self._friction_blocks(dq)])
-        return W, w0
-
-    def _plain(self, q, dq, ddq):
-        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq)
-        W, w0 = self._finish(Y, dq)
-        if self._armature is not None:
-            w0 += self._armature * ddq  # w0 is a fresh array of _finish
         return W, w0
 
     def _blocks(self, m, d, x: np.ndarray, E: np.ndarray) -> np.ndarray:
@@ -467,18 +474,12 @@ class Parameters:
         Per body j: J̇_jᵀ Φ(J_j x) + J_jᵀ Φ(J̇_j x), Jacobians in the joint frame.
         """
         JJ = self._JJ
-        nb = self._bodies.size
-        if nb == 1:
-            j = self._body0
+        blocks = []
+        for j in self._body_ids:
             JJ[:6] = pin.getJointJacobian(m, d, j, pin.LOCAL)
             JJ[6:] = pin.getJointJacobianTimeVariation(m, d, j, pin.LOCAL)
-            return JJ.T.dot(E.dot(JJ.dot(x)).reshape(12, 10))
-        blocks = np.empty((self.nv, 10 * nb))
-        for k, j in enumerate(self._bodies):
-            JJ[:6] = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
-            JJ[6:] = pin.getJointJacobianTimeVariation(m, d, int(j), pin.LOCAL)
-            blocks[:, 10 * k : 10 * k + 10] = JJ.T.dot(E.dot(JJ.dot(x)).reshape(12, 10))
-        return blocks
+            blocks.append(JJ.T.dot(E.dot(JJ.dot(x)).reshape(12, 10)))
+        return _joined(blocks, self.nv)
 
     def _ddot_pass(self, q, dq, x, E) -> tuple[np.ndarray, np.ndarray | None]:
         """One forward pass: the blocks c·R(x) of the unknown bodies (c = 1 for ``_E_swap``,
@@ -522,16 +523,9 @@ class Parameters:
             return self._nonpassive_by_bodies(q, dq, s, dv)
         B, C = self._ddot_pass(q, dq, s, self._E_nhalf)  # B = −½ R
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, dv)
-        U = self._unknown_of(B)
-        W = (Y[:, self._slice] if self._slice is not None else Y[:, self.cols]) + U
-        if self.friction:
-            W = np.hstack([W, *self._friction_blocks(dq)])
-        if not self._has_pi0:
-            return W, (np.zeros(self.nv) if self._armature is None else self._armature * dv)
-        w0 = Y.dot(self.pi0)
-        w0 += self._ddot_known(B, C, self._neg_half * s)
-        if self._armature is not None:
-            w0 += self._armature * dv
+        W, w0 = self._columns(Y, dq, dv, extra=self._unknown_of(B))
+        if self._has_pi0:
+            w0 += self._ddot_known(B, C, self._neg_half * s)
         return W, w0
 
     def _nonpassive_by_bodies(self, q, dq, s, dv):
@@ -545,43 +539,24 @@ class Parameters:
         """
         mk, dk, JJ, E = self._model_known, self._data_known, self._JJ, self._E_nhalf
         C = pin.computeCoriolisMatrix(mk, dk, q, dq)  # leaves J, J̇ of every joint in dk
-        nb = self._bodies.size
-        if nb == 1:
-            j = self._body0
+        w0 = pin.rnea(mk, dk, q, dq, dv)  # the same q, q̇: the kinematics stay; Φ_j reads it
+        blocks = []
+        for j in self._body_ids:
             JJ[:6] = pin.getJointJacobian(mk, dk, j, pin.LOCAL)
             JJ[6:] = pin.getJointJacobianTimeVariation(mk, dk, j, pin.LOCAL)
-            w0 = pin.rnea(mk, dk, q, dq, dv)
             M = E.dot(JJ.dot(s)).reshape(12, 10)
             M[:6] += pin.jointBodyRegressor(mk, dk, j)
-            B = JJ.T.dot(M)
-        else:
-            Js = [
-                (
-                    pin.getJointJacobian(mk, dk, int(j), pin.LOCAL),
-                    pin.getJointJacobianTimeVariation(mk, dk, int(j), pin.LOCAL),
-                )
-                for j in self._bodies
-            ]
-            w0 = pin.rnea(mk, dk, q, dq, dv)
-            B = np.empty((self.nv, 10 * nb))
-            for k, (j, (J, dJ)) in enumerate(zip(self._bodies, Js, strict=True)):
-                JJ[:6], JJ[6:] = J, dJ
-                M = E.dot(JJ.dot(s)).reshape(12, 10)
-                M[:6] += pin.jointBodyRegressor(mk, dk, int(j))
-                B[:, 10 * k : 10 * k + 10] = JJ.T.dot(M)
-        W = self._unknown_of(B)
-        if self.friction:
-            W = np.hstack([W, *self._friction_blocks(dq)])
+            blocks.append(JJ.T.dot(M))
         hs = self._neg_half * s
         w0 += C.dot(hs)  # −½ (C + Cᵀ) s
         w0 += hs.dot(C)
-        return W, w0
+        return self._known_and(_joined(blocks, self.nv), dq, w0)
 
     def _momentum(self, q, dq):
         Yp, yp0 = self._inertia_times(q, dq)
         B, C = self._ddot_pass(q, dq, dq, self._E_swap)
         Yz = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, self._zero_nv)
-        Z, z0 = self._finish(Yz, dq)
+        Z, z0 = self._columns(Yz, dq, None)
         Z[:, : self.n_inertial] -= self._unknown_of(B)
         if self._has_pi0:
             z0 -= self._ddot_known(B, C, dq)
@@ -589,10 +564,7 @@ class Parameters:
 
     def _inertia_times(self, q, x):
         Y = pin.computeJointTorqueRegressor(self._model_ng, self._data_ng, q, self._zero_nv, x)
-        W, w0 = self._finish(Y, None)
-        if self._armature is not None:
-            w0 += self._armature * x  # w0 is a fresh array of _finish
-        return W, w0
+        return self._columns(Y, None, x)
 
     def _inertia_matrix(self, q, theta):
         # D(q; Θ) is linear in the parameters: the nominal CRBA plus, per unknown body j,
@@ -610,36 +582,37 @@ class Parameters:
             D = pin.crba(m, d, q)  # with the armature, as every form
             dpi -= self.pi_nominal[self._block_full]
         pin.computeJointJacobians(m, d, q)
-        for k, j in enumerate(self._bodies):
-            J = pin.getJointJacobian(m, d, int(j), pin.LOCAL)
+        for k, j in enumerate(self._body_ids):
+            J = pin.getJointJacobian(m, d, j, pin.LOCAL)
             M = self._E_M.dot(dpi[10 * k : 10 * k + 10]).reshape(6, 6)
             D += J.T.dot(M.dot(J))
         return D
 
     def _energy_row(self, q, dq, out: np.ndarray) -> None:
         """[w_H, w_H0] of :meth:`energy` written into ``out`` (size p + 1)."""
-        m, d = self.model, self.data
-        row = pin.computeKineticEnergyRegressor(m, d, q, dq)
-        row += pin.computePotentialEnergyRegressor(m, d, q)
+        row, w0 = self._energy_parts(q, dq)
         k = self.n_inertial
         out[:k] = row[self._slice] if self._slice is not None else row[self.cols]
         out[k:-1] = 0.0  # friction columns: their power is in power_loss
-        out[-1] = row.dot(self.pi0)
-        if self._armature is not None:
-            out[-1] += 0.5 * float(self._armature.dot(dq * dq))
+        out[-1] = w0
 
     def _energy(self, q, dq):
+        row, w0 = self._energy_parts(q, dq)
+        w = row[self._slice] if self._slice is not None else row[self.cols]
+        if self.friction:  # friction columns: their power is in power_loss
+            w = np.concatenate([w, np.zeros(self.p - self.n_inertial)])
+        return w, w0
+
+    def _energy_parts(self, q, dq) -> tuple[np.ndarray, float]:
+        """(the full energy regressor row, the known part's energy): the one place the drives'
+        rotor energy ½ q̇ᵀ A q̇ enters (the energy regressors leave it out)."""
         m, d = self.model, self.data
-        row = pin.computeKineticEnergyRegressor(m, d, q, dq) + pin.computePotentialEnergyRegressor(
-            m, d, q
-        )
-        w = row[self.cols]
+        row = pin.computeKineticEnergyRegressor(m, d, q, dq)
+        row += pin.computePotentialEnergyRegressor(m, d, q)
         w0 = float(row.dot(self.pi0))
         if self._armature is not None:
             w0 += 0.5 * float(self._armature.dot(dq * dq))
-        if self.friction:
-            w = np.concatenate([w, np.zeros(self.p - self.n_inertial)])
-        return w, w0
+        return row, w0
 
     def _power_loss(self, dq):
         r = np.zeros(self.p)
@@ -650,6 +623,13 @@ class Parameters:
 
     def __repr__(self) -> str:
         return f"Parameters({self.robot.name!r}, p={self.p}, kind={self.kind!r})"
+
+
+def _joined(blocks: list[np.ndarray], nv: int) -> np.ndarray:
+    """The per-body blocks side by side (one body's block as it is; none: nv × 0)."""
+    if len(blocks) == 1:
+        return blocks[0]
+    return np.concatenate(blocks, axis=1) if blocks else np.zeros((nv, 0))
 
 
 def _spatial_inertia_map() -> np.ndarray:

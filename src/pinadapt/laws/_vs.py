@@ -87,10 +87,7 @@ class RobustTerms:
     def reset(self) -> None:
         self.gains_[:] = 0.0
 
-    def arrays(self) -> list[np.ndarray]:
-        return [self.gains_]
-
-    def torque(self, s: np.ndarray, dt: float) -> tuple[np.ndarray, list[np.ndarray]]:
+    def torque(self, s: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """τ_c s + τ_0 sgn(s) and the Euler increment dt·(τ̇_c, τ̇_0) of (63)."""
         ss = float(s.dot(s))
         tc, t0 = self.gains_.tolist()
@@ -103,7 +100,7 @@ class RobustTerms:
                 k = self._bound / total
                 inc[0] = k * new_c - tc
                 inc[1] = k * new_0 - t0
-        return tau, [inc]
+        return tau, inc
 
 
 def damping_bound(robot, K: np.ndarray, dt: float, limit: float = 1.0) -> float:

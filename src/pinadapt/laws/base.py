@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import abc
 import math
-import operator
 import time
 from typing import ClassVar
 
@@ -27,6 +26,7 @@ from ..adaptation import Adaptation, Gradient
 from ..errors import ControllerError, ParameterError, PinadaptError, ShapeError
 from ..gains import LinearGains
 from ..parameters import Parameters
+from .state import AdaptiveState, Signals
 
 __all__ = ["Controller"]
 
@@ -108,9 +108,8 @@ class Controller(abc.ABC):
             for n in dict.fromkeys(names)
             if not isinstance(getattr(type(self), n, None), property)
         )
-        self._snapshot = operator.attrgetter(*self._scratch)
         pred = self.predictor
-        self._pred_snapshot = None if pred is None else operator.attrgetter(*pred.signals)
+        self._signals = Signals(self._scratch, () if pred is None else pred.signals)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -129,11 +128,12 @@ class Controller(abc.ABC):
         self.slowest_step_ = 0.0
         self.slowest_at_ = math.nan
         self._reset_state(np.array(theta, dtype=float))
+        self._state_names = self.state.names()
 
     @abc.abstractmethod
     def _reset_state(self, theta_hat: np.ndarray) -> None:
-        """Set the law's adaptive state, and ``self._states``: the arrays that the increments
-        returned by :meth:`_compute` advance, in the same order."""
+        """Set the law's adaptive state ``self.state`` (an :class:`AdaptiveState`), whose
+        fields the increments returned by :meth:`_compute` advance, by name."""
 
     def _make_rule(self, adaptation: Adaptation | str | None, K: np.ndarray) -> Gradient:
         """The adaptation rule of a Θ-adapting law with gain ``K`` (before ``super().__init__``)."""
@@ -233,9 +233,7 @@ class Controller(abc.ABC):
             q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
             ddq_d = as_vector(ddq_d, nv, "ddq_d")
         t_start = _clock()
-        before = self._snapshot(self)
-        pred_snap = self._pred_snapshot
-        pred_before = None if pred_snap is None else pred_snap(self.predictor)
+        before = self._signals.take(self)
         rule = self._bounded
         if rule is not None:
             rule.start_step()
@@ -247,15 +245,11 @@ class Controller(abc.ABC):
             if (
                 not math.isfinite(tau.dot(tau))
                 or (self._dv_unused and not math.isfinite(self.dv.dot(self.dv)))
-                or (self.steps_ % 64 == 0 and not self._all_finite(increments))
+                or (self.steps_ % 64 == 0 and not self._all_finite(increments, self._state_names))
             ):
                 self._diagnose(t, q, dq, q_d, dq_d, ddq_d, tau)
         except Exception as exc:
-            for name, value in zip(self._scratch, before, strict=True):
-                setattr(self, name, value)
-            if pred_before is not None:  # its last prediction error (a signal) as it was
-                for name, value in zip(self.predictor.signals, pred_before, strict=True):
-                    setattr(self.predictor, name, value)
+            self._signals.restore(self, before)
             self.failed_steps_ += 1
             if isinstance(exc, PinadaptError):
                 raise
@@ -264,8 +258,7 @@ class Controller(abc.ABC):
                 f"law {self.name!r} failed at t = {t}: {type(exc).__name__}: {exc}; the "
                 "adaptive state was not advanced"
             ) from exc
-        for x, dx in zip(self._states, increments, strict=True):
-            x += dx
+        self.state.advance(increments, self._state_names)
         self._commit(tau)
         self.t = float(t)
         self.steps_ += 1
@@ -314,8 +307,8 @@ class Controller(abc.ABC):
         return self._compute(q, dq, q_d, dq_d, ddq_d)
 
     @staticmethod
-    def _all_finite(arrays) -> bool:
-        return all(np.isfinite(a).all() for a in arrays)
+    def _all_finite(increments: AdaptiveState, names: tuple[str, ...]) -> bool:
+        return all(np.isfinite(getattr(increments, n)).all() for n in names)
 
     def _diagnose(self, t, q, dq, q_d, dq_d, ddq_d, tau) -> None:
         as_finite_scalar(t, "t")
@@ -350,8 +343,9 @@ class Controller(abc.ABC):
     def _compute(
         self, q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """Return τ and the increments dt·ẋ of the arrays in ``self._states`` over the sample
-        (the laws fold dt into their gains once, at construction)."""
+        """Return τ and the increments dt·ẋ of ``self.state`` over the sample, as an
+        :class:`AdaptiveState` of the same fields (the laws fold dt into their gains once, at
+        construction)."""
 
     def options(self) -> dict:
         """The options that made this controller (JSON-serialisable)."""

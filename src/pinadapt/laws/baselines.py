@@ -7,6 +7,9 @@ import numpy as np
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from .base import Controller
+from .state import AdaptiveState
+
+_NONE = AdaptiveState()  # no adaptive state: nothing to advance
 
 
 class PD(Controller):
@@ -20,11 +23,11 @@ class PD(Controller):
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat = theta_hat
         self._zero = np.zeros(self.nv)
-        self._states = []
+        self.state = AdaptiveState()
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         Y, y0 = self.params._plain(q, self._zero, self._zero)  # G(q) regressor
-        return Y.dot(self.theta_hat) + y0 + self.linear_feedback(), ()
+        return Y.dot(self.theta_hat) + y0 + self.linear_feedback(), _NONE
 
 
 class ComputedTorque(Controller):
@@ -50,12 +53,12 @@ class ComputedTorque(Controller):
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat = theta_hat
-        self._states = []
+        self.state = AdaptiveState()
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         a = ddq_d - self.K_v.dot(self.de) - self.K_p.dot(self.e)
         Y, y0 = self.params._plain(q, dq, a)
-        return Y.dot(self.theta_hat) + y0, ()
+        return Y.dot(self.theta_hat) + y0, _NONE
 
     def options(self) -> dict:
         return {**super().options(), "K_v": self.K_v.tolist(), "K_p": self.K_p.tolist()}

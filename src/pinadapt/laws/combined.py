@@ -27,6 +27,7 @@ from ..smoothing import Switching
 from ._predictors import EnergyPredictor, implicit_increment
 from ._vs import RobustTerms, bounds, diag_gain
 from .base import Controller, _diag_or_none
+from .state import AdaptiveState
 
 THETA_D_LAWS = ("direct", "composite")
 
@@ -117,12 +118,12 @@ class Combined(Controller):
         self.theta_s_ = np.zeros(self.p)
         self.theta_v = np.zeros(self.p)
         self.theta_hat = theta_hat.copy()
-        self._states = [self.theta_d_, self.theta_s_]
+        self.state = AdaptiveState(theta_d=self.theta_d_, theta_s=self.theta_s_)
         if self.predictor is not None:
             self.predictor.reset()
         if self.robust is not None:
             self.robust.reset()
-            self._states += self.robust.arrays()
+            self.state.robust = self.robust.gains_
 
     @property
     def theta_d(self) -> np.ndarray:
@@ -158,9 +159,9 @@ class Combined(Controller):
         inc_d = self._adapt(self.theta_d_, inc_d)  # the adaptation rule
         inc_s = self._bound_s(ts, inc_s)  # |Θ_s| within the set's width (bounded rules only)
         if self.robust is None:
-            return tau, (inc_d, inc_s)
+            return tau, AdaptiveState(theta_d=inc_d, theta_s=inc_s)
         tau_r, r_inc = self.robust.torque(s, self.dt)  # (80)-(81)
-        return tau + tau_r, (inc_d, inc_s, *r_inc)
+        return tau + tau_r, AdaptiveState(theta_d=inc_d, theta_s=inc_s, robust=r_inc)
 
     def _estimate_theta(self) -> np.ndarray:
         return self.theta_d_

@@ -21,6 +21,7 @@ from ._predictors import (
 )
 from .base import Controller, _diag_or_none
 from .direct import check_feedforward
+from .state import AdaptiveState
 
 PREDICTIONS = ("energy", "vector")
 
@@ -77,7 +78,7 @@ class Composite(Controller):
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat_ = theta_hat
         self.predictor.reset()
-        self._states = [self.theta_hat_]
+        self.state = AdaptiveState(theta_hat=self.theta_hat_)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -100,7 +101,7 @@ class Composite(Controller):
         else:
             W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
             inc = implicit_increment_vector(self.dt, self._S, g, W_f, self.R, e_f)  # (45), (24)
-        return tau, (self._adapt(th, inc),)  # the adaptation rule
+        return tau, AdaptiveState(theta_hat=self._adapt(th, inc))  # the adaptation rule
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

@@ -8,6 +8,7 @@ from ..adaptation import Adaptation
 from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from .base import Controller
+from .state import AdaptiveState
 
 FEEDFORWARDS = ("passive", "nonpassive")
 
@@ -53,7 +54,7 @@ class Direct(Controller):
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat_ = theta_hat
-        self._states = [self.theta_hat_]
+        self.state = AdaptiveState(theta_hat=theta_hat)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -63,7 +64,7 @@ class Direct(Controller):
         W, w0 = self._regressor(q, dq, self.feedforward)
         tau = W.dot(self.theta_hat_) + w0 + self.linear_feedback()  # (4), (14), (10)
         inc = self._dK.dot(self.s.dot(W))  # (17): dt Θ̂̇ = −dt K_d Wᵀ s
-        return tau, (self._adapt(self.theta_hat_, inc),)  # the adaptation rule
+        return tau, AdaptiveState(theta_hat=self._adapt(self.theta_hat_, inc))  # the rule
 
     def options(self) -> dict:
         return {**super().options(), "K_d": self.K_d.tolist(), "feedforward": self.feedforward}

@@ -27,6 +27,7 @@ from ..gains import LinearGains, gain_matrix
 from ..parameters import Parameters
 from ._predictors import TorquePredictor, implicit_increment_vector
 from .base import Controller
+from .state import AdaptiveState
 
 ESTIMATORS = ("gradient", "least-squares")
 
@@ -96,9 +97,8 @@ class Indirect(Controller):
         self._S0 = 0.5 * (self._S0 + self._S0.T)
         self.S_ = self._S0.copy()  # information matrix P⁻¹ of the least-squares form
         self.predictor.reset()
-        self._states = [self.theta_hat_]
-        if self.estimator == "least-squares":
-            self._states.append(self.S_)
+        least_squares = self.estimator == "least-squares"
+        self.state = AdaptiveState(theta_hat=self.theta_hat_, S=self.S_ if least_squares else None)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -136,15 +136,15 @@ class Indirect(Controller):
         # (35) with J = I: D̂ d/dt(D̂⁻¹) e_f / λ_f = −(dD̂/dt) D̂⁻¹ e_f / λ_f
         tau_b = -(R.dot(th) + r0 + Yd.dot(rate)) / lam
         tau = tau_m + tau_a + tau_b  # (29)
-        increments = [inc]
+        increments = AdaptiveState(theta_hat=inc)
         if self.estimator == "least-squares":
             # (26) in information form, d/dt P⁻¹ = −μ_f (P⁻¹ − P(0)⁻¹) + W_fᵀ W_f: Euler keeps it
             # symmetric positive definite (Ṗ itself is stiff), and forgetting towards P(0)⁻¹
             # rather than 0 bounds P by P(0) in directions the motion does not excite (no
             # covariance wind-up; a bounded-gain member of the class of Remark 4)
             rate_S = W_f.T.dot(self.R.dot(W_f)) - self.forgetting * (self.S_ - self._S0)
-            increments.append(self.dt * rate_S)
-        return tau, tuple(increments)
+            increments.S = self.dt * rate_S
+        return tau, increments
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

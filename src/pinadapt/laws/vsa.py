@@ -23,6 +23,7 @@ from ..smoothing import Switching
 from ._vs import RobustTerms, bounds, diag_gain
 from .base import Controller
 from .direct import check_feedforward
+from .state import AdaptiveState
 
 
 class VSA(Controller):
@@ -85,10 +86,10 @@ class VSA(Controller):
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_s_ = np.zeros(self.p)
         self.theta_v = np.zeros(self.p)
-        self._states = [self.theta_s_]
+        self.state = AdaptiveState(theta_s=self.theta_s_)
         if self.robust is not None:
             self.robust.reset()
-            self._states += self.robust.arrays()
+            self.state.robust = self.robust.gains_
 
     @property
     def theta_s(self) -> np.ndarray:
@@ -107,12 +108,11 @@ class VSA(Controller):
             inc += self._dG1 * ts + self._dG1_bar  # −Γ1 (Θ_s + Θ̄)
         elif self.algorithm == 3:
             inc += self._dG1 * ts  # −Γ1 Θ_s
-        increments = [inc]
+        increments = AdaptiveState(theta_s=inc)
         if self.robust is not None:
-            tau_r, r_inc = self.robust.torque(s, self.dt)  # (62)-(63)
+            tau_r, increments.robust = self.robust.torque(s, self.dt)  # (62)-(63)
             tau = tau + tau_r
-            increments += r_inc
-        return tau, tuple(increments)
+        return tau, increments
 
     def options(self) -> dict:
         sw = self.switching

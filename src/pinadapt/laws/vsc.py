@@ -14,6 +14,9 @@ from ..smoothing import Switching
 from ._vs import bounds
 from .base import Controller
 from .direct import check_feedforward
+from .state import AdaptiveState
+
+_NONE = AdaptiveState()  # no adaptive state: nothing to advance
 
 
 class VSC(Controller):
@@ -47,14 +50,14 @@ class VSC(Controller):
 
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_v = np.zeros(self.p)
-        self._states = []
+        self.state = AdaptiveState()
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d):
         W, w0 = self._regressor(q, dq, self.feedforward)
         f = self.s.dot(W)  # (50)-(51): Wᵀ s
         self.theta_v = self._phi(f) * self._neg_bar  # (52)-(53): −F1 Θ̄
         tau = W.dot(self.theta_v) + w0 + self.linear_feedback()  # (54), (4)
-        return tau, ()
+        return tau, _NONE
 
     def options(self) -> dict:
         sw = self.switching

@@ -1,112 +1,9 @@
 """Every default pinadapt derives from the arm: one public function per decision, each with its
-reason. :func:`pinadapt.make_controller` calls them; a law class built directly with the same
-numbers gives the same controller.
-
-On the reference two-link arm with the paper's three unknowns, every default is the paper's
-(§6): P_ll = P_cc = 10 I, Γ = 40 I (so Λ = P12 = 4 I), K_d = P_s = 4 I, δ = 0.001, Γ1 = 2 I
-(1 I for the combined law, Fig. 6 i), Θ̄ = (32, 6, 13) (Fig. 4 i).
-
-On any other arm the paper's numbers do not transfer (they act on a 6 kg m² shoulder), so the
-defaults are derived from the robot, keeping the paper's ratios:
-
-- linear part: Λ = 4 I as in the paper; K = P_ll + P_cc Γ⁻¹ P_cc = k_s · diag(D_L(q_ref))
-  with k_s = 10 s⁻¹ (:data:`FEEDBACK_RATE`), D_L the inertia of the arm carrying its payload
-  allowance (:func:`loaded_robot`: mass ``payload_max`` — default the rated payload, see
-  below — at the end body's frame origin with a 5 cm radius of gyration about every axis,
-  :data:`PAYLOAD_GYRATION`), so a light wrist under load gets the gain of its loaded inertia;
-  P_cc = 0.2 Λ K, P_ll = 0.8 K, Γ = Λ P_cc — on the paper's arm these ratios give back
-  P_ll = P_cc = 10, Γ = 40 from K = 12.5. Before the pickup the wrist is bare: K is then cut
-  joint by joint (water-filling, :func:`capped_feedback`) to K_jj ≤ κ d_j, d_j the joint's
-  bare inertia with the others free, with the largest κ that keeps λ_max(D(q)⁻¹ K) · dt ≤ 0.5
-  (:data:`SAMPLED_MARGIN`) at q_ref and 8 postures within ±0.3 rad of it — the held-torque
-  loop s⁺ ≈ (I − dt D⁻¹ K) s is stable below 2. Joints below the cap keep k_s D_L; on UR5 and
-  Panda no joint needs it, on UR3, UR10, Z1 and xArm7 the last wrist joints are cut;
-- adaptation gains: the parameter-error rate of Θ̃̇ = −K_d Wᵀ s with s ≈ K⁻¹ W Θ̃ is about
-  K_d E[Wᵀ K⁻¹ W]; K_d = γ_j / E[W_jᵀ K⁻¹ W_j] per column, expectations over 64 random states
-  near q_ref (unit-variance velocities and accelerations), with γ_j = 70 s⁻¹
-  (:data:`ADAPT_RATE_GRAVITY`) for masses and first moments — a payload's weight acts through
-  them and a light wrist's feedback cannot hold it, so they must be learnt in a fraction of a
-  second — and 2 s⁻¹ (:data:`ADAPT_RATE`) for rotational inertias and friction, whose fast
-  drift would make D̂ exceed the bare wrist's inertia by the ~1/(Λ dt) that the sampled loop
-  tolerates. The fast rate is lowered if needed so that the integral action of the gradient law
-  rings at ω_a with ω_a dt ≤ 0.5 (:data:`ADAPT_MARGIN`, ω_a² = max λ(D⁻¹ W K_d Wᵀ) over the same
-  states); at dt = 2 ms no arm of example-robot-data needs it. P_s = γ_s / E[W_jᵀ K⁻¹ W_j]
-  with γ_s = 2 s⁻¹ for the VSA laws and 0.2 s⁻¹ (:data:`ADAPT_RATE_VS_COMBINED`) for the
-  combined laws, whose Θ_d already learns the payload;
-- the composite law's prediction weight R = 2/70 = ADAPT_RATE / ADAPT_RATE_GRAVITY (R = 1 on
-  the paper's arm): its term −K_d W_fᵀ R e_f keeps the rate it had at K_d's slow rule;
-- δ_j = 10⁻³ · rms‖W_j‖ (the f = Wᵀ s of a 1 mrad/s sliding error), Γ1 = 1 s⁻¹;
-- Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same body and kind (mass, first moments, inertias),
-  so parameters that are nominally zero still get a bound;
-- robust terms: c = 0.1 · mean(diag K), c_0 = 0.1 · mean(diag K), and ``robust_limit=True``
-  (beyond the paper; on the reference arm only with a bounded adaptation rule): their adaptive
-  gains together, −τ_c − τ_0/δ_s, stop at the sampled-data damping limit
-  λ_max(D(q_ref)⁻¹ (K + τ I))·dt = 1 (:func:`pinadapt.laws._vs.damping_bound`).
-  τ̇_c = −c‖s‖² only grows, and under 1 mrad of position noise ‖s‖ never reaches 0:
-  unlimited, UR5's combined-robust law diverged at 6 s (τ_0 = −8.6 with δ_s = 0.01, an
-  860 N·m·s/rad gain inside the boundary layer, against a limit of 7.6); λ_f = 10 rad/s, R = 1;
-- the computed-torque baseline: K_p = Λ², K_v = 2Λ (a weak baseline; the realism tests also
-  hold the indirect law against computed torque with the indirect law's own feedback);
-- the indirect law's feedback D̂ (K_v q̃̇ + K_p q̃), scaled by the estimated inertia, not by
-  K (off the reference arm): K_v = 2 Λ_c r, K_p = Λ_c² r per joint, with the bandwidth
-  Λ_c = 20 s⁻¹ (:data:`CT_RATE`) and
-  r_j = D_L,jj(q_ref) / D_jj(q_ref) the loaded-to-nominal inertia ratio (≥ 1), so that before a
-  light wrist's payload is learnt D̂ K still matches its loaded inertia. r_j is capped at
-  0.2 / (2 Λ_c dt) (:data:`CT_MARGIN`; 2.5 at 2 ms) and Λ_c lowered if dt needs it: once D̂ has
-  learnt the load the loop is q̈̃ = −K_v q̃̇ − K_p q̃, whose sampled form wants K_v dt well below
-  1, and the velocity gain multiplies the measurement noise (with the cap at 0.5 and
-  Λ_c = 15, UR3, UR10 and xArm7 diverged under 1 mrad of noise);
-- the indirect law's estimator off the reference arm (the paper gives no gains for §3.2; on
-  the reference arm, the study's: least squares with P(0) = 90 / E[‖W_j‖²] per column and
-  bounded-gain forgetting 1 s⁻¹): the gradient estimator (25) with
-  K_d = γ_j / E[W_jᵀ R W_j] per column — γ_j = 70 s⁻¹ (:data:`ADAPT_RATE_GRAVITY`) for masses
-  and first moments, 0.05 s⁻¹ (:data:`INDIRECT_SLOW_RATE`) for the rest —, the prediction error
-  weighted by R = diag(1/D_ii(q_ref)) normalised to mean 1 (a torque error counts by the
-  acceleration it causes), D̂ kept above 0.2 × the nominal smallest eigenvalue, and
-  ``adaptation="projection"`` (the physically consistent set with ε = 0.5, below): Theorem 3
-  assumes D̂⁻¹ bounded and the paper gives no rule for it; the projection bounds it by
-  construction (D̂ ⪰ D_known + ε (D − D_known)), where the law's own fallback (move Θ̂ back
-  towards Θ̂(0)) let the estimate of a light wrist turn indefinite right after a pickup and the
-  law diverge on UR3, UR10 and Z1. ``adaptation="gradient"`` gives the unprojected estimator.
-  (Before: least squares with bounded-gain forgetting 1 s⁻¹, whose forgetting set its learning
-  speed — UR5's payload mass 2.8 of 5 kg two seconds after the pickup, 0.57 rad RMS.)
-
-Bounded adaptation (``adaptation="projection"`` or ``"bregman"``, beyond the paper; see
-:mod:`pinadapt.adaptation` and :func:`default_adaptation`):
-
-- on the reference arm with the paper's unknowns: 0 ≤ θ1 ≤ 32, 0 ≤ θ2 ≤ 6, |θ3| ≤ 13 — the
-  paper's own bounds Θ̄ = (32, 6, 13) of Fig. 4 i) as the upper ones, and θ1 = m2,
-  θ2 = m2 l_c2² + I2 cannot be negative. The true Θ after the pickup (31.36, 5.90, 12.54) is
-  inside;
-- elsewhere, per unknown body b: the payload allowance M = ``payload_max`` [kg] (default: the
-  manufacturer's rated payload of a known arm, :data:`RATED_PAYLOAD` — UR3 3 kg, UR5 5 kg, UR10
-  10 kg, Panda 3 kg, xArm7 3.5 kg —, on the reference arm the §6 payload's 20 kg, else 20 % of
-  the arm's moving mass) and a radius R_b = max(``payload_radius``, 2 ρ_b) [m] (default
-  payload_radius 0.25 m; ρ_b the nominal body's radius of gyration about its frame origin,
-  √(tr Σ / m)). With m_max = 1.5 m_nom + M (the nominal mass may be 50 % off), the box is that
-  of any body of mass ≤ m_max whose mass lies within R_b of the body frame:
-  0 ≤ m ≤ m_max, |h_k| ≤ m_max R_b, 0 ≤ I_kk ≤ m_max R_b², |I_kl| ≤ ½ m_max R_b² (inertia about
-  the frame origin). The nominal body is strictly inside (|c| ≤ ρ_b, tr Ī ≤ 2 m ρ_b²), and so is
-  the nominal body plus any payload of mass ≤ M within ``payload_radius`` (but see the next
-  rule);
-- on a whole unknown body whose joint turns about a coordinate axis, I_aa (the inertia about
-  that axis) ≤ 0.5 d_j / (Λ dt) (:func:`sampled_inertia_bound`, d_j the bare joint's inertia
-  with the others free) where that is below the box: D̂ q̈_r holds a velocity gain D̂ Λ, and the
-  gradient law's estimate of I_aa drifts up under velocity noise. This is the one rule that can
-  exclude a real payload: one of mass M farther than about √(bound / M) from that axis (xArm7:
-  5 cm for 3.5 kg) — the estimate then stops at the bound, and tracking, not stability, pays;
-- base parameters: the interval image of those boxes (every body) under the base map T;
-- friction: 0 ≤ f ≤ Θ̄ (the VS bound rule above);
-- ε_b (the margin of P(π_b) ⪰ ε_b P(π_nom,b), for a body whose ten parameters are all unknown)
-  is 0.1 (0.5 for the indirect law, which inverts D̂ and keeps it above 0.2 of the nominal): a
-  payload only adds a positive semi-definite pseudo-inertia, so the true body (nominal plus
-  payload) is always inside, and the estimate never loses more than 90 % (50 %) of the bare
-  link's mass distribution in any direction — which keeps D̂ ⪰ D_known + ε (D − D_known);
-- the natural law's γ_b is the smallest with J(P̂0)/γ ⪯ K_d near the nominal estimate (see
-  :func:`pinadapt.adaptation._matched_gamma`), K_d there the slow rule (every unknown at
-  :data:`ADAPT_RATE`, as P_s) unless K_d is given: matched to the fast rate of masses and first
-  moments, J(P̂)/γ would move a light wrist's rotational inertias as fast (UR5 diverged in
-  25 ms); mass bounds as above.
+reason in its docstring. :func:`pinadapt.make_controller` calls them; a law class built
+directly fills the options it is not given from them too (:class:`LawDefaults`), so the two
+agree. On the paper's setup (:data:`pinadapt.preset.PAPER`) every default is the paper's own
+number; elsewhere the paper's ratios are kept and the scales come from the robot. The docs'
+page "How the defaults are derived" explains each rule and its reason.
 """
 
 from __future__ import annotations
@@ -194,8 +91,8 @@ PAYLOAD_GYRATION = 0.05
 ADAPT_RATE_GRAVITY = 70.0
 ADAPT_RATE = 2.0
 #: γ_s [1/s] of the combined laws' VS gains P_s: a robustness margin on top of a Θ_d that learns
-#: the payload within a second; at ADAPT_RATE the smoothed switch rang at the sample rate on
-#: the xArm7's 1.4e-4 kg m² last joint (diverged at t = 6.4 s of the pickup run)
+#: the payload within a second (a fast smoothed switch rings at the sample rate on a very
+#: light last joint)
 ADAPT_RATE_VS_COMBINED = 0.2
 #: the largest ω_a · dt of the adaptation loop (ω_a² = λ_max(D⁻¹ W K_d Wᵀ), the frequency at
 #: which the gradient law's integral action rings); the mass rate is lowered to respect it
@@ -369,8 +266,7 @@ def default_options(
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=FILTER_RATE, R=1.0)
     if law == "composite" and not PAPER.applies(params):
         # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
-        # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY (at R = 1 the filtered term, 35×
-        # faster, cost UR10 0.046 rad and diverged under noise on UR3 and UR10)
+        # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY
         out["R"] = ADAPT_RATE / ADAPT_RATE_GRAVITY
     if law == "indirect":
         # the paper gives no gains for §3.2 (see the module docstring). The prediction error is

@@ -19,8 +19,8 @@ __all__ = ["default_workers", "run_all"]
 
 def _one_blas_thread() -> None:
     """Worker initializer: one BLAS thread per worker process. With a pool of processes on all
-    cores, multi-threaded BLAS in each worker oversubscribes the cores (measured: a 2-process
-    sweep ran 1.5× faster than 1 process instead of 2×). Dask's workers do the same."""
+    cores, multi-threaded BLAS in each worker oversubscribes the cores. Dask's workers do the
+    same."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)

@@ -205,7 +205,7 @@ class Parameters:
                 mkn.gravity = pin.Motion.Zero()
                 self._model_known_ng, self._data_known_ng = mkn, mkn.createData()
         # the passive form by bodies costs O(n) but has a larger constant than the two
-        # whole-robot regressor calls (O(n²)): measured equal at about 9 joints
+        # whole-robot regressor calls (O(n²)); benchmarks/bench_chain.py finds the cross-over
         self._passive_bodies = self._model_known is not None and self.nv >= PASSIVE_BY_BODIES_NV
         # hot-path helpers: a contiguous column range selects by a view, buffers avoid allocations
         contiguous = cols.size > 0 and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size))

@@ -354,8 +354,8 @@ class _Work:
 
 Work = _Work
 
-#: the work units each solver iteration costs, about 20 µs a unit at the worst on a 2-core x86
-#: machine (``benchmarks/bench_realtime.py`` measures them): an active-set step of the face
+#: the work units each solver iteration costs (``benchmarks/bench_realtime.py`` measures a
+#: unit's time on the machine at hand): an active-set step of the face
 #: solves, a rank-one Newton step, a low-rank Newton step (free, and with bounds held), a
 #: (V, Ω) Gauss–Newton step (each extra backtracking evaluation more), the conic solver's
 #: set-up and each of its iterations
@@ -590,7 +590,7 @@ class _Conic:
 
     def _solver(self, b, iters: int, seconds: float):
         """A Clarabel solver for this problem with ``b`` (kept per iteration limit and reused:
-        a data update costs ~5 µs where a new solver costs ~50)."""
+        a data update is much cheaper than a new solver)."""
         key = (iters, math.isfinite(seconds))
         solver = self._solvers.get(key)
         if solver is not None and not math.isfinite(seconds):
@@ -694,9 +694,8 @@ def _face_project(y, S, lo, hi, off, memo=None, work=None):
                 else:
                     a = None  # not the smallest eigenvector's face
             if a is None and (freed or not held):
-                # with bounds held, a failed rank-one face is most often a wrong active set
-                # (measured on a UR5 transient: 94 of 121 rank-two solves under held bounds
-                # found no face); the box is freed first, the faces of rank two and three tried
+                # with bounds held, a failed rank-one face is most often a wrong active set;
+                # the box is freed first, the faces of rank two and three tried
                 # after (rank three: P(x − f) a point mass, where the indirect law's estimate of
                 # the xArm7's last link sits — slow inertias, fast mass and first moments)
                 for r in (2, 3):
@@ -839,9 +838,8 @@ def _face_multipliers(Y, w, V, Gt, rank: int, face=None, fallback=True, work=Non
                 return a
             if not face[4].any():
                 # converged with no bound held: the multiplier decides. Where it is not ⪰ 0
-                # the (V, Ω) solve did not find the face either (none of 8 such solves in
-                # five 3 s runs on UR5, Panda and xArm7, against 100 where both found it and
-                # 18 where only this one did): not tried again (~0.4 ms off the slowest steps)
+                # the (V, Ω) solve did not find the face either: it is not tried again (where
+                # the first failed, the second almost never succeeds, and it is the slowest)
                 return None
         if not fallback:
             return None
@@ -879,8 +877,7 @@ def _face_newton_rank(Y, w, V, Gt, r: int, *, tol=1e-8, work=None):
     with backtracking on ‖F‖² (a full step from far outside the cone overshoots); no descent
     within six halvings means this is not the face, and it returns None at once. Starts from
     the r smallest eigenpairs of Y with Ω from the linearisation; (Ω, V), or None when it does
-    not converge. (On a UR5 transient this, the box freed before the rank-two face is tried
-    and at most 12 rank-one steps took the binding projection from ~1.7 ms to ~0.4 ms.)"""
+    not converge."""
     if work is not None and work.spend(COST["gauss_newton"]):  # its set-up costs a step
         return None
     iu, ju, _, Ir, up, low, off, gu, gv, kg, twice, Tjo = _rank_indices(r)
@@ -979,9 +976,8 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
     Starts from Y's k largest eigenpairs (its projection in the Frobenius metric). Stops
     after a step below 1e-8 (relative), quadratic convergence putting the result ~1e-16 from
     the solution; returns S (x − y), or None after ``iters`` steps. The caller checks Z ⪰ 0,
-    the rest of the KKT conditions are those of :func:`_face_project`. Measured on UR5's and
-    the Panda's binding samples: the same points as :func:`_face_newton_rank` to 1.5e-15 in
-    5–7 steps, 2–3× faster (~140 µs against 250–450 µs).
+    the rest of the KKT conditions are those of :func:`_face_project` (tests/test_projection.py
+    checks its points against the recorded exact ones).
 
     With bounds held (``held``, at their values in ``base``; w, V then Y's at ``base``) the
     problem gains the equality constraints x_H(U) = b_H: Newton on its KKT system,
@@ -989,9 +985,7 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
     bound's multiplier plus S (b − y)), and x_H(U) = b_H — an (4k + h)-square system, solved
     as it is (indefinite); the result is returned as a (x_H snapped to b_H by the caller's
     x = base + S⁻¹ a, which leaves a_H out); a_H starts at the least-squares minimiser of
-    ‖Jᵀ a‖ at the start U. On the xArm7's binding samples with the mass bound held: the same
-    points as :func:`_face_newton_rank` on all 604, in 4–10 steps, ~100–230 µs against
-    ~300."""
+    ‖Jᵀ a‖ at the start U."""
     if held is not None and held.any():
         return _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters, work)
     k = 4 - rank
@@ -1061,7 +1055,7 @@ def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters, work=None)
     a = SF * (0.5 * NT.dot(U.ravel()).reshape(10, n).dot(U.ravel()) - yd)
     gF = 2.0 * PSEUDO_INV.T.dot(a).reshape(4, 4).dot(U).ravel()
     B = 2.0 * (PSEUDO_INV[hi].reshape(h, 4, 4) @ U).reshape(h, n).T
-    # least squares by its normal equations (h ≤ 10 columns; the SVD solve cost ~40 µs)
+    # least squares by its normal equations (h ≤ 10 columns: cheaper than an SVD solve)
     aH, info = _dposv(B.T.dot(B), B.T.dot(gF))[1:]
     if info != 0:
         aH = np.linalg.lstsq(B, gF, rcond=None)[0]
@@ -1142,7 +1136,7 @@ def _rank_indices(r: int) -> tuple:
     """(iu, ju, arange(q), I_r, the flat indices of the upper triangle (a ≤ b) of an r×r
     matrix and of its transpose, 1.0 off the diagonal / 0.0 on it, the strict upper triangle
     (a < b) and arange of its size, 2.0 off the diagonal / 1.0 on it; cached per r: building
-    them took ~60 µs of a ~400 µs rank-two solve), and the constant matrix T with
+    them was a large part of a rank-two solve), and the constant matrix T with
     vec(V) T = the Jacobian of ½ (VᵀV − I)[i_k, j_k] in V, rows k, columns V's entries)."""
     out = _rank_cache.get(r)
     if out is None:

@@ -110,6 +110,7 @@ class Controller(abc.ABC):
         )
         pred = self.predictor
         self._signals = Signals(self._scratch, () if pred is None else pred.signals)
+        self._take = self._signals.take
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -233,7 +234,7 @@ class Controller(abc.ABC):
             q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
             ddq_d = as_vector(ddq_d, nv, "ddq_d")
         t_start = _clock()
-        before = self._signals.take(self)
+        before = self._take(self)
         rule = self._bounded
         if rule is not None:
             rule.start_step()

@@ -58,19 +58,20 @@ class Signals:
     """The signals a step overwrites before it is known to succeed: the law's ``names`` and its
     predictor's (the last prediction error), taken as one object and put back as one."""
 
-    __slots__ = ("_get", "_names", "_pget", "_pnames")
+    __slots__ = ("_names", "_pnames", "take")
 
     def __init__(self, names: tuple[str, ...], predictor_names: tuple[str, ...] = ()) -> None:
         self._names = names
-        self._get = _getter(names)
         self._pnames = predictor_names
-        self._pget = _getter(predictor_names) if predictor_names else None
-
-    def take(self, ctrl) -> tuple:
-        pred = None if self._pget is None else self._pget(ctrl.predictor)
-        return self._get(ctrl), pred
+        get = _getter(names)
+        if predictor_names:
+            pget = _getter(predictor_names)
+            self.take = lambda ctrl: (get(ctrl), pget(ctrl.predictor))
+        else:
+            self.take = lambda ctrl: (get(ctrl), None)
 
     def restore(self, ctrl, taken: tuple) -> None:
+        """Put back what :attr:`take` (a function of the controller) took."""
         values, pred = taken
         for name, value in zip(self._names, values, strict=True):
             setattr(ctrl, name, value)

@@ -236,9 +236,12 @@ def test_the_robust_terms_stop_at_the_sampled_limit(ur5):
     together, −τ_c − τ_0/δ_s, stops at the sampled-data limit λ_max(D⁻¹(K + τ I))·dt = 1 and
     the law runs through (with each term at the limit alone, the xArm7's combined-robust law
     with projection diverged under the 5 ms drive lag, and at 1.3 s under a one-sample delay)."""
+    import dataclasses
+
     import scipy.linalg
 
     sc, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
+    sc = dataclasses.replace(sc, saturate=False)  # drives that clip would hide the blow-up
     ref = arm_reference(ur5)
     paper = pa.make_controller("combined-robust", ur5, robust_limit=False)
     assert paper.robust.bound is None
@@ -480,13 +483,74 @@ def test_the_indirect_defaults_weight_the_error_and_project(ur5):
     np.testing.assert_allclose(np.diag(c.K_p), 400.0 * r)
     assert (r > 1.0).all()
 
-    sc, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
+    import dataclasses
 
-    def worst(**options):
+    clipped, _ = realistic_scenario(ur5, ["pickup", "noise"], seed=0)
+
+    def worst(sc, **options):
         res = simulate(
             pa.make_controller("indirect", ur5, **options), arm_reference(ur5), scenario=sc, T=10.0
         )
         assert res.ok, res.message
         return float(np.sqrt(np.mean(res.e[res.t >= 1.0] ** 2, axis=0)).max())
 
-    assert worst() < 0.25 * worst(R=1.0)
+    # the weighting against none, on drives that do not clip (on drives that do, the unweighted
+    # law's estimate blows up at 1.6 s, and the bench's saturation columns show the weighted one
+    # asking more than UR5's drives give under noise)
+    free = dataclasses.replace(clipped, saturate=False)
+    assert worst(free) < 0.25 * worst(free, R=1.0)
+
+
+def test_every_scenario_clips_at_the_drives_and_reports_the_demand(ur5):
+    """Real drives saturate: every realism scenario clips the torque at the effort limits, and
+    simulate reports what the law commanded before the clip (its peak against the limit, the
+    share of samples clipped). A limit of a tenth of the URDF's is exceeded at once."""
+    for names in (["pickup"], ["pickup", "noise"], []):
+        sc, _ = realistic_scenario(ur5, names)
+        assert sc.saturate
+    weak = ur5.with_effort_limit(0.1 * ur5.effort_limit)
+    sc, _ = realistic_scenario(weak, ["pickup"])
+    res = simulate(pa.make_controller("direct", weak), arm_reference(weak), scenario=sc, T=1.5)
+    m = res.metrics
+    assert m["effort_demand_ratio"] > 1.0 and 0.0 < m["saturated_share"] <= 1.0
+    assert np.all(np.abs(res.tau) <= weak.effort_limit + 1e-12)  # the plant got the clipped τ
+    strong = ur5.with_effort_limit(1e6)
+    sc, _ = realistic_scenario(strong, ["pickup"])
+    res = simulate(pa.make_controller("direct", strong), arm_reference(strong), scenario=sc, T=1.5)
+    assert res.metrics["saturated_share"] == 0.0 and res.metrics["effort_demand_ratio"] < 1e-3
+    with pytest.raises(pa.ParameterError, match=r"effort_limit must be one number > 0 or 6"):
+        ur5.with_effort_limit([1.0, 2.0])
+    with pytest.raises(pa.ParameterError, match="effort_limit"):
+        ur5.with_effort_limit(-1.0)
+
+
+def test_a_law_the_drives_cannot_follow_is_not_recommended():
+    """The ranking: the best-ranked law that its drives clipped in more than 1 % of a scenario's
+    samples is passed over, and the recommendation says why, with the numbers."""
+    from pinadapt.bench import _rank
+
+    def row(law, sc, rms, share, demand):
+        return {"variant": law, "law": law, "realism": json.dumps(sc.split("+")), "status": "ok",
+                "rms_after_payload": rms, "saturated_share": share,
+                "effort_demand_ratio": demand}  # fmt: skip
+
+    rows = [row("indirect", "pickup", 1e-4, 0.0, 0.9), row("indirect", "pickup+push", 1e-3, 0.05, 12.8),
+            row("direct", "pickup", 1e-3, 0.0, 0.5), row("direct", "pickup+push", 2e-3, 0.0, 0.8)]  # fmt: skip
+    ranking, text = _rank(rows, ["indirect", "direct"], ["pickup", "pickup+push"])
+    assert ranking[0][0] == "indirect"  # still ranked by its error
+    assert text.startswith("Run `direct`")
+    assert (
+        "`indirect` (it commanded 12.8× the effort limit" in text and "5 % of the samples" in text
+    )
+
+
+def test_the_bench_takes_the_users_effort_limits_and_says_what_the_urdf_lacks(tmp_path):
+    from pinadapt.bench import bench
+
+    res = bench("ur5", laws=["pd"], scenarios=["pickup"], seeds=1, T=1.5, jobs=1,
+                effort_limit=20.0, out=tmp_path / "b", progress=False)  # fmt: skip
+    (row,) = res.rows
+    assert row["saturated_share"] > 0.0  # 20 N·m: the shoulder cannot hold the arm
+    report = (tmp_path / "b" / "report.md").read_text()
+    assert "the given effort limits" in report and "no drive inertia" in report
+    assert "clipped [% of samples]" in report

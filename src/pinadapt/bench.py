@@ -33,7 +33,13 @@ from .realism import REALISM
 __all__ = ["DEFAULT_SCENARIOS", "BenchResult", "bench", "write_report"]
 
 #: the pickup alone, then the pickup with each other effect
-DEFAULT_SCENARIOS: tuple[str, ...] = ("pickup", *(f"pickup+{n}" for n in REALISM if n != "pickup"))
+DEFAULT_SCENARIOS: tuple[str, ...] = (
+    "pickup",
+    *(f"pickup+{n}" for n in REALISM if n not in ("pickup", "saturation")),
+)
+#: a law clipped by its drives in more than this share of a scenario's samples needs more than
+#: they give: it is not recommended
+SATURATION_SHARE = 0.01
 SEVERE = "pickup+lag-severe"
 
 
@@ -67,6 +73,7 @@ def bench(
     armature: object = None,
     lock: Sequence[str] | None = None,
     unknown: object = None,
+    effort_limit: object = None,
     out: str | Path | None = None,
     executor: Executor | None = None,
     jobs: int | None = None,
@@ -88,10 +95,12 @@ def bench(
     ``robot``: a name, a URDF path or a loaded :class:`~pinadapt.Robot` (its file, locked
     joints and armature are what the runs load); ``lock``: joints to hold at their reference
     position (a gripper's fingers); ``unknown``: the unknown parameters of every law (as
-    :func:`pinadapt.make_controller` takes them; default the end body's ten).
+    :func:`pinadapt.make_controller` takes them; default the end body's ten);
+    ``effort_limit`` [N·m]: the drives' torque limits, one number or one per joint (default the
+    URDF's), at which every scenario clips the torque.
     """
     from .factory import LAWS
-    from .robot import Robot
+    from .robot import Robot, load_robot
     from .sweep import _jsonable, sweep
 
     if isinstance(robot, Robot):  # the runs load it again in their workers: by file
@@ -104,6 +113,10 @@ def bench(
             lock = list(robot.locked_joints)
         if armature is None and np.any(robot.model.armature):
             armature = np.asarray(robot.model.armature, dtype=float).tolist()
+        if effort_limit is None and not np.array_equal(
+            robot.effort_limit, load_robot(robot.urdf_path, lock_joints=lock or ()).effort_limit
+        ):
+            effort_limit = robot.effort_limit.tolist()  # the user's, set on the loaded Robot
         robot = str(robot.urdf_path)
     robot = str(robot)
     laws = list(laws) if laws is not None else list(LAWS)
@@ -123,12 +136,12 @@ def bench(
         base["lock"] = [str(j) for j in lock]
     if unknown is not None:
         base["unknown"] = _jsonable(unknown)
-    if armature is not None or lock:
-        from .robot import load_robot
-
-        load_robot(robot, armature=armature, lock_joints=lock or ())  # a clear error now
-        if armature is not None:
-            base["armature"] = _jsonable(armature)
+    robot_obj = load_robot(robot, armature=armature, lock_joints=lock or ())  # a clear error now
+    if armature is not None:
+        base["armature"] = _jsonable(armature)
+    if effort_limit is not None:
+        robot_obj = robot_obj.with_effort_limit(effort_limit)  # a clear error now
+        base["effort_limit"] = robot_obj.effort_limit.tolist()
     if payload_max is not None:
         from .realism import positive_mass
 
@@ -174,7 +187,16 @@ def bench(
     result = BenchResult(out_path, rows, ranking, recommendation)
     if out_path is not None:
         result.report_path = write_report(
-            result, robot, float(T), int(seeds), ", ".join(engines), rules, payload_max, armature
+            result,
+            robot,
+            float(T),
+            int(seeds),
+            ", ".join(engines),
+            rules,
+            payload_max,
+            armature,
+            effort_limit=effort_limit,
+            robot_obj=robot_obj,
         )
     return result
 
@@ -235,6 +257,22 @@ def _cells(rows, laws, scenarios):
                 "settling": mean("settling_time"),
                 "effort": mean("effort_rms"),
                 "peak_ratio": mean("effort_peak_ratio"),
+                "demand": max(
+                    (
+                        float(r["effort_demand_ratio"])
+                        for r in rs
+                        if np.isfinite(r.get("effort_demand_ratio", math.nan))
+                    ),
+                    default=math.nan,
+                ),
+                "saturated": max(
+                    (
+                        float(r["saturated_share"])
+                        for r in rs
+                        if np.isfinite(r.get("saturated_share", math.nan))
+                    ),
+                    default=math.nan,
+                ),
                 "chattering": mean("chattering"),
                 "mass_error": mean("mass_error"),
             }
@@ -258,10 +296,12 @@ def _rank(rows, laws, scenarios):
         for law in laws:
             ranks[law].append(1 + sum(v < scores[law] * (1 - 1e-6) for v in scores.values()))
     ranking = sorted(((law, float(np.mean(r))) for law, r in ranks.items()), key=lambda x: x[1])
+    beyond = {law: _beyond_drives(cells, law, scenarios) for law, _ in ranking}
     robust = [
         law
         for law, _ in ranking
-        if all(
+        if beyond[law] is None
+        and all(
             cells[law, sc]["diverged"] + cells[law, sc]["failed"] == 0
             for sc in scenarios
             if sc != SEVERE
@@ -278,13 +318,67 @@ def _rank(rows, laws, scenarios):
         if len(robust) > 1:
             text += f" Next: `{robust[1]}` (mean rank {dict(ranking)[robust[1]]:.1f})."
     else:
-        text = "Every law diverged in some scenario other than the severe lag: see the tables."
+        text = (
+            "Every law diverged, or needed more torque than the drives give, in some scenario "
+            "other than the severe lag: see the tables."
+        )
+    ahead = [law for law, _ in ranking]
+    if robust:  # the laws ranked ahead of the recommended one
+        ahead = ahead[: ahead.index(robust[0])]
+    refused = [(law, beyond[law]) for law in ahead if beyond[law] is not None]
+    if refused:
+        text += (
+            " Not recommended although ranked ahead: "
+            + "; ".join(f"`{law}` ({why})" for law, why in refused)
+            + "."
+        )
     if SEVERE in scenarios:
         survivors = [law for law in laws if cells[law, SEVERE]["diverged"] == 0]
         text += " Under the severe lag (η = 0.1 s) " + (
             f"only {', '.join(survivors)} survive." if survivors else "every law diverges."
         )
     return ranking, text
+
+
+def _assumption_text(robot, armature) -> str:
+    """What the report's arm assumes that a real arm may not: no drive inertia in its URDF,
+    joints whose default feedback the sampled-data cap cuts (with the numbers)."""
+    if robot is None:
+        return ""
+    from .defaults import capped_joints
+
+    out = ""
+    if armature is None and not np.any(robot.model.armature):
+        out += (
+            " The URDF has no drive inertia (armature): a real drive adds its rotor's reflected "
+            "inertia, which decides the verdicts on a light wrist (bench with armature=...)."
+        )
+    cut = capped_joints(robot)
+    if cut:
+        out += (
+            " The sampled-data cap cuts the default feedback of "
+            + ", ".join(f"{j} (K {k:.3g} of {t:.3g})" for j, t, k in cut)
+            + "."
+        )
+    return out
+
+
+def _beyond_drives(cells, law, scenarios) -> str | None:
+    """Why ``law`` needs more than the drives give (clipped in more than SATURATION_SHARE of
+    some scenario's samples, the severe lag aside), with the numbers; None when it does not."""
+    worst = None
+    for sc in scenarios:
+        c = cells[law, sc]
+        if sc != SEVERE and np.isfinite(c["saturated"]) and c["saturated"] > SATURATION_SHARE:
+            if worst is None or c["saturated"] > worst[1]["saturated"]:
+                worst = (sc, c)
+    if worst is None:
+        return None
+    sc, c = worst
+    return (
+        f"it commanded {c['demand']:.3g}× the effort limit and its drives clipped it in "
+        f"{100 * c['saturated']:.3g} % of the samples under {sc}"
+    )
 
 
 def _fmt(x) -> str:
@@ -338,6 +432,9 @@ def write_report(
     adaptation,
     payload_max: float | None = None,
     armature: object = None,
+    *,
+    effort_limit: object = None,
+    robot_obj=None,
 ):
     """``report.md``, ``heatmap.png`` and ``laws.png`` in the bench's folder."""
     out = result.out
@@ -366,8 +463,12 @@ def write_report(
             if armature is None
             else f"; the drives' rotor inertia (armature) {np.asarray(armature).tolist()} kg m²"
         )
-        + ". Means over the seeds "
-        "that finished; a law that diverged in a seed ranks after every law that did not.",
+        + ". Every scenario clips the torque at the drives' limits ("
+        + ("the given effort limits" if effort_limit is not None else "the URDF's effort limits")
+        + f"); a law its drives clipped in more than {100 * SATURATION_SHARE:g} % of a "
+        "scenario's samples (the severe lag aside) needs more than they give and is not "
+        "recommended. Means over the seeds that finished; a law that diverged in a seed ranks "
+        "after every law that did not." + _assumption_text(robot_obj, armature),
         "",
         "## Recommendation",
         "",
@@ -391,10 +492,11 @@ def write_report(
         lines.append(f"| {i} | {law} | {mean_rank:.1f} | {div or 'none'} |")
     head = (
         "| law | RMS after pickup [rad] | worst joint (RMS) | max error | settling [s] | "
-        "RMS τ | peak τ / limit | chattering | payload mass error | diverged |"
+        "RMS τ | commanded peak τ / limit | clipped [% of samples] | chattering | "
+        "payload mass error | diverged |"
     )
     for sc in scenarios:
-        lines += ["", f"## {sc}", "", head, "|---" * 10 + "|"]
+        lines += ["", f"## {sc}", "", head, "|---" * 11 + "|"]
         for law in sorted(laws, key=lambda law, sc=sc: _score(cells[law, sc])):
             c = cells[law, sc]
             div = f"{c['diverged']}/{c['runs']}" + (
@@ -403,7 +505,8 @@ def write_report(
             lines.append(
                 f"| {law} | {_fmt(c['rms'])} | {c['worst_joint']} ({_fmt(c['worst'])}) | "
                 f"{_fmt(c['max'])} | {_fmt(c['settling'])} | {_fmt(c['effort'])} | "
-                f"{_fmt(c['peak_ratio'])} | {_fmt(c['chattering'])} | {_fmt(c['mass_error'])} | "
+                f"{_fmt(c['demand'])} | {_fmt(100 * c['saturated'])} | "
+                f"{_fmt(c['chattering'])} | {_fmt(c['mass_error'])} | "
                 f"{div} |"
             )
     lines += _engine_lines(cells, laws, scenarios)

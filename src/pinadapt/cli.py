@@ -107,6 +107,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"  joints      {', '.join(robot.joint_names)}")
     print(f"  bodies      {', '.join(robot.body_names)} (end body: {robot.end_body})")
     print(f"  effort lim  {_fmt(robot.effort_limit)}")
+    print(f"  known arm   {robot.arm or 'no (the generic defaults)'}")
+    _print_assumptions(robot)
     print(f"\nat the reference configuration q = {_fmt(q)}:")
     print(f"D(q) =\n{_fmt(robot.D(q))}")
     print(f"G(q) = {_fmt(robot.G(q))}")
@@ -126,6 +128,33 @@ def cmd_info(args: argparse.Namespace) -> int:
             row += f" {truth[k]:14.6g}"
         print(row)
     return 0
+
+
+def _print_assumptions(robot) -> None:
+    """What the defaults assume of this arm: the payload allowance and where it comes from, the
+    drives' rotor inertia, the joints whose default feedback the sampled-data cap cuts."""
+    from .defaults import allowance_assumption, capped_joints, payload_allowance
+
+    M = payload_allowance(robot)
+    said = allowance_assumption(robot)
+    if said is not None:
+        print(f"  payload     {M:.4g} kg assumed: {said}")
+    else:
+        print(f"  payload     {M:.4g} kg (the rated payload of {robot.arm}, RATED_PAYLOAD)")
+    arm = np.asarray(robot.model.armature, dtype=float)
+    if np.any(arm):
+        print(f"  armature    {_fmt(arm)} kg m^2")
+    else:
+        print(
+            "  armature    none in the URDF: a real drive adds its rotor's reflected inertia "
+            "(--armature)"
+        )
+    cut = capped_joints(robot)
+    if cut:
+        print(
+            "  feedback    the sampled-data cap (dt = 2 ms) cuts "
+            + ", ".join(f"{j} to K = {k:.4g} (of {t:.4g})" for j, t, k in cut)
+        )
 
 
 def cmd_robots(args: argparse.Namespace) -> int:
@@ -491,6 +520,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
             armature=_armature(args),
             lock=args.lock,
             unknown=args.unknown,
+            effort_limit=(
+                None
+                if not args.effort_limit
+                else args.effort_limit[0]
+                if len(args.effort_limit) == 1
+                else list(args.effort_limit)
+            ),
             out=out,
             executor=executor,
             jobs=args.jobs,
@@ -683,6 +719,15 @@ def build_parser() -> argparse.ArgumentParser:
         "body's ten)",
     )
     _add_armature(p)
+    p.add_argument(
+        "--effort-limit",
+        nargs="+",
+        type=_number("positive"),
+        default=None,
+        metavar="NM",
+        help="the drives' torque limits [N m] every scenario clips at: one value for every "
+        "joint or one per joint (default the URDF's effort limits)",
+    )
     p.add_argument("--out", required=True, help="output folder (table, runs, report, figures)")
     p.add_argument("--laws", nargs="*", default=None, help="laws to compare (default all)")
     p.add_argument(

@@ -43,6 +43,7 @@ __all__ = [
     "bare_inertia",
     "body_box",
     "capped_feedback",
+    "capped_joints",
     "computed_torque_gains",
     "default_adaptation",
     "default_options",
@@ -178,6 +179,20 @@ def capped_feedback(robot, target: np.ndarray, dt: float) -> np.ndarray:
         else:
             hi = mid
     return np.minimum(target, lo * d)
+
+
+def capped_joints(robot: Robot, dt: float = 0.002, payload_max: object = None):
+    """[(joint name, target K_jj, capped K_jj)] of the joints whose default feedback the
+    sampled-data cap of :func:`capped_feedback` cuts (empty on the paper's arm, whose gains are
+    the paper's)."""
+    if PAPER.is_arm(robot):
+        return []
+    target = FEEDBACK_RATE * np.diag(loaded_robot(robot, payload_max).D(robot.q_reference))
+    K = capped_feedback(robot, target, dt)
+    return [
+        (robot.joint_names[j], float(target[j]), float(K[j]))
+        for j in np.flatnonzero(K < target * (1 - 1e-12))
+    ]
 
 
 def loaded_robot(robot: Robot, payload_max: object = None) -> Robot:

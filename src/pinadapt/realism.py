@@ -9,7 +9,8 @@
                    a point mass 5 cm off the body frame along z
 ``lag``            actuator dynamics (84), η Ż = −Z + U, with a drive time constant of 5 ms
 ``lag-severe``     the same with the paper's η = 0.1 s
-``saturation``     torques clipped at the URDF effort limits
+``saturation``     kept for older sweep files: every scenario clips the torque at the drives'
+                   limits (the URDF's effort limits, or ``Robot.with_effort_limit``)
 ``encoders``       positions quantised at 2^17 counts per revolution; the velocity is a
                    first-order filtered finite difference of them (cut-off 200 rad/s), the true
                    q̇ never reaches the controller
@@ -114,8 +115,7 @@ def realistic_scenario(
         kw["payloads"] = (PayloadEvent(1.0, Payload.point(mass, (0.0, 0.0, 0.05))),)
     if "lag" in names or "lag-severe" in names:
         kw["actuator_eta"] = SEVERE_ETA if "lag-severe" in names else DRIVE_ETA
-    if "saturation" in names:
-        kw["saturate"] = True
+    kw["saturate"] = True  # every scenario: real drives clip at their limits
     if "encoders" in names:
         kw["encoder_counts"] = ENCODER_COUNTS
         kw["velocity_cutoff"] = VELOCITY_CUTOFF

@@ -206,7 +206,11 @@ def compute_metrics(r: Result, payload_time: float | None = None, settle_tol: fl
     - ``rms_after_payload``, ``max_after_payload``: from the payload pickup on;
     - ``rms_steady``: the last 20 % of the run;
     - ``settling_time``: first time after which max |q̃| stays below ``settle_tol`` rad;
-    - ``effort_rms`` (RMS of τ) and ``effort_peak`` (max |τ|);
+    - ``effort_rms`` (RMS of τ) and ``effort_peak`` (max |τ|), τ as the plant got it;
+    - with a scenario that saturates (``Scenario.saturate``), set by
+      :func:`pinadapt.sim.simulate`: ``effort_demand_ratio``, the largest |τ_j| / limit_j the
+      law commanded before the drives clipped it, and ``saturated_share``, the share of samples
+      where some joint was clipped;
     - ``chattering``: total variation of τ per second, Σ_k ‖τ(k+1) − τ(k)‖₁ / duration;
     - ``param_error``: ‖Θ̂ − Θ‖ / ‖Θ‖ at the end, when the law has Θ̂ and Θ is known.
     """

@@ -314,6 +314,23 @@ class Robot:
         """Joint effort limits from the URDF [N·m or N], size nv."""
         return np.array(self.model.effortLimit, dtype=float)
 
+    def with_effort_limit(self, limit: object) -> Robot:
+        """This robot with other drive limits [N·m or N]: one number for every joint or one per
+        joint (nv of them), each > 0."""
+        from ._validation import as_finite_scalar
+
+        a = np.asarray(limit, dtype=float) if not np.isscalar(limit) else None
+        if a is None:
+            a = np.full(self.nv, as_finite_scalar(limit, "effort_limit"))
+        if a.shape != (self.nv,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise ParameterError(
+                f"effort_limit must be one number > 0 or {self.nv} of them (one per joint), got "
+                f"{np.asarray(limit).tolist()}"
+            )
+        model = self.model.copy()
+        model.effortLimit = a.copy()
+        return self.with_model(model)
+
     @property
     def velocity_limit(self) -> np.ndarray:
         return np.array(self.model.velocityLimit, dtype=float)

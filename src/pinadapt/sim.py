@@ -402,6 +402,8 @@ def simulate(
     k_done = 0
     sensor = _Sensor(robot, scenario, dt, rng)
     delayed = [np.zeros(nv)] * int(scenario.delay)  # torques on their way to the plant
+    limit = eng.limit  # the effort limits when the scenario saturates, else None
+    demand, clipped = 0.0, 0  # the commanded torque's peak / limit; samples clipped
     for k in range(n):
         t = times[k]
         qm, dqm = sensor.measure(q, dq)  # what the controller sees
@@ -413,6 +415,10 @@ def simulate(
         except PinadaptError as exc:
             status, message = "failed", f"at t = {t:.4f} s: {exc}"
             break
+        if limit is not None:
+            over = float(np.max(np.abs(U) / limit))
+            demand = max(demand, over)
+            clipped += over > 1.0
         U = eng.saturate(np.asarray(U, dtype=float))
         rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
         if delayed:  # the plant gets the torque computed ``delay`` samples ago
@@ -507,6 +513,10 @@ def simulate(
     result.metrics = compute_metrics(
         result, payload_time=eng.switch_times[0] if eng.switch_times else None
     )
+    if limit is not None and m:
+        # what the law asked of the drives, before they clipped it
+        result.metrics["effort_demand_ratio"] = demand
+        result.metrics["saturated_share"] = clipped / m
     result.estimate = _final_estimate(controller)
     diag = getattr(controller, "diagnostics", None)
     result.diagnostics = diag() if callable(diag) else None

@@ -41,6 +41,8 @@ Options of a run (the base, then the grid point, then the random sample):
                        (``load_robot(..., armature=)``); default none, the URDF's arm
 ``lock``               joints held at their reference position (``load_robot(...,
                        lock_joints=)``: a gripper's fingers, say); default none
+``effort_limit``       the drives' torque limits [N·m], one number or one per joint
+                       (:meth:`Robot.with_effort_limit`); default the URDF's
 =====================  =============================================================
 
 ``samples`` draws N runs from distributions — ``("uniform", lo, hi)``, ``("loguniform", lo,
@@ -109,6 +111,7 @@ KEYS = (
     "reference",
     "armature",
     "lock",
+    "effort_limit",
 )
 #: keys with a default that is left out of a run's options (and so of its id) unless set, so
 #: that adding them kept the ids of earlier sweeps
@@ -119,6 +122,7 @@ OPTIONAL = {
     "reference": None,
     "armature": None,
     "lock": None,
+    "effort_limit": None,
 }
 DEFAULTS: dict[str, Any] = {
     "robot": "two-link",
@@ -323,6 +327,8 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
         robot = load_robot(
             opts["robot"], armature=opts.get("armature"), lock_joints=opts.get("lock") or ()
         )
+        if opts.get("effort_limit") is not None:  # the user's drives instead of the URDF's
+            robot = robot.with_effort_limit(opts["effort_limit"])
         plant = robot
         realism = opts.get("realism")
         scenario = None
@@ -436,6 +442,8 @@ BENCH_METRICS = (
     "worst_joint_rms",
     "worst_joint",
     "effort_peak_ratio",
+    "effort_demand_ratio",
+    "saturated_share",
     "mass_error",
     "diverged_at",
     "budget_misses",
@@ -467,6 +475,9 @@ def _bench_metrics(res, plant) -> dict:
         truth = float(events[0]["payload"]["mass"])
         body = next(iter(est.values()))
         out["mass_error"] = abs(float(body["payload"]["mass"]) - truth) / truth
+    for key in ("effort_demand_ratio", "saturated_share"):
+        if key in (res.metrics or {}):
+            out[key] = float(res.metrics[key])
     out["diverged_at"] = float(t[-1]) if (not res.ok and t.size) else math.nan
     return out
 

@@ -61,7 +61,7 @@ def main() -> None:
             "Which law the bench recommends, arm by arm",
             "The default bench (every law × every scenario, the torque clipped at the drives' "
             f"limits, {seeds} seed(s) of {T:g} s) on each arm; a law its drives clip in more "
-            "than 1 % of a scenario's samples is not recommended. Each report gives the "
+            "than 5 % of a scenario's samples is not recommended. Each report gives the "
             "tables behind its verdict.",
             ["arm", "recommended", "report"],
             rows,

@@ -525,7 +525,7 @@ def test_every_scenario_clips_at_the_drives_and_reports_the_demand(ur5):
 
 
 def test_a_law_the_drives_cannot_follow_is_not_recommended():
-    """The ranking: the best-ranked law that its drives clipped in more than 1 % of a scenario's
+    """The ranking: the best-ranked law that its drives clipped in more than 5 % of a scenario's
     samples is passed over, and the recommendation says why, with the numbers."""
     from pinadapt.bench import _rank
 
@@ -534,13 +534,13 @@ def test_a_law_the_drives_cannot_follow_is_not_recommended():
                 "rms_after_payload": rms, "saturated_share": share,
                 "effort_demand_ratio": demand}  # fmt: skip
 
-    rows = [row("indirect", "pickup", 1e-4, 0.0, 0.9), row("indirect", "pickup+push", 1e-3, 0.05, 12.8),
+    rows = [row("indirect", "pickup", 1e-4, 0.0, 0.9), row("indirect", "pickup+push", 1e-3, 0.08, 12.8),
             row("direct", "pickup", 1e-3, 0.0, 0.5), row("direct", "pickup+push", 2e-3, 0.0, 0.8)]  # fmt: skip
     ranking, text = _rank(rows, ["indirect", "direct"], ["pickup", "pickup+push"])
     assert ranking[0][0] == "indirect"  # still ranked by its error
     assert text.startswith("Run `direct`")
     assert (
-        "`indirect` (it commanded 12.8× the effort limit" in text and "5 % of the samples" in text
+        "`indirect` (it commanded 12.8× the effort limit" in text and "8 % of the samples" in text
     )
 
 

@@ -37,9 +37,10 @@ DEFAULT_SCENARIOS: tuple[str, ...] = (
     "pickup",
     *(f"pickup+{n}" for n in REALISM if n not in ("pickup", "saturation")),
 )
-#: a law clipped by its drives in more than this share of a scenario's samples needs more than
-#: they give: it is not recommended
-SATURATION_SHARE = 0.01
+#: a law its drives clip in more than this share of a scenario's samples (one in twenty) needs
+#: more than they give: it is not recommended (a law clipped now and then by noise spikes, and
+#: tracking, is; one held by the clip is not)
+SATURATION_SHARE = 0.05
 SEVERE = "pickup+lag-severe"
 
 

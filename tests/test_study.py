@@ -185,11 +185,11 @@ def test_full_reproduction_matches_the_recorded_verdicts(tmp_path):
     assert all(study.results[k].ok for k in study.results if k.startswith(("ext12", "ext16")))
     # every ratio is between runs whose saved options differ only in the effect
     _check_twins(study.results)
-    # the README's table is the one this study's claims.json gives
+    # the docs' table of claims is the one this study's claims.json gives
     from pinadapt.experiments import readme
 
     block = readme.from_file(tmp_path / "claims.json")
-    assert readme.current(Path(__file__).parents[1] / "README.md") == block
+    assert readme.current(Path(__file__).parents[1] / "docs" / "guide" / "study.md") == block
 
 
 def _check_twins(results):

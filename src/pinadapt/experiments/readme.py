@@ -1,9 +1,9 @@
-"""Regenerate the README's table of claims from a study's ``claims.json``.
+"""Regenerate the docs' table of claims (docs/guide/study.md) from a study's ``claims.json``.
 
-    python -m pinadapt.experiments.readme results/claims.json README.md
+    python -m pinadapt.experiments.readme results/claims.json docs/guide/study.md
 
 rewrites the lines between ``<!-- claims:begin -->`` and ``<!-- claims:end -->``; without a
-README path it prints the table.
+page path it prints the table.
 """
 
 from __future__ import annotations

@@ -119,6 +119,7 @@ class Combined(Controller):
         self.theta_v = np.zeros(self.p)
         self.theta_hat = theta_hat.copy()
         self.state = AdaptiveState(theta_d=self.theta_d_, theta_s=self.theta_s_)
+        self._increments = AdaptiveState()
         if self.predictor is not None:
             self.predictor.reset()
         if self.robust is not None:
@@ -158,10 +159,12 @@ class Combined(Controller):
             inc_s += self._dG1_bar  # Algorithm 2: −dt Γ1 (Θ_s + Θ̄)
         inc_d = self._adapt(self.theta_d_, inc_d)  # the adaptation rule
         inc_s = self._bound_s(ts, inc_s)  # |Θ_s| within the set's width (bounded rules only)
+        out = self._increments  # one object a step fills (the base class adds it at once)
+        out.theta_d, out.theta_s = inc_d, inc_s
         if self.robust is None:
-            return tau, AdaptiveState(theta_d=inc_d, theta_s=inc_s)
-        tau_r, r_inc = self.robust.torque(s, self.dt)  # (80)-(81)
-        return tau + tau_r, AdaptiveState(theta_d=inc_d, theta_s=inc_s, robust=r_inc)
+            return tau, out
+        tau_r, out.robust = self.robust.torque(s, self.dt)  # (80)-(81)
+        return tau + tau_r, out
 
     def _estimate_theta(self) -> np.ndarray:
         return self.theta_d_

@@ -79,6 +79,7 @@ class Composite(Controller):
         self.theta_hat_ = theta_hat
         self.predictor.reset()
         self.state = AdaptiveState(theta_hat=self.theta_hat_)
+        self._increments = AdaptiveState()
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -101,7 +102,9 @@ class Composite(Controller):
         else:
             W_f, e_f = self.predictor.error(q, dq, th)  # (20)-(23)
             inc = implicit_increment_vector(self.dt, self._S, g, W_f, self.R, e_f)  # (45), (24)
-        return tau, AdaptiveState(theta_hat=self._adapt(th, inc))  # the adaptation rule
+        out = self._increments  # one object a step fills (the base class adds it at once)
+        out.theta_hat = self._adapt(th, inc)  # the adaptation rule
+        return tau, out
 
     def _commit(self, tau: np.ndarray) -> None:
         self.predictor.commit(tau)

@@ -55,6 +55,7 @@ class Direct(Controller):
     def _reset_state(self, theta_hat: np.ndarray) -> None:
         self.theta_hat_ = theta_hat
         self.state = AdaptiveState(theta_hat=theta_hat)
+        self._increments = AdaptiveState()
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -64,7 +65,9 @@ class Direct(Controller):
         W, w0 = self._regressor(q, dq, self.feedforward)
         tau = W.dot(self.theta_hat_) + w0 + self.linear_feedback()  # (4), (14), (10)
         inc = self._dK.dot(self.s.dot(W))  # (17): dt Θ̂̇ = −dt K_d Wᵀ s
-        return tau, AdaptiveState(theta_hat=self._adapt(self.theta_hat_, inc))  # the rule
+        out = self._increments  # one object a step fills (the base class adds it at once)
+        out.theta_hat = self._adapt(self.theta_hat_, inc)  # the adaptation rule
+        return tau, out
 
     def options(self) -> dict:
         return {**super().options(), "K_d": self.K_d.tolist(), "feedforward": self.feedforward}

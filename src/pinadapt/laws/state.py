@@ -68,11 +68,11 @@ class Signals:
             pget = _getter(predictor_names)
             self.take = lambda ctrl: (get(ctrl), pget(ctrl.predictor))
         else:
-            self.take = lambda ctrl: (get(ctrl), None)
+            self.take = get  # one C call on the hot path
 
     def restore(self, ctrl, taken: tuple) -> None:
         """Put back what :attr:`take` (a function of the controller) took."""
-        values, pred = taken
+        values, pred = taken if self._pnames else (taken, None)
         for name, value in zip(self._names, values, strict=True):
             setattr(ctrl, name, value)
         if pred is not None:

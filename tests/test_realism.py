@@ -554,3 +554,18 @@ def test_the_bench_takes_the_users_effort_limits_and_says_what_the_urdf_lacks(tm
     report = (tmp_path / "b" / "report.md").read_text()
     assert "the given effort limits" in report and "no drive inertia" in report
     assert "clipped [% of samples]" in report
+
+
+def test_the_cli_bench_takes_effort_limits(tmp_path, capsys):
+    from pinadapt.cli import main
+
+    out = tmp_path / "b"
+    argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "pd", "--scenarios", "pickup",
+            "--seeds", "1", "--T", "1.5", "--jobs", "1", "--effort-limit", "20"]  # fmt: skip
+    assert main(argv) == 0
+    assert "the given effort limits" in (out / "report.md").read_text()
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:  # argparse names the value; exit status 2
+        main(["bench", "--robot", "ur5", "--out", str(tmp_path / "c"), "--effort-limit", "-1"])
+    assert exc.value.code == 2
+    assert "expected a positive number, got '-1'" in capsys.readouterr().err

@@ -77,22 +77,30 @@ def _fmt(a: np.ndarray) -> str:
     return np.array2string(np.asarray(a), precision=4, suppress_small=True, max_line_width=100)
 
 
-def _armature(args: argparse.Namespace):
-    """--armature A (every joint) or A1 … An (one per joint), or None."""
-    a = getattr(args, "armature", None)
+def _per_joint(args: argparse.Namespace, name: str):
+    """A per-joint option: one value (every joint), one per joint (a list), or None."""
+    a = getattr(args, name, None)
     if not a:
         return None
     return a[0] if len(a) == 1 else list(a)
 
 
+def _armature(args: argparse.Namespace):
+    """--armature A (every joint) or A1 … An (one per joint), or None."""
+    return _per_joint(args, "armature")
+
+
+def _add_per_joint(p: argparse.ArgumentParser, flag: str, kind: str, metavar: str, help: str):
+    p.add_argument(flag, nargs="+", type=_number(kind), default=None, metavar=metavar, help=help)
+
+
 def _add_armature(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+    _add_per_joint(
+        p,
         "--armature",
-        nargs="+",
-        type=_number("nonnegative"),
-        default=None,
-        metavar="KG_M2",
-        help="the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
+        "nonnegative",
+        "KG_M2",
+        "the drives' rotor inertia reflected to the joints [kg m^2]: one value for every "
         "joint or one per joint (a URDF has none; default none)",
     )
 
@@ -520,13 +528,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             armature=_armature(args),
             lock=args.lock,
             unknown=args.unknown,
-            effort_limit=(
-                None
-                if not args.effort_limit
-                else args.effort_limit[0]
-                if len(args.effort_limit) == 1
-                else list(args.effort_limit)
-            ),
+            effort_limit=_per_joint(args, "effort_limit"),
             out=out,
             executor=executor,
             jobs=args.jobs,
@@ -719,14 +721,13 @@ def build_parser() -> argparse.ArgumentParser:
         "body's ten)",
     )
     _add_armature(p)
-    p.add_argument(
+    _add_per_joint(
+        p,
         "--effort-limit",
-        nargs="+",
-        type=_number("positive"),
-        default=None,
-        metavar="NM",
-        help="the drives' torque limits [N m] every scenario clips at: one value for every "
-        "joint or one per joint (default the URDF's effort limits)",
+        "positive",
+        "NM",
+        "the drives' torque limits [N m] every scenario clips at: one value for every joint or "
+        "one per joint (default the URDF's effort limits)",
     )
     p.add_argument("--out", required=True, help="output folder (table, runs, report, figures)")
     p.add_argument("--laws", nargs="*", default=None, help="laws to compare (default all)")

@@ -47,12 +47,6 @@ class AdaptiveState:
             x = getattr(self, name)
             x += dx
 
-    def copy(self) -> AdaptiveState:
-        """A deep copy (what a user saves to restore a controller later)."""
-        return AdaptiveState(
-            **{n: None if v is None else np.array(v) for n, v in dataclasses.asdict(self).items()}
-        )
-
 
 class Signals:
     """The signals a step overwrites before it is known to succeed: the law's ``names`` and its

@@ -72,7 +72,7 @@ def test_a_mimic_joint_is_refused_unless_locked(tmp_path):
     )
     path = _urdf(tmp_path, text)
     with pytest.raises(
-        pa.RobotLoadError, match=r"joint 'joint3' mimics joint 'joint2'.*lock_joints"
+        pa.RobotLoadError, match=r"'joint3' mimics 'joint2'.*lock_joints=\['joint3'\]"
     ):
         pa.load_robot(path)
     assert pa.load_robot(path, lock_joints=["joint3"]).nv == 2

@@ -569,3 +569,39 @@ def test_the_cli_bench_takes_effort_limits(tmp_path, capsys):
         main(["bench", "--robot", "ur5", "--out", str(tmp_path / "c"), "--effort-limit", "-1"])
     assert exc.value.code == 2
     assert "expected a positive number, got '-1'" in capsys.readouterr().err
+
+
+def test_the_cli_benches_a_tree_that_branches_at_its_base(tmp_path, capsys):
+    """Solo's legs by path: the default unknowns (each leg's end body) and an explicit set of
+    several links from --unknown both reach every law and every run finishes."""
+    from pinadapt.cli import main
+    from pinadapt.sweep import read_table
+
+    solo = str(pa.robot.example_robot_data_dir() / "solo_description/robots/solo12.urdf")
+    for name, extra in (("a", []), ("b", ["--unknown", "FL_LOWER_LEG", "HR_LOWER_LEG"])):
+        out = tmp_path / name
+        argv = ["bench", "--robot", solo, "--out", str(out), "--laws", "direct", "--scenarios",
+                "pickup", "--seeds", "1", "--T", "1.5", "--jobs", "1", *extra]  # fmt: skip
+        assert main(argv) == 0
+        (row,) = read_table(out)
+        assert row["status"] == "ok"
+        unknown = json.loads(row["options"])["unknown"]
+        assert unknown == (["FL_LOWER_LEG", "HR_LOWER_LEG"] if extra else None)
+    capsys.readouterr()
+
+
+def test_the_indirect_law_on_panda_keeps_tracking_with_every_rule(tmp_path, capsys):
+    """With the payload in the hand (link 7), the indirect law tracks the CLI's default pickup
+    on Panda with the gradient and the natural rule alike; with the finger as the end body the
+    natural rule diverged at 1.14 s and the gradient peaked at 25 kN·m."""
+    from pinadapt.cli import main
+
+    for rule in ("gradient", "bregman"):
+        argv = ["simulate", "--robot", "panda", "--law", "indirect", "--adaptation", rule,
+                "--T", "2", "--out", str(tmp_path / rule)]  # fmt: skip
+        assert main(argv) == 0
+        text = capsys.readouterr().out
+        assert "status                         ok" in text, rule
+        assert "panda_link7: mass" in text
+        peak = float(text.split("peak torque [N·m]")[1].split()[0])
+        assert peak < 100.0, rule  # the drives' largest limit is 87 N·m

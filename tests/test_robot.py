@@ -106,6 +106,57 @@ def test_panda_arm_locks_the_fingers_and_keeps_the_hand_mass():
     np.testing.assert_allclose(arm.q_reference[[1, 3]], [-0.785, -2.356], atol=1e-2)
 
 
+def test_panda_holds_its_payload_in_the_hand_not_in_the_finger_that_kept_its_joint():
+    """The fingers branch from the hand in the URDF: locking the mimic finger leaves one finger
+    joint, but the payload and the default unknowns stay on link 7, which carries the hand."""
+    robot = pa.load_robot("panda")
+    assert "panda_finger_joint1" in robot.joint_names
+    assert robot.end_bodies == ("panda_link7",)
+    assert robot.end_body == "panda_link7"
+    assert pa.Parameters(robot).names[0] == "panda_link7.m"
+
+
+def _erd(path):
+    return str(pa.robot.example_robot_data_dir() / path)
+
+
+def test_a_tree_that_branches_at_its_base_adapts_every_chains_end_body():
+    """Solo's four legs: the default unknowns are each leg's lower leg (ten parameters
+    each), the payload goes on the first leg, and the allowance is that leg's."""
+    robot = pa.load_robot(_erd("solo_description/robots/solo12.urdf"))
+    legs = ("FL_LOWER_LEG", "FR_LOWER_LEG", "HL_LOWER_LEG", "HR_LOWER_LEG")
+    assert robot.end_bodies == legs
+    assert robot.end_body == "FL_LOWER_LEG"
+    params = pa.Parameters(robot)
+    assert params.p == 40 and params.names[0] == "FL_LOWER_LEG.m"
+    leg = robot.chain_of("FL_LOWER_LEG")
+    assert len(leg) == 3 and len(robot.chain_of("HR_LOWER_LEG")) == 3
+    masses = robot.inertial_parameters()[0::10]
+    allowance = pa.defaults.payload_allowance(robot)
+    assert allowance == pytest.approx(0.2 * masses[list(leg)].sum())
+    assert allowance < 0.2 * masses.sum() / 3
+
+
+def test_baxter_by_name_and_by_path_and_its_mimic_fingers():
+    path = _erd("baxter_description/urdf/baxter.urdf")
+    with pytest.raises(pa.RobotLoadError) as err:
+        pa.load_robot(path, lock_joints=["head_pan"])  # by path, with a lock of its own
+    msg = str(err.value)
+    assert "2 mimic joint(s)" in msg
+    assert "lock_joints=['l_gripper_r_finger_joint', 'r_gripper_r_finger_joint']" in msg
+    for robot in (pa.load_robot("baxter"), pa.load_robot(path)):
+        assert robot.arm == "baxter" and robot.nv == 17
+        assert robot.end_bodies == ("head", "left_wrist", "right_wrist")
+        assert robot.end_body == "left_wrist"  # the longer chain, the first in joint order
+        assert pa.Parameters(robot).p == 30
+        assert pa.defaults.payload_allowance(robot) == 2.2
+
+
+def test_a_tree_whose_branch_is_locked_drops_its_end():
+    robot = pa.load_robot("baxter", lock_joints=["head_pan"])
+    assert robot.end_bodies == ("left_wrist", "right_wrist")
+
+
 def test_lock_joints_by_name():
     robot = pa.load_robot("ur5", lock_joints=["wrist_3_joint"])
     assert robot.nv == 5

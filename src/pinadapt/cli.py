@@ -94,6 +94,24 @@ def _add_per_joint(p: argparse.ArgumentParser, flag: str, kind: str, metavar: st
     p.add_argument(flag, nargs="+", type=_number(kind), default=None, metavar=metavar, help=help)
 
 
+def _add_unknown(p: argparse.ArgumentParser, what: str = "unknown parameters") -> None:
+    p.add_argument(
+        "--unknown",
+        nargs="+",
+        metavar="LINK",
+        default=None,
+        help=f"the {what}: one or more link names (ten parameters each), or 'base' "
+        "(default: the paper's theta on the paper's arm, else the end body's ten; on a tree "
+        "that branches at its base, every chain's end body)",
+    )
+
+
+def _unknown(args: argparse.Namespace) -> object:
+    """--unknown as Parameters takes it: None, one name, or a list of names."""
+    u = args.unknown
+    return u if u is None or len(u) > 1 else u[0]
+
+
 def _add_armature(p: argparse.ArgumentParser) -> None:
     _add_per_joint(
         p,
@@ -107,7 +125,7 @@ def _add_armature(p: argparse.ArgumentParser) -> None:
 
 def cmd_info(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot, lock_joints=args.lock or (), armature=_armature(args))
-    unknown = args.unknown
+    unknown = _unknown(args)
     params = Parameters(robot, unknown, friction=args.friction)
     q = robot.q_reference
     print(f"robot {robot.name!r}: nq = {robot.nq}, nv = {robot.nv}, bodies = {robot.nb}")
@@ -297,7 +315,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.adaptation is not None:
         gains["adaptation"] = args.adaptation
     ctrl = make_controller(
-        args.law, robot, unknown=args.unknown, friction=args.friction, dt=args.dt, **gains
+        args.law, robot, unknown=_unknown(args), friction=args.friction, dt=args.dt, **gains
     )
     paper_arm = PAPER.is_arm(robot)
     if args.payload is not None:
@@ -527,7 +545,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             payload_max=args.payload_max,
             armature=_armature(args),
             lock=args.lock,
-            unknown=args.unknown,
+            unknown=_unknown(args),
             effort_limit=_per_joint(args, "effort_limit"),
             out=out,
             executor=executor,
@@ -583,12 +601,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="print a robot's dynamics and its unknown parameters")
     p.add_argument("--robot", default="two-link", help="URDF path or robot name (pinadapt robots)")
-    p.add_argument(
-        "--unknown",
-        default=None,
-        help="unknown parameters: a link name, or 'base' (default: the paper's θ on the "
-        "reference arm, else the end body's 10)",
-    )
+    _add_unknown(p)
     p.add_argument("--friction", action="store_true", help="add viscous and Coulomb unknowns")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
     _add_armature(p)
@@ -622,7 +635,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--dt", type=_number("positive"), default=0.002, help="sample time [s] (default 0.002)"
     )
-    p.add_argument("--unknown", default=None, help="unknown parameters: a link name or 'base'")
+    _add_unknown(p)
     p.add_argument("--friction", action="store_true", help="adapt viscous and Coulomb friction")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
     p.add_argument(
@@ -714,12 +727,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--robot", default="ur5", help="URDF path or robot name (default ur5)")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock (a gripper's)")
-    p.add_argument(
-        "--unknown",
-        default=None,
-        help="the unknown parameters of every law: a link name, or 'base' (default the end "
-        "body's ten)",
-    )
+    _add_unknown(p, "unknown parameters of every law")
     _add_armature(p)
     _add_per_joint(
         p,

@@ -70,6 +70,7 @@ RATED_PAYLOAD: dict[str, float] = {
     "panda": 3.0,
     "panda_arm": 3.0,
     "xarm7": 3.5,
+    "baxter": 2.2,  # per arm
     "two-link": 20.0,  # the §6 payload
 }
 
@@ -432,7 +433,8 @@ def payload_allowance(robot: Robot, payload_max: object = None) -> float:
         return m
     if robot.arm in RATED_PAYLOAD:
         return RATED_PAYLOAD[robot.arm]
-    return 0.2 * float(robot.inertial_parameters()[0::10].sum())
+    masses = robot.inertial_parameters()[0::10]
+    return 0.2 * float(masses[list(robot.chain_of(robot.end_body))].sum())
 
 
 def allowance_assumption(robot: Robot, payload_max: object = None) -> str | None:
@@ -443,7 +445,8 @@ def allowance_assumption(robot: Robot, payload_max: object = None) -> str | None
     M = payload_allowance(robot)
     return (
         f"pinadapt knows no rated payload for robot {robot.name!r}: its default feedback "
-        f"assumes a payload allowance of {M:.3g} kg (20 % of its moving mass); give the arm's "
+        f"assumes a payload allowance of {M:.3g} kg (20 % of the moving mass that carries "
+        f"{robot.end_body!r}); give the arm's "
         "rated payload with payload_max=<kg> (CLI: --gain payload_max=<kg>)"
     )
 

@@ -118,7 +118,8 @@ class Parameters:
         nfull = self.pi_nominal.size
 
         if unknown is None:
-            unknown = robot.default_unknowns or robot.end_body
+            ends = robot.end_bodies  # every chain's end body: one on a serial arm
+            unknown = robot.default_unknowns or (ends[0] if len(ends) == 1 else list(ends))
         self.spec = unknown
         if isinstance(unknown, str) and unknown == "base":
             self.kind = "base"

@@ -92,6 +92,13 @@ EXAMPLE_ROBOTS: dict[str, _ExampleRobot] = {
         "hold-up",
         description="UFactory xArm7, 7 DOF",
     ),
+    "baxter": _ExampleRobot(
+        "baxter_description/urdf/baxter.urdf",
+        lock=("l_gripper_r_finger_joint", "r_gripper_r_finger_joint"),
+        description="Rethink Baxter, a tree that branches at its base: a head joint and two "
+        "7 DOF arms, each with one finger joint (its mimic finger locked); the default "
+        "unknowns are each chain's end body, the payload goes in the left hand",
+    ),
     "double_pendulum": _ExampleRobot(
         "double_pendulum_description/urdf/double_pendulum.urdf", description="2 DOF pendulum"
     ),
@@ -219,6 +226,7 @@ class Robot:
         payloads: tuple[tuple[str, Payload], ...] = (),
         default_unknowns: dict[str, tuple[str, ...]] | None = None,
         arm: str | None = None,
+        tree_ends: tuple[str, ...] | None = None,
     ) -> None:
         _check_model(model, name)
         self.model = model
@@ -237,6 +245,9 @@ class Robot:
         #: ``"two-link"``), recognised by the file's joints and inertials, not by its name or
         #: path; None for an arm pinadapt does not know. The defaults follow it.
         self.arm = arm
+        #: The links where the URDF's chains end, before any joint was locked (None: this
+        #: model's own tree); see :attr:`end_bodies`.
+        self._tree_ends = tree_ends
         self._lock_q: np.ndarray | None = None  # full configuration the locked joints froze at
 
     # ------------------------------------------------------------------ structure
@@ -260,15 +271,7 @@ class Robot:
     @cached_property
     def body_names(self) -> tuple[str, ...]:
         """One link name per moving body: the child link of each joint."""
-        names = []
-        for j in range(1, self.model.njoints):
-            links = [
-                f.name
-                for f in self.model.frames
-                if f.type == pin.FrameType.BODY and f.parentJoint == j
-            ]
-            names.append(links[0] if links else self.model.names[j])
-        return tuple(names)
+        return tuple(_child_link(self.model, j) for j in range(1, self.model.njoints))
 
     @cached_property
     def link_names(self) -> tuple[str, ...]:
@@ -278,36 +281,64 @@ class Robot:
         )
 
     @cached_property
-    def end_body(self) -> str:
-        """The last body of the serial chain, where a payload goes by default.
+    def end_bodies(self) -> tuple[str, ...]:
+        """The end body of each chain that leaves the base, in the model's joint order.
 
-        For a chain that ends in a few branches (Panda's two fingers) it is the last body the
-        branches share (Panda's link 7, which carries the hand).
+        A serial arm has one chain; a tree that branches at its base (Baxter's two arms and
+        head, a quadruped's legs) has one per branch. A chain that ends in a few branches
+        (Panda's two fingers) ends at the last body those branches share, the one that
+        carries the hand (Panda's link 7). The branches are those of the URDF's tree, before
+        any joint was locked: a gripper whose mimic finger is locked still holds its payload
+        in the hand, not in the one finger that kept its joint. These are the default unknowns
+        of a tree that branches at its base: every chain's end body, ten parameters each.
         """
+        names = []
+        for link in self._tree_ends or [self.body_names[j - 1] for j in _chain_ends(self.model)]:
+            try:
+                body = self.body_names[self.body_index(link)]
+            except UnknownNameError:  # a whole branch locked: its end is fixed to the world
+                continue
+            if body not in names:
+                names.append(body)
+        return tuple(names) or tuple(self.body_names[j - 1] for j in _chain_ends(self.model))
+
+    def chain_of(self, body: str) -> tuple[int, ...]:
+        """The bodies (0-based indices) of the chain from the base that carries link ``body``:
+        every body of a serial arm; on a tree, those of ``body``'s branch."""
         m = self.model
-        parents = {m.parents[j] for j in range(1, m.njoints)}
-        leaves = [j for j in range(1, m.njoints) if j not in parents]
+        j = self.body_index(body) + 1
+        while m.parents[j] != 0:
+            j = m.parents[j]
+        root = j
+        out = []
+        for k in range(1, m.njoints):
+            i = k
+            while m.parents[i] != 0:
+                i = m.parents[i]
+            if i == root:
+                out.append(k - 1)
+        return tuple(out)
 
-        def chain(j: int) -> list[int]:
-            out = []
+    @cached_property
+    def end_body(self) -> str:
+        """The body a payload goes on by default: the end body of the serial chain.
+
+        On a tree that branches at its base it is the end body of the chain with the most
+        joints (the first in the model's joint order on a tie): Baxter's left hand, Solo's
+        front-left lower leg.
+        """
+        ends = self.end_bodies
+        if len(ends) == 1:
+            return ends[0]
+        m = self.model
+
+        def depth(name: str) -> int:
+            j, n = self.body_index(name) + 1, 0
             while j > 0:
-                out.append(j)
-                j = m.parents[j]
-            return out[::-1]
+                n, j = n + 1, m.parents[j]
+            return n
 
-        chains = [chain(j) for j in leaves]
-        common = 0
-        for level in zip(*chains, strict=False):
-            if len(set(level)) != 1:
-                break
-            common = level[0]
-        if common == 0:
-            names = [self.body_names[j - 1] for j in leaves]
-            raise ParameterError(
-                f"robot {self.name!r} branches at its base into {len(leaves)} end bodies "
-                f"{names}: name the body explicitly"
-            )
-        return self.body_names[common - 1]
+        return max(ends, key=depth)
 
     @property
     def effort_limit(self) -> np.ndarray:
@@ -389,6 +420,7 @@ class Robot:
             payloads=self.payloads if payloads is None else payloads,
             default_unknowns=self.default_unknowns,
             arm=self.arm,
+            tree_ends=self._tree_ends,
         )
         robot._lock_q = self._lock_q
         return robot
@@ -534,6 +566,36 @@ def chain_urdf(
     return "\n".join(parts)
 
 
+def _child_link(model: pin.Model, j: int) -> str:
+    """The URDF link that joint ``j`` moves (its first body frame; the joint's name if none)."""
+    for f in model.frames:
+        if f.type == pin.FrameType.BODY and f.parentJoint == j:
+            return f.name
+    return model.names[j]
+
+
+def _chain_ends(model: pin.Model) -> list[int]:
+    """The joint that ends each chain leaving the base: the last joint the chain's branches
+    share (the chain's one leaf when it does not branch), in joint order."""
+    parents = {model.parents[j] for j in range(1, model.njoints)}
+    by_root: dict[int, list[list[int]]] = {}
+    for leaf in (j for j in range(1, model.njoints) if j not in parents):
+        path, j = [], leaf
+        while j > 0:
+            path.append(j)
+            j = model.parents[j]
+        by_root.setdefault(path[-1], []).append(path[::-1])
+    ends = []
+    for paths in by_root.values():
+        common = paths[0][0]
+        for level in zip(*paths, strict=False):
+            if len(set(level)) != 1:
+                break
+            common = level[0]
+        ends.append(common)
+    return sorted(ends)
+
+
 def _check_model(model: pin.Model, name: str) -> None:
     if model.nv == 0:
         raise RobotLoadError(f"robot {name!r} has no actuated joint (nv = 0)")
@@ -554,16 +616,22 @@ def _check_urdf(path: Path, name: str, locked: tuple[str, ...], check_inertia: b
     from lxml import etree
 
     root = etree.parse(str(path)).getroot()
-    for joint in root.iter("joint"):
-        mimic = joint.find("mimic")
-        jn = joint.get("name")
-        if mimic is not None and jn not in locked and joint.get("type") != "fixed":
-            raise RobotLoadError(
-                f"robot {name!r}: joint {jn!r} mimics joint {mimic.get('joint')!r} (a <mimic> "
-                "element); Pinocchio would import it as an independent joint, which the robot "
-                f"does not have. Lock it (load_robot(..., lock_joints=[{jn!r}])) or remove the "
-                "coupling from the URDF"
-            )
+    mimics = [
+        (joint.get("name"), joint.find("mimic").get("joint"))
+        for joint in root.iter("joint")
+        if joint.find("mimic") is not None
+        and joint.get("name") not in locked
+        and joint.get("type") != "fixed"
+    ]
+    if mimics:
+        which = ", ".join(f"{j!r} mimics {k!r}" for j, k in mimics)
+        names = [j for j, _ in mimics]
+        raise RobotLoadError(
+            f"robot {name!r} has {len(mimics)} mimic joint(s) ({which}): Pinocchio would import "
+            "each as an independent joint, which the robot does not have. Lock them "
+            f"(load_robot(..., lock_joints={names!r}), or --lock {' '.join(names)}) or remove "
+            "the coupling from the URDF"
+        )
     if not check_inertia:
         return
     for link in root.iter("link"):
@@ -904,6 +972,7 @@ def load_robot(
             if entry_.key() == reference:
                 q_ref = np.array(entry_.data(), dtype=float)
     q_full = q_ref
+    tree_ends = None
     if lock:
         names = [model.names[j] for j in range(1, model.njoints)]
         ids, seen = [], set()
@@ -922,6 +991,7 @@ def load_robot(
             if kept
             else np.zeros(0)
         )
+        tree_ends = tuple(_child_link(model, j) for j in _chain_ends(model))
         model = pin.buildReducedModel(model, ids, q_full)
     if check_inertia:
         _check_moving_bodies(model, name)
@@ -936,6 +1006,7 @@ def load_robot(
         locked_joints=lock,
         default_unknowns=default_unknowns,
         arm=arm,
+        tree_ends=tree_ends,
     )
     robot._lock_q = q_full if lock else None
     return robot

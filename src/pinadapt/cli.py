@@ -191,6 +191,71 @@ def cmd_robots(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_excite(args: argparse.Namespace) -> int:
+    import json
+
+    from .excitation import design_excitation
+
+    out = _prepare_out(args.out, args.force, "excitation", ("excitation.csv", "excitation.json"))
+    robot = load_robot(args.robot, lock_joints=args.lock or ())
+    ex = design_excitation(
+        robot,
+        harmonics=args.harmonics,
+        frequency=args.frequency,
+        range_share=args.range_share,
+        velocity_share=args.velocity_share,
+        effort_share=args.effort_share,
+        maxiter=args.maxiter,
+        seed=args.seed,
+        progress=True,
+    )
+    csv = ex.write_csv(out / "excitation.csv", duration=args.T, rate=args.rate)
+    (out / "excitation.json").write_text(json.dumps(ex.to_dict(), indent=1))
+    print(
+        f"excitation for {robot.name!r}: {args.harmonics} harmonics of {args.frequency:g} Hz "
+        f"(period {ex.period:g} s), condition number {ex.condition_start:.4g} -> "
+        f"{ex.condition:.4g} in {ex.iterations} iterations"
+    )
+    print(f"  {csv} ({args.T:g} s at {args.rate:g} Hz: t, q_, dq_, ddq_ per joint; from rest)")
+    print(f"  {out / 'excitation.json'} (the trajectory: pinadapt.reference.reference_from_dict)")
+    return 0
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from .identification import identify
+
+    out = _prepare_out(
+        args.out, args.force, "identification",
+        ("report.md", "parameters.toml", "fit.png"),
+    )  # fmt: skip
+    robot = load_robot(args.robot, lock_joints=args.lock or ())
+    idn = identify(
+        args.log,
+        robot,
+        friction=not args.no_friction,
+        holdout=args.holdout,
+        rate=args.rate,
+        cutoff=args.cutoff,
+        regularization=args.regularization,
+        topic=args.topic,
+    )
+    paths = idn.write(out)
+    v = idn.validation
+    n_id = int(idn.identified.sum())
+    print(
+        f"identified {robot.name!r} from {idn.samples['n_fit']} samples "
+        f"(condition number {idn.condition:.4g}; {n_id} of {idn.identified.size} base "
+        "parameters identified)"
+    )
+    print(
+        f"  held-out torque RMS error: URDF {v['all_urdf']:.4g} N·m, identified "
+        f"{v['all_identified']:.4g} N·m ({v['all_identified'] / v['all_urdf']:.3g} of the URDF's)"
+    )
+    for key in ("report", "urdf", "toml", "figure"):
+        print(f"  {paths[key]}")
+    return 0
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     from .factory import list_laws
 
@@ -777,6 +842,59 @@ def build_parser() -> argparse.ArgumentParser:
         "engine, as 'law @engine' (mujoco: pip install 'pinadapt[mujoco]')",
     )
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser(
+        "excite",
+        help="design an excitation trajectory for identification (a Fourier series)",
+        description="Design a finite Fourier series trajectory that minimises the condition "
+        "number of the arm's stacked base regressor within shares of its joint ranges, "
+        "velocity and effort limits, starting at rest in the reference posture; writes "
+        "excitation.csv (t, q, dq, ddq per joint) and excitation.json.",
+    )
+    p.add_argument("--robot", default="ur5", help="URDF path or robot name (default ur5)")
+    p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="replace an earlier excitation in --out")
+    p.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (default 5)")
+    p.add_argument("--frequency", type=_number("positive"), default=0.1,
+                   help="fundamental frequency [Hz] (default 0.1: a 10 s period)")  # fmt: skip
+    for name, what in (("range", "of the room to the nearer joint limit"),
+                       ("velocity", "of the velocity limits"), ("effort", "of the effort limits")):  # fmt: skip
+        p.add_argument(f"--{name}-share", type=_number("positive"), default=0.5,
+                       help=f"the share {what} the trajectory may use (default 0.5)")  # fmt: skip
+    p.add_argument("--maxiter", type=int, default=40, help="SLSQP iterations per start")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--T", type=_number("positive"), default=30.0,
+                   help="seconds written to excitation.csv (default 30: three periods)")  # fmt: skip
+    p.add_argument("--rate", type=_number("positive"), default=500.0,
+                   help="samples per second in excitation.csv (default 500)")  # fmt: skip
+    p.set_defaults(func=cmd_excite)
+
+    p = sub.add_parser(
+        "identify",
+        help="identify the arm's inertial parameters and friction from a joint log",
+        description="Least squares on the base parameters (with standard errors) and a "
+        "physically consistent identification (Clarabel) from a ROS 2 bag (JointState), a "
+        "CSV, an NPZ or a saved Result; validated on the held-out end of the log against the "
+        "URDF. Writes report.md, parameters.toml, <robot>_identified.urdf and fit.png.",
+    )
+    p.add_argument("log", help="the log: a ROS 2 bag folder (or .mcap/.db3), .csv, .npz or a "
+                   "Result folder")  # fmt: skip
+    p.add_argument("--robot", required=True, help="the URDF (path or name): the prior")
+    p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="replace an earlier identification")
+    p.add_argument("--topic", default=None, help="the JointState topic of a bag that has several")
+    p.add_argument("--holdout", type=_number("positive"), default=0.3,
+                   help="the share at the end of the log kept for validation (default 0.3)")  # fmt: skip
+    p.add_argument("--rate", type=_number("positive"), default=None,
+                   help="resample at this rate [Hz] (default the log's)")  # fmt: skip
+    p.add_argument("--cutoff", type=_number("positive"), default=2.0,
+                   help="the zero-phase filter's cut-off [Hz] (default 2)")  # fmt: skip
+    p.add_argument("--regularization", type=_number("nonnegative"), default=1e-4,
+                   help="the weight of the distance to the URDF's values (default 1e-4)")  # fmt: skip
+    p.add_argument("--no-friction", action="store_true", help="identify no joint friction")
+    p.set_defaults(func=cmd_identify)
 
     p = sub.add_parser("list", help="list every law with its section of the paper")
     p.set_defaults(func=cmd_list)

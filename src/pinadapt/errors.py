@@ -91,3 +91,8 @@ def riding_message(diagnostics: dict, share: float = RIDING_SHARE) -> str | None
         "that the truth lies beyond holds the estimate there; give theta_min/theta_max "
         "(or payload_max with payload_radius, which set the box) that contain the real values"
     )
+
+
+class LogError(PinadaptError, ValueError):
+    """A joint log cannot be read or used: a file that is not a log, a joint it lacks, time
+    that goes back, a gap. The message names the file, the joint or the time."""

@@ -41,6 +41,7 @@ import pinocchio as pin
 
 from ._validation import as_vector
 from .errors import ParameterError, UnknownNameError, known_names_message
+from .physical import from_pseudo_inertia, pseudo_inertia
 from .robot import Payload, Robot
 
 __all__ = ["REALISM", "ArmReference", "arm_reference", "perturbed_robot", "realistic_scenario"]
@@ -133,19 +134,28 @@ def realistic_scenario(
     return Scenario(**kw), (MODEL_ERROR if "model-error" in names else 0.0)
 
 
-def perturbed_robot(robot: Robot, fraction: float = MODEL_ERROR, seed: int = 0) -> Robot:
+def perturbed_robot(
+    robot: Robot, fraction: float = MODEL_ERROR, seed: int = 0, *, reshape: bool = False
+) -> Robot:
     """A copy of ``robot`` whose every moving body's inertia is scaled by a seeded factor in
     [1 − fraction, 1 + fraction]: P(π) ↦ f P(π), physically consistent, every one of the ten
-    parameters within ±fraction of the nominal. The controller's wrong model of the arm."""
+    parameters within ±fraction of the nominal. The controller's wrong model of the arm.
+
+    ``reshape``: also stretch each body along its frame's axes by seeded factors in
+    [1 − fraction/2, 1 + fraction/2] (P ↦ f D P D, D = diag(d_x, d_y, d_z, 1)), which moves its
+    centre of mass and changes the shape of its inertia: a mass distribution that is not the
+    URDF's scaled, still consistent (a congruence keeps P positive semi-definite)."""
     if not 0.0 <= fraction < 1.0:
         raise ParameterError(f"model-error fraction must be in [0, 1), got {fraction}")
     rng = np.random.default_rng([int(seed), 7])
     model = robot.model.copy()
     for j in range(1, model.njoints):
         f = 1.0 + fraction * rng.uniform(-1.0, 1.0)
-        model.inertias[j] = pin.Inertia.FromDynamicParameters(
-            f * model.inertias[j].toDynamicParameters()
-        )
+        pi = f * model.inertias[j].toDynamicParameters()
+        if reshape:
+            D = np.diag([*(1.0 + 0.5 * fraction * rng.uniform(-1.0, 1.0, 3)), 1.0])
+            pi = from_pseudo_inertia(D @ pseudo_inertia(pi) @ D)
+        model.inertias[j] = pin.Inertia.FromDynamicParameters(pi)
     return robot.with_model(model)
 
 

@@ -19,7 +19,13 @@ from ._validation import as_vector
 from .errors import ParameterError, ShapeError, UnknownNameError, known_names_message
 from .robot import Robot
 
-__all__ = ["FunctionReference", "MultiSine", "ReferenceModel", "reference_from_dict"]
+__all__ = [
+    "FourierSeries",
+    "FunctionReference",
+    "MultiSine",
+    "ReferenceModel",
+    "reference_from_dict",
+]
 
 
 def _base(robot: Robot, base: object | None) -> np.ndarray:
@@ -146,6 +152,51 @@ class MultiSine:
 
 
 @dataclass
+class FourierSeries:
+    """A finite Fourier series about ``base``, the excitation trajectory of identification:
+
+    x_d,i(t) = Σ_l a_il/(l ω) sin(l ω t) − b_il/(l ω) cos(l ω t) + c_i,   ω = 2π ``frequency``,
+
+    ``a`` and ``b`` of shape (H, nv) (H harmonics), c = Σ_l b_il/(l ω) so that x_d(0) = 0. It is
+    periodic with period 1/``frequency``; :func:`pinadapt.excitation.design_excitation` picks
+    coefficients that also start it at rest (q̇_d(0) = q̈_d(0) = 0).
+    """
+
+    a: object
+    b: object
+    frequency: float = 0.1
+    base: object | None = None
+
+    kind = "fourier"
+
+    def sample(self, robot: Robot, times: np.ndarray):
+        a = np.asarray(self.a, dtype=float)
+        b = np.asarray(self.b, dtype=float)
+        if a.shape != b.shape or a.ndim != 2 or a.shape[1] != robot.nv:
+            raise ShapeError(
+                f"a Fourier series needs a and b of one shape (H, nv = {robot.nv}), got "
+                f"{a.shape} and {b.shape}"
+            )
+        w = 2 * np.pi * float(self.frequency)
+        lw = w * np.arange(1, a.shape[0] + 1)[:, None]  # (H, 1)
+        arg = lw[None] * times[:, None, None]  # (N, H, 1)
+        s, c = np.sin(arg), np.cos(arg)
+        X = (a / lw * s - b / lw * c).sum(1) + (b / lw).sum(0)
+        dX = (a * c + b * s).sum(1)
+        ddX = (-a * lw * s + b * lw * c).sum(1)
+        return _positions(robot, self.base, X), dX, ddX
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "a": np.asarray(self.a, dtype=float).tolist(),
+            "b": np.asarray(self.b, dtype=float).tolist(),
+            "frequency": float(self.frequency),
+            "base": None if self.base is None else np.asarray(self.base, dtype=float).tolist(),
+        }
+
+
+@dataclass
 class FunctionReference:
     """A user function ``fn(t) -> (q_d, dq_d, ddq_d)`` (sizes nq, nv, nv)."""
 
@@ -191,10 +242,14 @@ def reference_from_dict(d: dict):
         return MultiSine(
             d["amplitudes"], d["frequencies"], d.get("phases"), d.get("seed", 0), d.get("base")
         )
+    if kind == "fourier":
+        return FourierSeries(d["a"], d["b"], d["frequency"], d.get("base"))
     if kind == "arm":
         from .realism import ArmReference
 
         return ArmReference(d["amplitudes"], d["frequencies"], d["base"])
     raise UnknownNameError(
-        known_names_message("reference kind", kind, ("reference-model", "multisine", "arm"))
+        known_names_message(
+            "reference kind", kind, ("reference-model", "multisine", "fourier", "arm")
+        )
     )

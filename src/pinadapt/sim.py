@@ -507,6 +507,7 @@ def simulate(
         wall_time=wall,
         names={
             "joints": list(robot.joint_names),
+            "joint_nq": [int(robot.model.nqs[j]) for j in range(1, robot.model.njoints)],
             "parameters": list(params.names) if params is not None else [],
         },
     )

@@ -8,10 +8,10 @@ starts, the best kept) so that, over one period sampled at
 ``samples`` instants, cond([Y_b(q, q̇, q̈)  F(q̇)]) is smallest, Y_b the base regressor and F the
 viscous and Coulomb friction columns, subject to, at every instant:
 
-- |q_i − q_ref,i| ≤ ``range_share`` of the room between the reference posture and the nearer
+- ``|q_i − q_ref,i|`` ≤ ``range_share`` of the room between the reference posture and the nearer
   joint limit (π for a joint without limits);
-- |q̇_i| ≤ ``velocity_share`` of the URDF's velocity limit;
-- |τ_i| ≤ ``effort_share`` of the URDF's effort limit, τ the URDF model's torque.
+- ``|q̇_i|`` ≤ ``velocity_share`` of the URDF's velocity limit;
+- ``|τ_i|`` ≤ ``effort_share`` of the URDF's effort limit, τ the URDF model's torque.
 
 The coefficients are restricted to a subspace where the trajectory starts at rest in the
 reference posture (q(0) = q_ref, q̇(0) = q̈(0) = 0), so it can be played on the arm from there

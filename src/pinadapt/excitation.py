@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ParameterError
+from .logs import joint_angles
 from .parameters import Parameters
 from .reference import FourierSeries
 from .robot import Robot
@@ -65,7 +66,8 @@ class Excitation:
         t, q, dq, ddq = self.sample(duration, rate)
         names = self.robot.joint_names
         if self.robot.nq != self.robot.nv:
-            q = _angles(self.robot, q)
+            m = self.robot.model
+            q = joint_angles(q, [m.nqs[j] for j in range(1, m.njoints)])
         header = ["t"] + [f"{p}_{n}" for p in ("q", "dq", "ddq") for n in names]
         np.savetxt(
             path, np.column_stack([t, q, dq, ddq]), delimiter=",", header=",".join(header),
@@ -81,15 +83,6 @@ class Excitation:
             "iterations": self.iterations,
             "limits": {k: np.asarray(v).tolist() for k, v in self.limits.items()},
         }
-
-
-def _angles(robot: Robot, Q: np.ndarray) -> np.ndarray:
-    m = robot.model
-    cols = []
-    for j in range(1, m.njoints):
-        i = m.idx_qs[j]
-        cols.append(np.arctan2(Q[:, i + 1], Q[:, i]) if m.nqs[j] == 2 else Q[:, i])
-    return np.column_stack(cols)
 
 
 def _cond(W: np.ndarray) -> float:

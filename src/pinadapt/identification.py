@@ -565,7 +565,7 @@ def simulated_log(
     friction, and a stiff PD), so the log follows the trajectory; what the plant is, the
     identification does not see. Returns (log, result): a :class:`~pinadapt.logs.JointLog` and
     the noise-free :class:`~pinadapt.results.Result`."""
-    from .logs import JointLog
+    from .logs import JointLog, joint_angles
     from .sim import Scenario, simulate
 
     nv = plant.nv
@@ -578,7 +578,7 @@ def simulated_log(
     if res.status != "ok":
         raise LogError(f"the simulated log of {plant.name!r} failed: {res.message}")
     rng = np.random.default_rng(seed)
-    q = res.q if plant.nq == nv else np.array([_angles_of(plant, x) for x in res.q])
+    q = joint_angles(res.q, res.names["joint_nq"])
     log = JointLog(
         res.t.copy(),
         q + noise_q * rng.standard_normal(q.shape),
@@ -588,12 +588,3 @@ def simulated_log(
         f"simulated log of {plant.name}",
     )
     return log, res
-
-
-def _angles_of(robot: Robot, q: np.ndarray) -> np.ndarray:
-    m = robot.model
-    out = []
-    for j in range(1, m.njoints):
-        i = m.idx_qs[j]
-        out.append(math.atan2(q[i + 1], q[i]) if m.nqs[j] == 2 else q[i])
-    return np.array(out)

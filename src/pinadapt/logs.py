@@ -37,8 +37,10 @@ __all__ = [
     "GAP_FACTOR",
     "JointLog",
     "Samples",
+    "joint_angles",
     "prepare",
     "read_log",
+    "write_bag",
     "write_csv",
 ]
 
@@ -137,14 +139,16 @@ def _from_result(res, source: str) -> JointLog:
     if not names or len(names) != nv:
         raise LogError(f"Result {source!r} does not name its {nv} joints")
     if robot_q.shape[1] != nv:  # continuous joints as (cos, sin): back to angles
-        robot_q = _angles(robot_q, res.names.get("joint_nq") or [1] * nv)
+        robot_q = joint_angles(robot_q, res.names.get("joint_nq") or [1] * nv)
     return JointLog(
         np.asarray(res.t, float), robot_q, np.asarray(res.dq, float),
         np.asarray(res.tau_joint, float), names, source,
     )  # fmt: skip
 
 
-def _angles(Q: np.ndarray, nqs) -> np.ndarray:
+def joint_angles(Q: np.ndarray, nqs) -> np.ndarray:
+    """Configurations (N, nq) as one angle (or position) per joint (N, nv), ``nqs`` each
+    joint's nq: a continuous joint's (cos, sin) becomes its angle."""
     cols, k = [], 0
     for n in nqs:
         cols.append(np.arctan2(Q[:, k + 1], Q[:, k]) if n == 2 else Q[:, k])

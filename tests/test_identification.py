@@ -256,3 +256,13 @@ def test_a_controller_on_the_identified_model_tracks_the_pickup_better(case):
         assert res.status == "ok"
         errs[name] = res.metrics["rms_error"]
     assert errs["identified"] < 0.8 * errs["urdf"], errs
+
+
+def test_a_result_without_its_joints_nq_is_refused_not_misread():
+    from pinadapt.sim import simulate
+
+    kin = pa.load_robot("kinova")
+    res = simulate(pa.make_controller("pd", kin), T=0.2)
+    del res.names["joint_nq"]
+    with pytest.raises(pa.LogError, match="does not say which joints are continuous"):
+        read_log(res)

@@ -94,6 +94,13 @@ def _add_per_joint(p: argparse.ArgumentParser, flag: str, kind: str, metavar: st
     p.add_argument(flag, nargs="+", type=_number(kind), default=None, metavar=metavar, help=help)
 
 
+def _defaults_of(fn) -> dict:
+    """A function's keyword defaults: the CLI shows and passes them, they live in one place."""
+    import inspect
+
+    return {k: v.default for k, v in inspect.signature(fn).parameters.items()}
+
+
 def _add_unknown(p: argparse.ArgumentParser, what: str = "unknown parameters") -> None:
     p.add_argument(
         "--unknown",
@@ -855,17 +862,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="replace an earlier excitation in --out")
-    p.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (default 5)")
-    p.add_argument("--frequency", type=_number("positive"), default=0.1,
-                   help="fundamental frequency [Hz] (default 0.1: a 10 s period)")  # fmt: skip
+    from .excitation import design_excitation
+
+    ex = _defaults_of(design_excitation)
+    p.add_argument("--harmonics", type=int, default=ex["harmonics"],
+                   help="harmonics per joint (default %(default)s)")  # fmt: skip
+    p.add_argument("--frequency", type=_number("positive"), default=ex["frequency"],
+                   help="fundamental frequency [Hz] (default %(default)s)")  # fmt: skip
     for name, what in (("range", "of the room to the nearer joint limit"),
                        ("velocity", "of the velocity limits"), ("effort", "of the effort limits")):  # fmt: skip
-        p.add_argument(f"--{name}-share", type=_number("positive"), default=0.5,
-                       help=f"the share {what} the trajectory may use (default 0.5)")  # fmt: skip
-    p.add_argument("--maxiter", type=int, default=40, help="SLSQP iterations per start")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+        p.add_argument(f"--{name}-share", type=_number("positive"), default=ex[f"{name}_share"],
+                       help=f"the share {what} the trajectory may use (default %(default)s)")  # fmt: skip
+    p.add_argument("--maxiter", type=int, default=ex["maxiter"],
+                   help="SLSQP iterations per start (default %(default)s)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=ex["seed"], help="seed of the random starts")
     p.add_argument("--T", type=_number("positive"), default=30.0,
-                   help="seconds written to excitation.csv (default 30: three periods)")  # fmt: skip
+                   help="seconds written to excitation.csv (default 30)")  # fmt: skip
     p.add_argument("--rate", type=_number("positive"), default=500.0,
                    help="samples per second in excitation.csv (default 500)")  # fmt: skip
     p.set_defaults(func=cmd_excite)
@@ -885,14 +897,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="replace an earlier identification")
     p.add_argument("--topic", default=None, help="the JointState topic of a bag that has several")
-    p.add_argument("--holdout", type=_number("positive"), default=0.3,
-                   help="the share at the end of the log kept for validation (default 0.3)")  # fmt: skip
+    from .identification import identify
+
+    idf = _defaults_of(identify)
+    p.add_argument("--holdout", type=_number("positive"), default=idf["holdout"],
+                   help="the share at the end of the log kept for validation "
+                   "(default %(default)s)")  # fmt: skip
     p.add_argument("--rate", type=_number("positive"), default=None,
                    help="resample at this rate [Hz] (default the log's)")  # fmt: skip
-    p.add_argument("--cutoff", type=_number("positive"), default=2.0,
-                   help="the zero-phase filter's cut-off [Hz] (default 2)")  # fmt: skip
-    p.add_argument("--regularization", type=_number("nonnegative"), default=1e-4,
-                   help="the weight of the distance to the URDF's values (default 1e-4)")  # fmt: skip
+    p.add_argument("--cutoff", type=_number("positive"), default=idf["cutoff"],
+                   help="the zero-phase filter's cut-off [Hz] (default %(default)s)")  # fmt: skip
+    p.add_argument("--regularization", type=_number("nonnegative"), default=idf["regularization"],
+                   help="the weight of the distance to the URDF's values "
+                   "(default %(default)s)")  # fmt: skip
     p.add_argument("--no-friction", action="store_true", help="identify no joint friction")
     p.set_defaults(func=cmd_identify)
 

@@ -139,7 +139,14 @@ def _from_result(res, source: str) -> JointLog:
     if not names or len(names) != nv:
         raise LogError(f"Result {source!r} does not name its {nv} joints")
     if robot_q.shape[1] != nv:  # continuous joints as (cos, sin): back to angles
-        robot_q = joint_angles(robot_q, res.names.get("joint_nq") or [1] * nv)
+        nqs = res.names.get("joint_nq")
+        if not nqs or sum(nqs) != robot_q.shape[1]:
+            raise LogError(
+                f"Result {source!r} has {robot_q.shape[1]} position coordinates for {nv} joints "
+                "and does not say which joints are continuous (a Result saved by an older "
+                "pinadapt): rerun it, or write its log as a CSV of joint angles"
+            )
+        robot_q = joint_angles(robot_q, nqs)
     return JointLog(
         np.asarray(res.t, float), robot_q, np.asarray(res.dq, float),
         np.asarray(res.tau_joint, float), names, source,

@@ -41,6 +41,15 @@ def commit() -> str:
     return (rev or "unknown") + ("+dirty" if dirty else "")
 
 
+def provenance(command: str) -> str:
+    """The line under a page's title: the script, the date, the machine and the commit."""
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    return (
+        f"*Written by `{command}` on {stamp}; {machine()}; commit {commit()}. "
+        "Do not edit by hand: rerun the script.*"
+    )
+
+
 def table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
@@ -58,12 +67,10 @@ def write_page(
     command: str,
 ) -> None:
     """Write ``path``: a title, the provenance line, ``intro``, the table and ``after``."""
-    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     text = [
         f"# {title}",
         "",
-        f"*Written by `{command}` on {stamp}; {machine()}; commit {commit()}. "
-        "Do not edit by hand: rerun the script.*",
+        provenance(command),
         "",
         intro,
         "",

@@ -42,12 +42,16 @@ html_theme_options = {"description": "Adaptive control of robot manipulators, on
 suppress_warnings = ["myst.header"]
 
 
-def _cli_page(app) -> None:
-    """docs/reference/cli.md from the CLI's own parser (rewritten at every build)."""
+def _generated_pages(app) -> None:
+    """The reference pages written from the code at every build: the CLI from its own parser,
+    the laws with their options and defaults, a Result's fields and metric keys."""
     from _cli_page import write
+    from _reference_pages import laws_page, result_page
 
     write(HERE / "reference" / "cli.md")
+    laws_page(HERE / "reference" / "laws.md")
+    result_page(HERE / "reference" / "result.md")
 
 
 def setup(app):
-    app.connect("builder-inited", _cli_page)
+    app.connect("builder-inited", _generated_pages)

@@ -54,6 +54,31 @@ def test_unknown_option_is_not_swallowed():
         pa.make_controller("direct", Kd=4)
 
 
+def test_every_option_of_every_law_is_documented_once():
+    from pinadapt.factory import COMMON_OPTIONS, LAWS, OPTION_DOCS
+
+    taken = set(COMMON_OPTIONS).union(*(e.options for e in LAWS.values()))
+    assert taken == set(OPTION_DOCS)  # none undocumented, none documented that no law takes
+    assert all(OPTION_DOCS[k].strip() for k in taken)
+
+
+def test_default_options_takes_a_robot_and_refuses_what_is_not_one():
+    np.testing.assert_allclose(pa.default_options("two-link", "direct")["K_d"], 4.0)
+    with pytest.raises(pa.ParameterError, match="takes a Parameters.*got int"):
+        pa.default_options(3)
+    with pytest.raises(pa.UnknownNameError, match="unknown law 'direkt'"):
+        pa.default_options("two-link", "direkt")
+    with pytest.raises(pa.GainError, match="dt"):
+        pa.default_options("two-link", "direct", dt=0.0)
+
+
+def test_the_indirect_law_reports_every_option_that_made_it():
+    c = pa.make_controller("indirect", "ur5", margin=0.3)
+    opts = c.options()
+    assert opts["margin"] == 0.3
+    np.testing.assert_allclose(opts["R"], c.R)
+
+
 def test_paper_defaults_on_the_reference_arm():
     c = pa.make_controller("direct", urdf="two-link")
     np.testing.assert_allclose(c.gains.Lambda, 4 * np.eye(2))  # P12 = P_cc⁻¹ Γ

@@ -231,6 +231,25 @@ def test_metrics_and_options_are_recorded(arm):
     np.testing.assert_allclose(r.theta_true[-1], [31.36, 5.8976, 12.544])
 
 
+def test_every_metric_a_run_can_have_is_documented_and_an_unknown_one_is_named(arm, tmp_path):
+    from pinadapt.results import METRICS
+
+    sc = Scenario(payloads=(PayloadEvent(0.5, pa.Payload(5.0, [0, 0, 0.1])),), saturate=True)
+    r = simulate(pa.make_controller("direct", arm), scenario=sc, T=1.0, q0=[-np.pi / 2, 0.57])
+    # with a pickup and saturating drives a run has every metric there is
+    assert set(r.metrics) == set(METRICS)
+    with pytest.raises(pa.UnknownNameError, match=r"unknown metric 'rms_torque'.*effort_rms"):
+        r.metrics["rms_torque"]
+    assert r.metrics.get("rms_torque") is None
+    bare = simulate(pa.make_controller("pd", arm), scenario=Scenario(), T=0.2)
+    with pytest.raises(KeyError, match=r"this run has no metric 'saturated_share'"):
+        bare.metrics["saturated_share"]
+    # a loaded run's metrics answer the same way
+    r.save(tmp_path / "run")
+    with pytest.raises(pa.UnknownNameError, match="unknown metric"):
+        Result.load(tmp_path / "run").metrics["rms_torque"]
+
+
 def test_plant_with_other_joints_is_rejected(arm):
     c = pa.make_controller("direct", arm)
     with pytest.raises(pa.ParameterError, match="the controller was made for joints"):

@@ -189,7 +189,8 @@ def test_full_reproduction_matches_the_recorded_verdicts(tmp_path):
     from pinadapt.experiments import readme
 
     block = readme.from_file(tmp_path / "claims.json")
-    assert readme.current(Path(__file__).parents[1] / "docs" / "guide" / "study.md") == block
+    page = Path(__file__).parents[1] / "docs" / "benchmarks" / "study.md"
+    assert readme.current(page) == block
 
 
 def _check_twins(results):

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg
 
 from .adaptation import ADAPTATIONS, DEFAULT_WORK, Adaptation
-from .errors import GainError, UnknownNameError, known_names_message
+from .errors import GainError, ParameterError, UnknownNameError, known_names_message
 from .gains import LinearGains
 from .parameters import Parameters
 from .preset import PAPER
@@ -247,6 +247,19 @@ def adaptation_rates(params: Parameters, K: np.ndarray, dt: float):
     return K_d, slow.copy(), r_w
 
 
+def _as_parameters(params: object) -> Parameters:
+    if isinstance(params, Parameters):
+        return params
+    from .robot import load_robot
+
+    if isinstance(params, (Robot, str)) or hasattr(params, "__fspath__"):
+        return Parameters(load_robot(params))  # type: ignore[arg-type]
+    raise ParameterError(
+        "default_options takes a Parameters, a Robot, a robot name or a URDF path, got "
+        f"{type(params).__name__}"
+    )
+
+
 def default_options(
     params: Parameters,
     law: str | None = None,
@@ -254,8 +267,20 @@ def default_options(
     *,
     payload_max: object = None,
 ) -> dict[str, Any]:
-    """The default options of every law for ``params`` at sample time ``dt`` (see the module
-    docstring)."""
+    """The default options of law ``law`` (or of every law) for ``params`` at sample time
+    ``dt`` (see the module docstring). ``params``: a :class:`Parameters`, or a robot (a
+    :class:`Robot`, an example-robot-data name or a URDF path) with its default unknowns."""
+    params = _as_parameters(params)
+    if law is not None:
+        from .factory import LAWS
+
+        if law not in LAWS:
+            raise UnknownNameError(known_names_message("law", law, tuple(LAWS)))
+    from ._validation import as_finite_scalar
+
+    dt = as_finite_scalar(dt, "dt")
+    if dt <= 0:
+        raise GainError(f"dt (the sample time) must be positive, got {dt!r}")
     if PAPER.applies(params):
         lam = 4.0
         out: dict[str, Any] = PAPER.options(law)
@@ -344,7 +369,7 @@ class LawDefaults:
 
     def switching(self, kind: str | None = None, delta: object = None, alpha: object = None):
         """The switching function of a VS law: ``kind`` default ``"sgn"`` for the VSC law (the
-        paper's) and the smoothed ``"frac"`` s/(|s|+δ) of (75) for the others, δ default the
+        paper's) and the smoothed ``"frac"`` s/(abs(s)+δ) of (75) for the others, δ default the
         law's (:func:`default_options`'s ``delta``), α default 1."""
         from .smoothing import Switching
 
@@ -404,9 +429,9 @@ def regressor_scales(
 
 
 def switching_bounds(params: Parameters, theta: np.ndarray) -> np.ndarray:
-    """Θ̄ of the VS laws off the reference arm: Θ̄_j = 2 |Θ_nom,j| + ¼ max |Θ_nom| over the same
-    body and kind (mass, first moments, inertias), so that a nominally zero parameter still
-    gets a bound; friction columns at least 1."""
+    """Θ̄ of the VS laws off the reference arm: Θ̄_j = 2 abs(Θ_nom,j) + ¼ max abs(Θ_nom) over the
+    same body and kind (mass, first moments, inertias), so that a nominally zero parameter
+    still gets a bound; friction columns at least 1."""
     bar = 2.0 * np.abs(theta)
     groups: dict[tuple[str, str], list[int]] = {}
     for k, name in enumerate(params.names[: params.n_inertial]):

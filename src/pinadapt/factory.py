@@ -154,6 +154,65 @@ LAWS: dict[str, LawEntry] = {
 COMMON_OPTIONS = ("P_ll", "P_cc", "Gamma", "mu", "dt", "theta0", "payload_max")
 
 
+#: What each option of :func:`make_controller` is, by the paper's symbol where it has one. A
+#: gain given as a scalar is that multiple of the identity, a 1-D array a diagonal, a 2-D array
+#: is taken as given. The docs' page of the laws and their options is written from this table.
+OPTION_DOCS: dict[str, str] = {
+    "dt": "the sample time [s]: the period at which ``step`` is called",
+    "theta0": "Θ̂(0), the initial estimate (default the URDF's, the nominal Θ)",
+    "payload_max": "the payload [kg] the feedback is sized for (default the arm's rated one)",
+    "P_ll": "P_ll of the linear feedback (10), symmetric positive definite",
+    "P_cc": "P_cc of the linear feedback (10), symmetric positive definite",
+    "Gamma": "Γ of (10); Λ = Γ⁻¹ P_cc shapes s = q̃̇ + Λ q̃",
+    "mu": "μ of (8)–(9), the decay rate V ≤ V(0) e^{−2μt} of Lemma 1 (0: none)",
+    "K_d": "K_d, the adaptation gain of (17) (the estimator's gain, or P(0), on the indirect law)",
+    "feedforward": '``"passive"`` (9), (14) or ``"nonpassive"`` (8), the form of (82)',
+    "K_v": "K_v, the velocity feedback of the computed-torque part",
+    "K_p": "K_p, the position feedback of the computed-torque part",
+    "lambda_f": "λ_f [1/s] of the filters λ_f/(p + λ_f) of the prediction error (20)–(23)",
+    "estimator": '``"gradient"`` (25) or ``"least-squares"`` (26)',
+    "forgetting": "the forgetting rate μ_f [1/s] of the least-squares estimator (26)",
+    "margin": (
+        "the smallest eigenvalue of D̂ kept, as a share of the nominal D(q_ref)'s: below it Θ̂ "
+        "is moved back towards Θ̂(0) (the law inverts D̂)"
+    ),
+    "R": "R, the weight of the prediction error in the update (24)–(26), (45)",
+    "prediction": '``"energy"``, the scalar e_fa of (41)–(44), or ``"vector"``, e_f of (24)',
+    "theta_bar": "Θ̄, the known bounds |Θ| ≤ Θ̄ of the VS laws (50), Algorithm 2",
+    "switching": (
+        'the switching function of §4.4: ``"sgn"``, ``"sat"`` (sat(s/δ)), ``"frac"`` '
+        '(s/(|s| + δ)) or ``"exp"`` (s/(|s| + δ e^{−α|s|}))'
+    ),
+    "delta": "δ, the boundary layer of the switching function",
+    "alpha": 'α of the ``"exp"`` switching function',
+    "P_s": "P_s, the adaptation gain of the switching bounds Θ_s (Algorithms 1–3)",
+    "Gamma_1": "Γ1, the leakage of Algorithms 2 and 3",
+    "algorithm": "the VSA algorithm (1, 2 or 3) of the combined law's Θ_s",
+    "theta_d_law": '``"direct"`` (17) or ``"composite"`` (45) for the combined law\'s Θ_d',
+    "robust": "adds τ_c s + τ_0 sgn(s) with adaptive τ_c, τ_0 (62)–(63), (80)–(81)",
+    "c": "c of (63), (81): the adaptation rate of τ_c",
+    "c_0": "c_0 of (63), (81): the adaptation rate of τ_0",
+    "delta_s": "the boundary layer of sgn(s) in the robust term [rad/s]",
+    "robust_limit": (
+        "beyond the paper: keep τ_c and τ_0 within the damping the sampled loop tolerates"
+    ),
+    "adaptation": (
+        '``"gradient"`` (the paper\'s update), ``"projection"`` or ``"bregman"`` (beyond the '
+        "paper; see Bounded and physically consistent adaptation)"
+    ),
+    "theta_min": "the lower bound of each unknown, one number or one per unknown",
+    "theta_max": "the upper bound of each unknown, one number or one per unknown",
+    "payload_radius": (
+        "the radius [m] from a body's frame within which a payload's centre of mass may lie: "
+        "with it every body gets a box of bounds for ``payload_max``"
+    ),
+    "epsilon": "the margin of P(π) ⪰ ε P(π_nom) for each whole unknown body",
+    "bregman_gamma": "γ of the natural (Bregman) rule",
+    "projection_work": "the projection's work budget per step, in solver iterations",
+    "projection_seconds": "an optional wall-clock limit of the projection per step [s]",
+}
+
+
 def list_laws() -> list[tuple[str, str, str]]:
     """(name, section of the paper, one-line description) of every law."""
     return [(name, e.section, e.summary) for name, e in LAWS.items()]

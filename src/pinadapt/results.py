@@ -17,9 +17,62 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ResultError
+from .errors import ResultError, UnknownNameError
 
-__all__ = ["Result", "ResultError", "compute_metrics", "remove_outputs"]
+__all__ = ["METRICS", "Metrics", "Result", "ResultError", "compute_metrics", "remove_outputs"]
+
+#: rad: the band of the ``settling_time`` metric
+SETTLE_TOL = 0.02
+
+#: Every key a Result's ``metrics`` can hold, with its unit and meaning. Errors are of
+#: q̃ = q ⊖ q_d in rad, over every joint (the RMS of every element); torques in N·m (N for a
+#: prismatic joint), as the law commanded them.
+METRICS: dict[str, str] = {
+    "samples": "number of samples of the run",
+    "duration": "s: t at the last sample minus t at the first",
+    "rms_error": "rad: RMS of q̃ over the whole run",
+    "max_error": "rad: largest |q̃| of any joint over the whole run",
+    "rms_error_joint": "rad: list, the RMS of q̃ of each joint over the whole run",
+    "payload_time": "s: the time of the first payload event (runs with one)",
+    "rms_after_payload": "rad: RMS of q̃ from the first payload event on (runs with one)",
+    "max_after_payload": "rad: largest |q̃| from the first payload event on (runs with one)",
+    "rms_steady": "rad: RMS of q̃ over the last 20 % of the run",
+    "settling_time": (
+        f"s: the first time after which max |q̃| stays below {SETTLE_TOL:g} rad (NaN: never settles)"
+    ),
+    "effort_rms": "N·m: RMS of the commanded τ",
+    "effort_peak": "N·m: largest |τ| commanded",
+    "effort_demand_ratio": (
+        "the largest |τ_j| / limit_j the law commanded before the drives clipped it "
+        "(runs whose scenario saturates)"
+    ),
+    "saturated_share": (
+        "the share of samples in which the drives clipped some joint "
+        "(runs whose scenario saturates)"
+    ),
+    "chattering": "N·m/s: total variation of τ per second, Σ_k ‖τ(k+1) − τ(k)‖₁ / duration",
+    "param_error": ("‖Θ̂ − Θ‖ / ‖Θ‖ at the last sample (laws with Θ̂, when the true Θ is known)"),
+}
+
+
+class Metrics(dict):
+    """A run's metrics: a dict of the keys of :data:`METRICS` that apply to the run.
+
+    ``metrics[key]`` with a key the run does not have raises :class:`UnknownNameError` naming
+    the keys it has (and, for a key no run has, every key of :data:`METRICS`); ``get`` returns
+    None as for any dict.
+    """
+
+    def __missing__(self, key):
+        if key in METRICS:
+            raise UnknownNameError(
+                f"this run has no metric {key!r} ({METRICS[key]}); it has {sorted(self)}"
+            )
+        raise UnknownNameError(
+            f"unknown metric {key!r}; a run's metrics are {sorted(METRICS)} "
+            f"(this run has {sorted(self)})"
+        )
+
 
 _ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "e", "tau", "tau_joint", "tau_dist")
 FORMAT = "pinadapt-result/1"
@@ -45,13 +98,27 @@ class Result:
     tau: np.ndarray
     tau_joint: np.ndarray
     tau_dist: np.ndarray
+    #: the law's signals, one row per sample: ``theta_hat`` (Θ̂), ``theta_s``, ``theta_v``,
+    #: ``s``, ``e_fa`` … as the law's ``signals()`` names them, and ``V`` of (5) with the
+    #: plant's true inertia
     signals: dict[str, np.ndarray] = field(default_factory=dict)
+    #: the plant's true Θ of the controller's unknowns at every sample (it changes at a payload
+    #: pickup), or None when the controller has no unknowns
     theta_true: np.ndarray | None = None
+    #: ``"ok"``, ``"diverged"`` (the state or torque left any bound) or ``"failed"`` (the
+    #: controller raised); a run that stops keeps every sample up to there
     status: str = "ok"
+    #: why a run stopped, empty when it ran to the end
     message: str = ""
+    #: everything that made the run: the controller's law and options, the scenario, the
+    #: reference, T, dt, the engine, the seed (enough to run it again)
     options: dict = field(default_factory=dict)
+    #: the run's metrics, keys of :data:`METRICS` (:class:`Metrics`)
     metrics: dict = field(default_factory=dict)
+    #: seconds the simulation took
     wall_time: float = 0.0
+    #: ``joints`` (names), ``joint_nq`` (configuration size of each joint) and ``parameters``
+    #: (the names of Θ's columns)
     names: dict = field(default_factory=dict)
     #: the controller's final estimate per unknown body (``Controller.estimate()`` as dicts:
     #: estimate, nominal and payload, each with mass, com, inertia_com, consistency), or None
@@ -60,12 +127,19 @@ class Result:
     #: slowest step, the projections and how they were solved, budget misses, bounds held)
     diagnostics: dict | None = None
 
+    def __setattr__(self, name, value) -> None:
+        if name == "metrics" and not isinstance(value, Metrics):
+            value = Metrics(value)
+        super().__setattr__(name, value)
+
     @property
     def ok(self) -> bool:
+        """True when the run ran to its end (``status == "ok"``)."""
         return self.status == "ok"
 
     @property
     def law(self) -> str:
+        """The name of the law that ran (``"?"`` when the options do not say)."""
         return self.options.get("controller", {}).get("law", "?")
 
     # ------------------------------------------------------------------ persistence
@@ -199,25 +273,20 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else math.nan
 
 
-def compute_metrics(r: Result, payload_time: float | None = None, settle_tol: float = 0.02) -> dict:
-    """Metrics of a run. Errors in rad over all joints (RMS of every element), torques in N·m.
+def compute_metrics(
+    r: Result, payload_time: float | None = None, settle_tol: float = SETTLE_TOL
+) -> dict:
+    """The metrics of a run, as :class:`Metrics`: every key of :data:`METRICS` that applies
+    to it, except the two of a saturating scenario, which :func:`pinadapt.sim.simulate` adds.
 
-    - ``rms_error``, ``max_error``: whole run;
-    - ``rms_after_payload``, ``max_after_payload``: from the payload pickup on;
-    - ``rms_steady``: the last 20 % of the run;
-    - ``settling_time``: first time after which max |q̃| stays below ``settle_tol`` rad;
-    - ``effort_rms`` (RMS of τ) and ``effort_peak`` (max |τ|), τ as the plant got it;
-    - with a scenario that saturates (``Scenario.saturate``), set by
-      :func:`pinadapt.sim.simulate`: ``effort_demand_ratio``, the largest |τ_j| / limit_j the
-      law commanded before the drives clipped it, and ``saturated_share``, the share of samples
-      where some joint was clipped;
-    - ``chattering``: total variation of τ per second, Σ_k ‖τ(k+1) − τ(k)‖₁ / duration;
-    - ``param_error``: ‖Θ̂ − Θ‖ / ‖Θ‖ at the end, when the law has Θ̂ and Θ is known.
+    ``payload_time`` starts the ``*_after_payload`` window; ``settle_tol`` (rad) is the band of
+    ``settling_time``.
     """
     t, e, tau = r.t, r.e, r.tau
     if t.size == 0:
-        return {"samples": 0}
-    out: dict = {"samples": int(t.size), "duration": float(t[-1] - t[0]) if t.size > 1 else 0.0}
+        return Metrics(samples=0)
+    out = Metrics()
+    out |= {"samples": int(t.size), "duration": float(t[-1] - t[0]) if t.size > 1 else 0.0}
     out["rms_error"] = _rms(e)
     out["max_error"] = float(np.abs(e).max())
     out["rms_error_joint"] = np.sqrt(np.mean(e**2, axis=0)).tolist()

@@ -1,9 +1,12 @@
-"""Regenerate the docs' table of claims (docs/guide/study.md) from a study's ``claims.json``.
+"""The table of claims from a study's ``claims.json``, and its block in a Markdown page.
 
-    python -m pinadapt.experiments.readme results/claims.json docs/guide/study.md
+``python benchmarks/bench_study.py`` writes the docs' page of the study with this table between
+``<!-- claims:begin -->`` and ``<!-- claims:end -->``;
 
-rewrites the lines between ``<!-- claims:begin -->`` and ``<!-- claims:end -->``; without a
-page path it prints the table.
+    python -m pinadapt.experiments.readme results/claims.json PAGE.md
+
+rewrites that block of any page from a study run with ``pinadapt reproduce``; without a page
+path it prints the table.
 """
 
 from __future__ import annotations

@@ -189,4 +189,6 @@ class Indirect(Controller):
             "lambda_f": self.lambda_f,
             "estimator": self.estimator,
             "forgetting": self.forgetting,
+            "margin": self.margin,
+            "R": self.R.tolist(),
         }

@@ -64,7 +64,7 @@ def test_every_option_of_every_law_is_documented_once():
 
 def test_default_options_takes_a_robot_and_refuses_what_is_not_one():
     np.testing.assert_allclose(pa.default_options("two-link", "direct")["K_d"], 4.0)
-    with pytest.raises(pa.ParameterError, match="takes a Parameters.*got int"):
+    with pytest.raises(pa.ParameterError, match=r"takes a Parameters.*got int"):
         pa.default_options(3)
     with pytest.raises(pa.UnknownNameError, match="unknown law 'direkt'"):
         pa.default_options("two-link", "direkt")

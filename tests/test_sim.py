@@ -250,6 +250,19 @@ def test_every_metric_a_run_can_have_is_documented_and_an_unknown_one_is_named(a
         Result.load(tmp_path / "run").metrics["rms_torque"]
 
 
+def test_a_scenario_or_reference_of_the_wrong_kind_is_named(arm):
+    from pinadapt.realism import realistic_scenario
+
+    c = pa.make_controller("pd", arm)
+    pair = realistic_scenario(arm, "pickup")
+    with pytest.raises(pa.ParameterError, match=r"got tuple \(realistic_scenario returns a pair"):
+        simulate(c, scenario=pair, T=0.1)
+    with pytest.raises(pa.ParameterError, match="scenario must be a pinadapt.sim.Scenario"):
+        simulate(c, scenario={"payloads": []}, T=0.1)
+    with pytest.raises(pa.ParameterError, match="reference must be .* got list"):
+        simulate(c, [0.0, 0.0], T=0.1)
+
+
 def test_plant_with_other_joints_is_rejected(arm):
     c = pa.make_controller("direct", arm)
     with pytest.raises(pa.ParameterError, match="the controller was made for joints"):

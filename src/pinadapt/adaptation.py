@@ -43,7 +43,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dsyevd
 
-from .errors import GainError, ParameterError, UnknownNameError, known_names_message
+from .errors import (
+    ControllerError,
+    GainError,
+    ParameterError,
+    UnknownNameError,
+    known_names_message,
+)
 from .physical import PSEUDO_INV, PSEUDO_MAP
 from .projection import ConvexSet, Work
 
@@ -350,11 +356,15 @@ class Bregman(_SetRule):
         if not math.isfinite(u.dot(u)):
             return np.full_like(inc, math.nan)  # the law's step sees it and raises
         out = np.empty_like(inc)
-        for idx, inv_gamma, mlo, mhi in self._bodies:
+        for name, (idx, inv_gamma, mlo, mhi) in zip(self.names, self._bodies, strict=True):
             P = PSEUDO_MAP.dot(theta[idx]).reshape(4, 4)
             L, info = dpotrf(P, lower=1, clean=1)
-            if info != 0:
-                raise ParameterError("bregman: the estimate left the cone (internal error)")
+            if info != 0:  # only rounding can do this: the estimate has run away
+                raise ControllerError(
+                    f"bregman: body {name!r}'s estimate has lost positive definiteness in "
+                    f"rounding (its mass is {P[3, 3]:.3g} kg): the estimate diverged; lower "
+                    "the adaptation gain or bound the mass (theta_max, payload_max)"
+                )
             B = _BADJ.dot(u[idx]).reshape(4, 4)  # B(−dt g)
             X = L.T.dot(B).dot(L)
             X *= inv_gamma

@@ -357,6 +357,20 @@ def simulate(
             f"the controller was made for joints {ctrl_robot.joint_names}, the plant has {robot.joint_names}"
         )
     scenario = Scenario() if scenario is None else scenario
+    if not isinstance(scenario, Scenario):
+        hint = (
+            " (realistic_scenario returns a pair: the Scenario and the model-error fraction)"
+            if isinstance(scenario, tuple) and scenario and isinstance(scenario[0], Scenario)
+            else ""
+        )
+        raise ParameterError(
+            f"scenario must be a pinadapt.sim.Scenario, got {type(scenario).__name__}{hint}"
+        )
+    if reference is not None and not callable(getattr(reference, "sample", None)):
+        raise ParameterError(
+            "reference must be a pinadapt.reference reference (with sample(robot, times)), got "
+            f"{type(reference).__name__}"
+        )
     T = as_finite_scalar(T, "T")
     n = round(T / dt)
     if n <= 0:

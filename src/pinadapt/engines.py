@@ -39,6 +39,9 @@ from .robot import Robot
 __all__ = ["ENGINES", "Engine", "MujocoEngine", "PinocchioEngine", "make_engine"]
 
 ENGINES = ("pinocchio", "mujoco")
+#: the largest relative difference of MuJoCo's mass matrix and bias forces against
+#: Pinocchio's, at the check states, that a MuJoCo engine accepts by default
+AGREEMENT = 1e-8
 
 
 def disturbance(phase, t: float, dq: np.ndarray) -> np.ndarray:
@@ -261,12 +264,12 @@ class MujocoEngine(Engine):
     ``mj_forward``); see the module docstring for how the model is built and checked.
 
     ``tolerance``: the largest relative difference of the mass matrix and bias forces against
-    Pinocchio's, at the check states, that is accepted (default 1e-8).
+    Pinocchio's, at the check states, that is accepted (default :data:`AGREEMENT`).
     """
 
     name = "mujoco"
 
-    def __init__(self, substeps: int = 2, tolerance: float = 1e-8) -> None:
+    def __init__(self, substeps: int = 2, tolerance: float = AGREEMENT) -> None:
         super().__init__(substeps)
         self.tolerance = float(tolerance)
         try:

@@ -1,0 +1,73 @@
+"""The docs' hand-written pages state no measured number: a measurement lives on a page that a
+script in benchmarks/ writes (with its date, CPU and commit), or is computed by a tutorial at
+build time. These checks catch the usual shapes of a number typed by hand. The development
+log is history, dated, and keeps what was measured when each change was made."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+#: pages a script writes (their provenance line says which), and the docs build's own output
+GENERATED = ("benchmarks", "bench", "reference", "_build", "jupyter_execute")
+
+HISTORY = "development-log.md"
+
+PATTERNS = {
+    "a step time": re.compile(r"\d(?:[\d.,]*)\s*(?:µs|us)\b"),
+    "a measured duration": re.compile(
+        r"(?i)\b(?:took|takes|costs?|median|slowest|runs? in)\W+(?:\w+\W+){0,2}~?\d[\d.,–-]*\s*"
+        r"(?:ms|s)\b"
+    ),
+    "a speed-up or ratio": re.compile(r"\d(?:\.\d+)?\s?×(?!\s?\d)"),
+    "a power of ten": re.compile(r"\d\s?·\s?10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]"),
+    "a measurement on this machine": re.compile(r"(?i)on this machine|measured\W{0,3}\d"),
+    "a small number in exponent form": re.compile(r"(?<![\w.])\d(?:\.\d+)?e-\d+\b"),
+}
+
+
+def hand_written_pages() -> list[Path]:
+    pages = [ROOT / "README.md", *(p for p in DOCS.glob("*.md") if p.name != HISTORY)]
+    for folder in DOCS.iterdir():
+        if folder.is_dir() and folder.name not in GENERATED:
+            pages += sorted(folder.glob("*.md"))
+    return pages
+
+
+def prose(text: str) -> str:
+    """The page without its code: fenced blocks (a tutorial's cells) and inline code."""
+    text = re.sub(r"^(```|~~~).*?^\1", "", text, flags=re.S | re.M)
+    return re.sub(r"`[^`\n]*`", "", text)
+
+
+def test_the_hand_written_pages_are_found():
+    names = {p.name for p in hand_written_pages()}
+    assert {"README.md", "index.md", "controllers.md", "laws.md", "paper-study.md"} <= names
+
+
+@pytest.mark.parametrize("page", hand_written_pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_a_hand_written_page_types_no_measured_number(page):
+    text = prose(page.read_text())
+    found = [
+        f"{kind}: {m.group(0)!r} in …{text[max(m.start() - 40, 0) : m.end() + 20]!r}…"
+        for kind, rx in PATTERNS.items()
+        for m in rx.finditer(text)
+    ]
+    assert not found, "\n".join(found)
+
+
+def test_the_checks_catch_what_they_are_for():
+    typed = (
+        "its median is 25–45 µs; the design takes 17 s; it ran 1.5× faster; it drifts by 3·10⁻¹⁰ of its energy; "
+        "measured: 0.3 rad; they agree to 2e-15"
+    )
+    kinds = {kind for kind, rx in PATTERNS.items() if rx.search(typed)}
+    assert kinds == set(PATTERNS)
+    assert not any(
+        rx.search("a 4×4 PSD cone, K_d = 4I, dt = 2 ms, steps over 0.5 ms")
+        for rx in (PATTERNS["a speed-up or ratio"], PATTERNS["a power of ten"])
+    )

@@ -24,14 +24,15 @@ def machine() -> str:
 
 
 def commit() -> str:
-    """The commit measured (with ``+dirty`` when the work tree had changes)."""
+    """The commit measured (with ``+dirty`` when the work tree had changes outside docs/, whose
+    pages the benchmarks themselves write)."""
     top = Path(__file__).resolve().parents[1]
     try:
         rev = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=top, capture_output=True, text=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!docs"],
             cwd=top,
             capture_output=True,
             text=True,

@@ -71,3 +71,33 @@ def test_the_checks_catch_what_they_are_for():
         rx.search("a 4×4 PSD cone, K_d = 4I, dt = 2 ms, steps over 0.5 ms")
         for rx in (PATTERNS["a speed-up or ratio"], PATTERNS["a power of ten"])
     )
+
+
+def test_the_defaults_page_quotes_the_code_constants_it_names():
+    """Every constant of pinadapt.defaults that the defaults page names beside a number has
+    that value in the code (cm and % converted), and the rated payloads it lists are the
+    table's, so a changed constant fails here, not in a reader's hands."""
+    import pinadapt.defaults as d
+
+    text = (DOCS / "explanations" / "defaults.md").read_text()
+    number = re.compile(r"(\d+(?:\.\d+)?)\s*(cm|%)?[^\d`]{0,40}$")
+    checked, seen = 0, set()
+    for m in re.finditer(r"`([A-Z][A-Z_]+)`", text):
+        name = m.group(1)
+        assert hasattr(d, name), f"the page names {name}, which pinadapt.defaults lacks"
+        value = getattr(d, name)
+        if not isinstance(value, float):
+            continue
+        before = number.search(text[max(m.start() - 60, 0) : m.start()])
+        if before is None and name in seen:  # named again without its value
+            continue
+        assert before, f"no number is quoted before {name}"
+        seen.add(name)
+        quoted = float(before.group(1)) * {"cm": 0.01, "%": 0.01, None: 1.0}[before.group(2)]
+        assert quoted == pytest.approx(value), (name, quoted, value)
+        checked += 1
+    assert checked >= 10
+    listed = dict(re.findall(r"(UR3|UR5|UR10|Panda|xArm7|Baxter) (\d+(?:\.\d+)?) kg", text))
+    assert listed and all(
+        d.RATED_PAYLOAD[arm.lower()] == float(kg) for arm, kg in listed.items()
+    ), listed

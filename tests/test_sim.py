@@ -257,9 +257,9 @@ def test_a_scenario_or_reference_of_the_wrong_kind_is_named(arm):
     pair = realistic_scenario(arm, "pickup")
     with pytest.raises(pa.ParameterError, match=r"got tuple \(realistic_scenario returns a pair"):
         simulate(c, scenario=pair, T=0.1)
-    with pytest.raises(pa.ParameterError, match="scenario must be a pinadapt.sim.Scenario"):
+    with pytest.raises(pa.ParameterError, match=r"scenario must be a pinadapt\.sim\.Scenario"):
         simulate(c, scenario={"payloads": []}, T=0.1)
-    with pytest.raises(pa.ParameterError, match="reference must be .* got list"):
+    with pytest.raises(pa.ParameterError, match=r"reference must be .* got list"):
         simulate(c, [0.0, 0.0], T=0.1)
 
 

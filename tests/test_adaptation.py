@@ -466,6 +466,20 @@ def test_bregman_keeps_the_estimate_consistent_and_finds_the_payload():
     assert saved["mass"] == pytest.approx(est.mass)
 
 
+def test_a_runaway_natural_estimate_is_a_controller_error_that_says_so():
+    """An estimate whose pseudo-inertia is no longer positive definite (only a runaway in
+    rounding can make one) stops the step with a ControllerError naming the body, its mass and
+    what bounds it; a step that raises advances nothing."""
+    robot = pa.load_robot("ur5")
+    ctrl = pa.make_controller("direct", robot, adaptation="bregman")
+    body = robot.end_body
+    bad = ctrl.theta_hat.copy()
+    bad[0] = -1.0  # the end body's mass: its pseudo-inertia is then indefinite
+    inc = np.zeros_like(bad)
+    with pytest.raises(pa.ControllerError, match=rf"'{body}'.*mass is -1 kg.*theta_max"):
+        ctrl.rule.increment(bad, inc)
+
+
 def test_indirect_with_bounded_adaptation_needs_no_fallback():
     """UR5 picks up its rated 5 kg 10 cm off the flange: the unprojected estimator (gradient)
     needs the law's "move Θ̂ back towards Θ̂(0)" fallback, and does not survive it; projection

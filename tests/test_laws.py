@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from _plant import multisine, simulate, step_response
@@ -77,6 +79,28 @@ def test_the_indirect_law_reports_every_option_that_made_it():
     opts = c.options()
     assert opts["margin"] == 0.3
     np.testing.assert_allclose(opts["R"], c.R)
+
+
+@pytest.mark.parametrize("law", list(pa.LAWS))
+def test_the_options_a_controller_reports_make_it_again(law):
+    """``make_controller(law, robot, **options)`` with the options a controller reports (as a
+    Result records them) gives a controller with the same options, for every law and every
+    adaptation rule it takes."""
+    robot = pa.load_robot("ur5")
+    takes = "adaptation" in pa.LAWS[law].options
+    for rule in ("gradient", "projection", "bregman") if takes else (None,):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pa.AssumptionWarning)
+            made = pa.make_controller(law, robot, **({"adaptation": rule} if rule else {}))
+            opts = made.options()
+            again = pa.make_controller(law, robot, **{k: v for k, v in opts.items() if k != "law"})
+        assert again.options() == opts, (law, rule)
+
+
+def test_a_laws_fixed_choice_is_accepted_as_reported_and_refused_otherwise():
+    assert pa.make_controller("vsa2", algorithm=2).algorithm == 2
+    with pytest.raises(pa.GainError, match=r"law 'vsa2' fixes algorithm=2, got algorithm=3"):
+        pa.make_controller("vsa2", algorithm=3)
 
 
 def test_paper_defaults_on_the_reference_arm():

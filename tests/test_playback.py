@@ -103,12 +103,14 @@ def test_saved_result_plays_from_its_folder(tmp_path, result):
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium: .ci/run installs Debian's package")
-def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
-    html = export_html(result, tmp_path / "play.html")
-    assert html.stat().st_size > 100_000  # the viewer's JavaScript is inlined: works offline
-    shot = tmp_path / "shot.png"
-    subprocess.run(
-        [
+def _screenshot(html, shot, tmp_path, attempts: int = 2, wait: float = 90.0) -> None:
+    """A headless Chromium's screenshot of ``html``. Chromium sometimes stays alive after it
+    has written the file (or hangs before, on a loaded machine): the file is waited for, the
+    browser then stopped, and a browser that wrote nothing is tried once more."""
+    import time
+
+    for attempt in range(attempts):
+        cmd = [
             CHROMIUM,
             "--headless",
             "--no-sandbox",
@@ -118,16 +120,35 @@ def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
             "--disable-background-networking",
             "--disable-component-update",
             "--disable-sync",
-            f"--user-data-dir={tmp_path / 'profile'}",
+            f"--user-data-dir={tmp_path / f'profile{attempt}'}",
             "--window-size=900,700",
             "--virtual-time-budget=4000",
             f"--screenshot={shot}",
             html.as_uri(),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
+        ]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        end = time.monotonic() + wait
+        size = -1
+        while time.monotonic() < end:
+            if proc.poll() is not None and not shot.exists():
+                break  # it exited without a screenshot
+            if shot.exists() and shot.stat().st_size == size and size > 0:
+                break  # written, and no longer growing
+            size = shot.stat().st_size if shot.exists() else -1
+            time.sleep(0.5)
+        if proc.poll() is None:
+            proc.kill()
+        _, err = proc.communicate()
+        if shot.exists() and shot.stat().st_size > 0:
+            return
+    raise AssertionError(f"headless Chromium wrote no screenshot: {err.decode()[-2000:]}")
+
+
+def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
+    html = export_html(result, tmp_path / "play.html")
+    assert html.stat().st_size > 100_000  # the viewer's JavaScript is inlined: works offline
+    shot = tmp_path / "shot.png"
+    _screenshot(html, shot, tmp_path)
     import matplotlib.image as mpimg
 
     img = mpimg.imread(shot)[..., :3]

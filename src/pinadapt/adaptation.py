@@ -482,18 +482,22 @@ class Adaptation:
         return Bregman(cset, S, nominal, width, breg, gamma, self.work, self.seconds)
 
     def to_dict(self) -> dict:
+        """The option as :func:`pinadapt.make_controller` takes it (its keyword names)."""
+
         def arr(a):
             return None if a is None else np.asarray(a, dtype=float).tolist()
 
-        return {
+        out = {
             "adaptation": self.kind,
             "theta_min": arr(self.theta_min),
             "theta_max": arr(self.theta_max),
             "epsilon": arr(self.epsilon),
-            "gamma": arr(self.gamma),
-            "work": self.work,
-            "seconds": self.seconds,
+            "projection_work": self.work,
+            "projection_seconds": self.seconds,
         }
+        if self.kind == "bregman":
+            out["bregman_gamma"] = arr(self.gamma)
+        return out
 
 
 def natural_gain(P: np.ndarray) -> np.ndarray:

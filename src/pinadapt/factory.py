@@ -253,6 +253,14 @@ def make_controller(
     if name not in LAWS:
         raise UnknownNameError(known_names_message("law", name, tuple(LAWS)))
     entry = LAWS[name]
+    for key, value in entry.fixed.items():  # a law's fixed choice, as its options() report it
+        if key in options:
+            given = options.pop(key)
+            if given != value:
+                raise GainError(
+                    f"law {name!r} fixes {key}={value!r}, got {key}={given!r}: the laws of "
+                    "`pinadapt list` name each choice"
+                )
     allowed = set(COMMON_OPTIONS) | set(entry.options)
     bad = sorted(set(options) - allowed)
     if bad:

@@ -364,7 +364,11 @@ class Controller(abc.ABC):
             return {}
         if spec.kind == "gradient":
             return {"adaptation": "gradient"}
-        return spec.to_dict()
+        out = spec.to_dict()
+        gamma = getattr(getattr(self, "rule", None), "gamma", None)
+        if spec.kind == "bregman" and gamma is not None:  # the γ resolved at construction
+            out["bregman_gamma"] = np.asarray(gamma, dtype=float).tolist()
+        return out
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, robot={self.robot.name!r}, p={self.p})"

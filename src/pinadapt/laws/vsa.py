@@ -120,13 +120,15 @@ class VSA(Controller):
             **super().options(),
             "algorithm": self.algorithm,
             "P_s": self.P_s.tolist(),
-            "Gamma_1": self.Gamma_1.tolist(),
-            "theta_bar": None if self.theta_bar is None else self.theta_bar.tolist(),
             "switching": sw.kind,
             "delta": np.asarray(sw.delta).tolist(),
             "robust": self.robust is not None,
             "feedforward": self.feedforward,
         }
+        if self.algorithm != 1:  # Algorithm 1 has no leakage
+            out["Gamma_1"] = self.Gamma_1.tolist()
+        if self.algorithm == 2:  # only Algorithm 2 uses the bounds
+            out["theta_bar"] = None if self.theta_bar is None else self.theta_bar.tolist()
         if self.robust is not None:
             out.update(self.robust.options())
         return out

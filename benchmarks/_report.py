@@ -82,3 +82,6 @@ def write_page(
     ]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(text))
+    import headlines  # the README's headlines quote the pages: refreshed with each
+
+    headlines.refresh()

@@ -15,6 +15,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import headlines
 from _report import provenance
 
 from pinadapt.experiments import readme, reproduce
@@ -78,6 +79,7 @@ def main() -> None:
         for png in (src / "figures").glob("*.png"):
             shutil.copy2(png, FIGURES / png.name)
         PAGE.write_text(text)
+    headlines.refresh()  # the README's headline quotes this page
     print(f"wrote {PAGE} and {len(list(FIGURES.glob('*.png')))} figures")
 
 

@@ -39,7 +39,9 @@ def hand_written_pages() -> list[Path]:
 
 
 def prose(text: str) -> str:
-    """The page without its code: fenced blocks (a tutorial's cells) and inline code."""
+    """The page without its code (fenced blocks, a tutorial's cells, inline code) and without
+    the README's headlines, which benchmarks/headlines.py quotes from the generated pages."""
+    text = re.sub(r"<!-- headlines:begin -->.*?<!-- headlines:end -->", "", text, flags=re.S)
     text = re.sub(r"^(```|~~~).*?^\1", "", text, flags=re.S | re.M)
     return re.sub(r"`[^`\n]*`", "", text)
 
@@ -101,3 +103,15 @@ def test_the_defaults_page_quotes_the_code_constants_it_names():
     assert listed and all(
         d.RATED_PAYLOAD[arm.lower()] == float(kg) for arm, kg in listed.items()
     ), listed
+
+
+def test_the_readmes_headlines_are_the_ones_the_benchmark_pages_give():
+    """A benchmark rerun rewrites its page and the README's headlines together; a page changed
+    without them (or a headline edited by hand) fails here."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("headlines", ROOT / "benchmarks" / "headlines.py")
+    headlines = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(headlines)
+    assert len(headlines.headlines()) == 5  # every page it quotes was found and read
+    assert headlines.current() == headlines.block()

@@ -14,6 +14,8 @@ import re
 import textwrap
 from pathlib import Path
 
+from pinadapt.experiments import readme as readme_block
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = ROOT / "docs" / "benchmarks"
 README = ROOT / "README.md"
@@ -117,21 +119,13 @@ def block() -> str:
 
 
 def current(readme: Path = README) -> str:
-    text = readme.read_text()
-    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n")
+    """The headlines now in the README."""
+    return readme_block.current(readme, BEGIN, END)
 
 
 def refresh(readme: Path = README) -> bool:
     """Rewrite the README's block from the pages; True if it changed."""
-    text = readme.read_text()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{readme} has no {BEGIN} ... {END} block")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    new = f"{head}{BEGIN}\n{block()}\n{END}{tail}"
-    if new != text:
-        readme.write_text(new)
-    return new != text
+    return readme_block.rewrite(readme, block(), BEGIN, END)
 
 
 if __name__ == "__main__":

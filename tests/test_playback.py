@@ -104,9 +104,9 @@ def test_saved_result_plays_from_its_folder(tmp_path, result):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium: .ci/run installs Debian's package")
 def _screenshot(html, shot, tmp_path, attempts: int = 2, wait: float = 90.0) -> None:
-    """A headless Chromium's screenshot of ``html``. Chromium sometimes stays alive after it
-    has written the file (or hangs before, on a loaded machine): the file is waited for, the
-    browser then stopped, and a browser that wrote nothing is tried once more."""
+    """A headless Chromium's screenshot of ``html``. On a loaded machine Chromium once ran past
+    a 120 s timeout: the file is waited for (not the process), the browser then stopped, and a
+    browser that wrote nothing is tried once more."""
     import time
 
     for attempt in range(attempts):

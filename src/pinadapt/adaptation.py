@@ -356,12 +356,12 @@ class Bregman(_SetRule):
         if not math.isfinite(u.dot(u)):
             return np.full_like(inc, math.nan)  # the law's step sees it and raises
         out = np.empty_like(inc)
-        for name, (idx, inv_gamma, mlo, mhi) in zip(self.names, self._bodies, strict=True):
+        for b, (idx, inv_gamma, mlo, mhi) in enumerate(self._bodies):
             P = PSEUDO_MAP.dot(theta[idx]).reshape(4, 4)
             L, info = dpotrf(P, lower=1, clean=1)
             if info != 0:  # only rounding can do this: the estimate has run away
                 raise ControllerError(
-                    f"bregman: body {name!r}'s estimate has lost positive definiteness in "
+                    f"bregman: body {self.names[b]!r}'s estimate has lost positive definiteness in "
                     f"rounding (its mass is {P[3, 3]:.3g} kg): the estimate diverged; lower "
                     "the adaptation gain or bound the mass (theta_max, payload_max)"
                 )

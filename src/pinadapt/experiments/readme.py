@@ -53,24 +53,25 @@ def from_file(claims_json: str | Path) -> str:
     return table(data["claims"], data.get("extension_claims"))
 
 
-def rewrite(readme: str | Path, block: str) -> bool:
-    """Put ``block`` between the markers of ``readme``; True if the file changed."""
+def rewrite(readme: str | Path, block: str, begin: str = BEGIN, end: str = END) -> bool:
+    """Put ``block`` between the markers ``begin`` and ``end`` of ``readme`` (by default the
+    claims table's); True if the file changed."""
     path = Path(readme)
     text = path.read_text()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{path} has no {BEGIN} ... {END} block")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    new = f"{head}{BEGIN}\n{block}\n{END}{tail}"
+    if begin not in text or end not in text:
+        raise SystemExit(f"{path} has no {begin} ... {end} block")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    new = f"{head}{begin}\n{block}\n{end}{tail}"
     if new != text:
         path.write_text(new)
     return new != text
 
 
-def current(readme: str | Path) -> str:
-    """The table now in ``readme`` between the markers."""
+def current(readme: str | Path, begin: str = BEGIN, end: str = END) -> str:
+    """The block now in ``readme`` between the markers (by default the claims table)."""
     text = Path(readme).read_text()
-    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n")
+    return text.split(begin, 1)[1].split(end, 1)[0].strip("\n")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from _report import commit, machine, write_page
 
-from pinadapt.bench import bench
+from pinadapt.study.bench import bench
 
 ARMS = {
     "ur5": {},

@@ -1,6 +1,6 @@
 """Step time on serial chains of 2 to 50 links with the end body unknown, beside one ``rnea`` call.
 
-Chains from :func:`pinadapt.robot.chain_urdf` (0.3 m, 1 kg rods). For each length: one
+Chains from :func:`pinadapt.model.urdf.chain_urdf` (0.3 m, 1 kg rods). For each length: one
 ``pin.rnea`` call, then the direct law (passive form, the default off the paper's arm, and the
 non-passive form) and the combined law, each replaying 300 recorded closed-loop states (PD on
 the same chain makes the states, so every law is timed on the same motion; best of 5). With a
@@ -45,7 +45,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in LENGTHS:
             path = Path(tmp) / f"chain{n}.urdf"
-            path.write_text(pa.robot.chain_urdf(n))
+            path.write_text(pa.model.urdf.chain_urdf(n))
             robot = pa.load_robot(path)
             m, d = robot.model, robot.model.createData()
             qa, va = robot.q_reference, np.full(n, 0.1)

@@ -16,8 +16,8 @@ import numpy as np
 from _report import write_page
 
 import pinadapt as pa
-from pinadapt.reference import MultiSine
 from pinadapt.sim import PayloadEvent, Scenario, paper_scenario, simulate
+from pinadapt.sim.reference import MultiSine
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "engines.md"
 Q0 = (-math.pi / 2, 0.57)

@@ -23,10 +23,10 @@ import pinocchio as pin
 from _report import write_page
 
 import pinadapt as pa
-from pinadapt.excitation import design_excitation
-from pinadapt.identification import identify, simulated_log, write_urdf
-from pinadapt.realism import arm_reference, perturbed_robot, realistic_scenario
+from pinadapt.identify.excitation import design_excitation
+from pinadapt.identify.identification import identify, simulated_log, write_urdf
 from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, perturbed_robot, realistic_scenario
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 ARMS = ("ur5", "panda_arm")

@@ -12,7 +12,7 @@ import time
 
 from _timing import print_table
 
-from pinadapt.bench import bench
+from pinadapt.study.bench import bench
 
 
 def main() -> None:

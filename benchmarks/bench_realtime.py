@@ -2,7 +2,7 @@
 pickup, noise and lag scenarios — every ``step`` of a 10 s run at 2 ms timed.
 
 Each run is the bench's: the arm's own multi-sine reference, the rated payload picked up at
-1 s (:func:`pinadapt.realism.realistic_scenario`), the default controller of
+1 s (:func:`pinadapt.sim.realism.realistic_scenario`), the default controller of
 :func:`pinadapt.make_controller` with the rule named. The controller takes one warm-up step and
 is reset before the run; every ``step`` of the run is then timed with ``perf_counter``.
 
@@ -27,8 +27,8 @@ import numpy as np
 from _report import write_page
 
 import pinadapt as pa
-from pinadapt.realism import arm_reference, realistic_scenario
 from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, realistic_scenario
 
 ROBOTS = ("ur5", "panda_arm", "panda", "xarm7", "ur10")
 SCENARIOS = ("pickup", "pickup+noise", "pickup+lag")

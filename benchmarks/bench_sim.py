@@ -15,8 +15,8 @@ import time
 from _timing import print_table
 
 import pinadapt as pa
-from pinadapt.experiments import reproduce
 from pinadapt.sim import paper_scenario, simulate
+from pinadapt.study import reproduce
 
 Q0 = (-math.pi / 2, 0.57)
 
@@ -28,7 +28,7 @@ def floor_loop(ctrl, T: float = 20.0, substeps: int = 2, with_step: bool = False
     import numpy as np
     import pinocchio as pin
 
-    from pinadapt.reference import ReferenceModel
+    from pinadapt.sim.reference import ReferenceModel
 
     robot = ctrl.robot
     m, d = robot.model, robot.model.createData()
@@ -131,7 +131,7 @@ def main() -> None:
         t0 = time.perf_counter()
         reproduce(tmp, T=20.0, progress=False)
         full = time.perf_counter() - t0
-    from pinadapt.experiments.runner import select
+    from pinadapt.study.runner import select
 
     n, m = len(select(None, False)), len(select(None, True))
     print_table(

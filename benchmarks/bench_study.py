@@ -1,7 +1,7 @@
 """The paper's study (§6) in full, and its page in the docs: every claim's verdict, the runs'
 metrics, the extension with bounded adaptation and the paper-style figures.
 
-Runs ``pinadapt.experiments.reproduce`` (79 runs of 20 s, a minute or two on two cores) and
+Runs ``pinadapt.study.reproduce`` (79 runs of 20 s, a minute or two on two cores) and
 writes docs/benchmarks/study.md with the figures in docs/benchmarks/study/. The claims table sits
 between markers that the slow test compares with a fresh study's.
 
@@ -18,7 +18,7 @@ from pathlib import Path
 import headlines
 from _report import provenance
 
-from pinadapt.experiments import readme, reproduce
+from pinadapt.study import readme, reproduce
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
 PAGE = DOCS / "study.md"

@@ -11,7 +11,7 @@ import time
 
 from _timing import print_table
 
-from pinadapt.sweep import sweep
+from pinadapt.study.sweep import sweep
 
 BASE = {"law": "combined", "T": 5.0}
 GRID = {

@@ -14,7 +14,7 @@ import re
 import textwrap
 from pathlib import Path
 
-from pinadapt.experiments import readme as readme_block
+from pinadapt.study import readme as readme_block
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = ROOT / "docs" / "benchmarks"

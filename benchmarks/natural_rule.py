@@ -20,10 +20,10 @@ import numpy as np
 from _report import write_page
 
 import pinadapt as pa
-from pinadapt import physical
 from pinadapt.errors import BoundWarning
-from pinadapt.realism import arm_reference, realistic_scenario
+from pinadapt.model import physical
 from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, realistic_scenario
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "natural-rule.md"
 WINDOWS = ((1.0, 2.0), (2.0, 4.0), (4.0, 7.0), (7.0, 10.0))
@@ -112,7 +112,7 @@ def main() -> None:
 
 
 def _payload(robot):
-    from pinadapt.realism import rated_payload
+    from pinadapt.sim.realism import rated_payload
 
     return pa.Payload.point(rated_payload(robot), (0.0, 0.0, 0.05))
 

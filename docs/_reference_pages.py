@@ -35,13 +35,13 @@ def _cell(text: str) -> str:
 
 def laws_page(path: Path) -> None:
     import pinadapt as pa
-    from pinadapt.factory import COMMON_OPTIONS, LAWS, OPTION_DOCS
+    from pinadapt.control.factory import COMMON_OPTIONS, LAWS, OPTION_DOCS
 
     robots = {"the paper's arm": pa.load_robot("two-link"), "UR5": pa.load_robot("ur5")}
     lines = [
         "# Laws and their options",
         "",
-        "*Generated from `pinadapt.factory.LAWS` and `OPTION_DOCS` at every docs build; each "
+        "*Generated from `pinadapt.control.factory.LAWS` and `OPTION_DOCS` at every docs build; each "
         "default is what `make_controller(law, robot).options()` returns.*",
         "",
         "Every law takes the common options "
@@ -124,7 +124,7 @@ def result_page(path: Path) -> None:
         "",
         "A sweep's and a bench's table rows carry these metrics and a few of their own "
         "(each run's options, `status`, `mass_error`, `effort_peak_ratio`, `diverged_at`); "
-        "see {py:func}`pinadapt.sweep.sweep`.",
+        "see {py:func}`pinadapt.study.sweep.sweep`.",
     ]
     _write(path, lines)
 

@@ -8,8 +8,8 @@ has no field for it, so pass it to load_robot).
 import numpy as np
 
 import pinadapt as pa
-from pinadapt.realism import arm_reference, realistic_scenario
 from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, realistic_scenario
 
 for label, robot in (
     ("bare URDF", pa.load_robot("ur10")),

@@ -1,6 +1,6 @@
 """Your own arm: a UR5 from its URDF picks up a 2 kg payload; two laws compared.
 
-Gains are derived from the robot (see pinadapt.factory), the unknowns are the ten inertial
+Gains are derived from the robot (see pinadapt.control.factory), the unknowns are the ten inertial
 parameters of the wrist's last link, where the payload goes.
 
     python examples/own_urdf.py [OUT]
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 import pinadapt as pa
-from pinadapt.reference import MultiSine
 from pinadapt.sim import PayloadEvent, Scenario, simulate
+from pinadapt.sim.reference import MultiSine
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "own_urdf_out")
 robot = pa.load_robot("ur5")  # or pa.load_robot("path/to/your_arm.urdf")

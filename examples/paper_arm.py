@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 
 import pinadapt as pa
-from pinadapt.plots import plot_run
 from pinadapt.sim import paper_scenario, simulate
+from pinadapt.viz.plots import plot_run
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "paper_arm_out")
 for law in ("direct", "combined"):

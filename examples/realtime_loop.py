@@ -37,7 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 import pinadapt as pa
-from pinadapt.realism import arm_reference
+from pinadapt.sim.realism import arm_reference
 
 
 class SimulatedArm:

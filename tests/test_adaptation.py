@@ -11,11 +11,11 @@ from _plant import simulate, step_response
 from scipy.optimize import minimize
 
 import pinadapt as pa
-from pinadapt import physical
-from pinadapt.adaptation import _BADJ, ConvexSet
-from pinadapt.reference import MultiSine
+from pinadapt.control.adaptation import _BADJ, ConvexSet
+from pinadapt.model import physical
 from pinadapt.sim import PayloadEvent, Scenario, paper_scenario
 from pinadapt.sim import simulate as simulate_full
+from pinadapt.sim.reference import MultiSine
 
 Q0_PAPER = np.array([-np.pi / 2, 0.57])
 
@@ -144,7 +144,8 @@ def test_the_face_solves_and_the_conic_solve_agree_on_one_body():
     point, for pushes just outside the cone and past the mass bounds (the cases a run meets):
     the conic answer within its tolerance (1e-3 of the estimate, in the metric), and the face
     it shows, solved once more from there, the face solves' point to rounding."""
-    from pinadapt import projection as A
+    from pinadapt.control import projection as A
+    from pinadapt.control.projection import conic, faces
 
     rng = np.random.default_rng(5)
     nominal = pin.Inertia(1.5, np.array([0.0, 0.01, 0.05]), np.diag([0.02, 0.025, 0.015]))
@@ -168,17 +169,17 @@ def test_the_face_solves_and_the_conic_solve_agree_on_one_body():
             y[0] = rng.choice([lo[0] - 0.05, hi[0] + 0.05])
         if ConvexSet(lo, hi, [("b", np.arange(10), floor)]).contains(y):
             continue
-        xc, (r, h_lo, h_hi) = A._body_conic(S, lo, hi, floor).solve(y, A.Work())
+        xc, (r, h_lo, h_hi) = conic.body_conic(S, lo, hi, floor).solve(y, A.Work())
         xp = None
         for rr in (r, r - 1, r + 1):  # as the projection polishes a conic answer
             if xp is None and 0 <= rr <= 3:
-                xp = A._face_search(
+                xp = faces.face_search(
                     y, S, lo, hi, floor, rr, h_lo, h_hi, None, 3, False, None, xc, True
                 )
         assert xp is not None
         polished += 1
         assert np.sqrt((xp - xc) @ (S * (xp - xc))) <= 1e-3 * np.sqrt(xp @ (S * xp))
-        xf = A._face_project(y, S, lo, hi, floor)
+        xf = faces.face_project(y, S, lo, hi, floor)
         if xf is not None:
             face += 1
             face2 += int(rank == 2)
@@ -221,8 +222,8 @@ def test_the_low_rank_face_solve_is_the_gauss_newton_one():
     (_face_lowrank) and Gauss–Newton on (V, Ω) (_face_newton_rank) both find the projection,
     which is known here by construction: y = x* − S⁻¹ Mᵀ vec(Z) with Z ⪰ 0 on the null space
     of P(x* − f) satisfies every KKT condition at x*."""
-    from pinadapt import projection as A
-    from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
+    from pinadapt.control.projection import faces
+    from pinadapt.model.physical import PSEUDO_INV, PSEUDO_MAP
 
     rng = np.random.default_rng(11)
     floor = 0.1 * _FACE_BODY
@@ -234,8 +235,8 @@ def test_the_low_rank_face_solve_is_the_gauss_newton_one():
         Y = physical.pseudo_inertia(y - floor)
         wy, Vy = np.linalg.eigh(Y)
         assert wy[0] < 0.0  # y is outside the cone
-        a = A._face_lowrank(y, S, floor, rank, wy, Vy)
-        b = A._face_newton_rank(Y, wy, Vy, A._face_map(1.0 / S), rank)
+        a = faces._face_lowrank(y, S, floor, rank, wy, Vy)
+        b = faces._face_newton_rank(Y, wy, Vy, faces._face_map(1.0 / S), rank)
         tol = 1e-10 * (1 + np.abs(x_star).max())
         Za = None if a is None else (PSEUDO_INV.T @ a).reshape(4, 4)
         if a is not None and np.linalg.eigvalsh(Za)[0] < -1e-10 * np.abs(Za).max():
@@ -262,8 +263,8 @@ def test_the_low_rank_face_solve_with_a_bound_held():
     gives the caller the bound's multiplier; the (V, Ω) solve agrees where it converges.
     (Measured on 200 such draws: the low-rank solve finds 85, the (V, Ω) one 67, never one
     the other missed.)"""
-    from pinadapt import projection as A
-    from pinadapt.physical import PSEUDO_INV, PSEUDO_MAP
+    from pinadapt.control.projection import faces
+    from pinadapt.model.physical import PSEUDO_INV, PSEUDO_MAP
 
     rng = np.random.default_rng(12)
     floor = 0.1 * _FACE_BODY
@@ -280,7 +281,7 @@ def test_the_low_rank_face_solve_with_a_bound_held():
         Yb = physical.pseudo_inertia(base - floor)
         wb, Vb = np.linalg.eigh(Yb)
         si = np.where(held, 0.0, 1.0 / S)
-        a = A._face_lowrank(y, S, floor, rank, wb, Vb, base, held)
+        a = faces._face_lowrank(y, S, floor, rank, wb, Vb, base, held)
         tol = 1e-10 * (1 + np.abs(x_star).max())
         if a is not None and np.linalg.eigvalsh((PSEUDO_INV.T @ a).reshape(4, 4))[0] >= (
             -1e-10 * np.abs(a).max()
@@ -288,7 +289,7 @@ def test_the_low_rank_face_solve_with_a_bound_held():
             np.testing.assert_allclose(base + si * a, x_star, rtol=0, atol=tol)
             assert a[0] - S[0] * (x_star[0] - y[0]) == pytest.approx(mu, rel=1e-6)
             solved[rank] += 1
-        b = A._face_newton_rank(Yb, wb, Vb, A._face_map(si), rank)
+        b = faces._face_newton_rank(Yb, wb, Vb, faces._face_map(si), rank)
         if b is not None and np.linalg.eigvalsh(b[0])[0] >= 0.0:
             xg = base + si * (PSEUDO_MAP.T @ (b[1] @ b[0] @ b[1].T).ravel())
             np.testing.assert_allclose(xg, x_star, rtol=0, atol=tol)
@@ -301,7 +302,7 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps():
     of the cone. The face search cycles between the held sets {I_zz} and {} (its rank-two Newton
     starts far from the multipliers, ~5 against ~0.03); the conic solve finds the face, and one
     face solve from its answer makes it exact — within a step's default work."""
-    from pinadapt import projection as A
+    from pinadapt.control import projection as A
 
     y = np.array([3.743085630790451, 0.36530306469031176, -0.03094644655198713,
                   0.11459110208309703, 0.032281021262007915, 0.0017914344928951673,
@@ -319,7 +320,7 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps():
     inside = 2.0 * off  # the nominal link (the floor is half of it)
     cset = ConvexSet(lo, hi, [("link7", np.arange(10), off)])
     assert not cset.contains(y) and list(np.flatnonzero((y < lo) | (y > hi))) == [9]
-    from pinadapt.adaptation import DEFAULT_WORK
+    from pinadapt.control.adaptation import DEFAULT_WORK
 
     x = cset.project(y, S, inside, fallback=None, work=A.Work(DEFAULT_WORK))
     assert cset.contains(x) and cset.stats.budget_misses == 0
@@ -336,7 +337,7 @@ def test_a_light_wrist_projection_holds_a_bound_y_keeps():
 
 def test_the_face_kept_between_samples_is_only_a_start():
     """Each body keeps the face of its last projection (rank, held bounds) and tries it first
-    (:func:`pinadapt.projection._face_at`); a reset forgets it, so a reset run repeats the first
+    (:func:`pinadapt.control.projection.faces.face_at`); a reset forgets it, so a reset run repeats the first
     bit for bit, and projecting with the face forgotten gives the same point."""
     robot = pa.load_robot("xarm7")
     sc = Scenario((PayloadEvent(0.2, pa.Payload(3.5, [0, 0, 0.05])),))
@@ -537,7 +538,7 @@ def test_default_bounds_contain_the_loaded_truth():
     for name, mass in (("ur5", 5.0), ("panda_arm", 3.0)):
         robot = pa.load_robot(name)
         params = pa.Parameters(robot)
-        spec = pa.factory.default_adaptation(params)
+        spec = pa.control.factory.default_adaptation(params)
         cset = ConvexSet(
             spec.theta_min,
             spec.theta_max,

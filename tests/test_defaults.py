@@ -1,4 +1,4 @@
-"""The robot-derived defaults (pinadapt.defaults), each against what its docstring promises."""
+"""The robot-derived defaults (pinadapt.control.defaults), each against what its docstring promises."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import pinadapt as pa
-from pinadapt import defaults as D
-from pinadapt.preset import PAPER
+from pinadapt.control import defaults as D
+from pinadapt.control.preset import PAPER
+from pinadapt.sim.reference import ReferenceModel
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +87,7 @@ def test_whole_bodies_and_the_paper_setup():
 
 def test_the_factory_takes_its_defaults_from_here(ur5):
     params = pa.Parameters(ur5)
-    opts = D.default_options(params, "direct", 0.002)
+    opts = D.law_options(params, "direct", 0.002)
     ctrl = pa.make_controller("direct", ur5)
     np.testing.assert_array_equal(np.diag(ctrl.K_d), opts["K_d"])
     np.testing.assert_allclose(np.diag(ctrl.gains.P_ll), opts["P_ll"])
@@ -113,7 +114,7 @@ def test_a_law_class_built_directly_agrees_with_the_factory(robot, law):
     params = pa.Parameters(pa.load_robot(robot))
     made = pa.make_controller(law, params=params)
     entry = pa.LAWS[law]
-    opts = D.default_options(params, law, made.dt)
+    opts = D.law_options(params, law, made.dt)
     given = {k: opts[k] for k in _REQUIRED[law]}
     direct = entry.cls(pa.Parameters(pa.load_robot(robot)), made.gains, **entry.fixed, **given)
     assert direct.options() == made.options()
@@ -129,7 +130,7 @@ def test_no_default_bound_excludes_the_truth(tmp_path):
 
     from pinadapt.sim import PayloadEvent, paper_scenario, simulate
 
-    text = (pa.robot.robots_dir() / "two_link.urdf").read_text()
+    text = (pa.model.urdf.robots_dir() / "two_link.urdf").read_text()
     mass = re.findall(r'<mass value="([^"]*)"', text)[0]
     path = tmp_path / "arm.urdf"
     path.write_text(text.replace(f'<mass value="{mass}"', f'<mass value="{float(mass) + 1e-3}"'))
@@ -145,7 +146,7 @@ def test_no_default_bound_excludes_the_truth(tmp_path):
         if rule == "projection":
             assert np.isposinf(ctrl.rule.set.hi[:2]).all()  # m2 and I_yy: no guessed ceiling
         sc = paper_scenario("ideal", payload=PayloadEvent(1.0, PAPER.payload(), "link2"))
-        res = simulate(ctrl, PAPER.reference(), scenario=sc, T=6.0, q0=PAPER.q0)
+        res = simulate(ctrl, ReferenceModel(), scenario=sc, T=6.0, q0=PAPER.q0)
         assert res.ok
         rms[rule] = float(np.sqrt(np.mean(res.e[res.t >= 4.0] ** 2)))
     assert rms["projection"] <= rms["gradient"] * (1 + 1e-6) + 1e-9

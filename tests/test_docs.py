@@ -76,17 +76,17 @@ def test_the_checks_catch_what_they_are_for():
 
 
 def test_the_defaults_page_quotes_the_code_constants_it_names():
-    """Every constant of pinadapt.defaults that the defaults page names beside a number has
+    """Every constant of pinadapt.control.defaults that the defaults page names beside a number has
     that value in the code (cm and % converted), and the rated payloads it lists are the
     table's, so a changed constant fails here, not in a reader's hands."""
-    import pinadapt.defaults as d
+    import pinadapt.control.defaults as d
 
     text = (DOCS / "explanations" / "defaults.md").read_text()
     number = re.compile(r"(\d+(?:\.\d+)?)\s*(cm|%)?[^\d`]{0,40}$")
     checked, seen = 0, set()
     for m in re.finditer(r"`([A-Z][A-Z_]+)`", text):
         name = m.group(1)
-        assert hasattr(d, name), f"the page names {name}, which pinadapt.defaults lacks"
+        assert hasattr(d, name), f"the page names {name}, which pinadapt.control.defaults lacks"
         value = getattr(d, name)
         if not isinstance(value, float):
             continue

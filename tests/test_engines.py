@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import pinadapt as pa
-from pinadapt.engines import MujocoEngine, PinocchioEngine, make_engine
-from pinadapt.reference import MultiSine
 from pinadapt.sim import PayloadEvent, Scenario, paper_scenario, simulate
+from pinadapt.sim.engines import MujocoEngine, PinocchioEngine, make_engine
+from pinadapt.sim.reference import MultiSine
 
 pytest.importorskip("mujoco")
 
@@ -96,7 +96,7 @@ def test_pickup_lag_and_saturation_act_on_the_applied_torque_alike(tmp_path):
     """A 3-link chain with 8 N·m drives: saturated in 13 % of the samples, lagged by (84) with
     η = 0.02 s, picking up 0.5 kg: the commanded and the applied (lagged) torques agree."""
     path = tmp_path / "weak.urdf"
-    path.write_text(pa.robot.chain_urdf(3).replace('effort="100"', 'effort="8"'))
+    path.write_text(pa.model.urdf.chain_urdf(3).replace('effort="100"', 'effort="8"'))
     robot = pa.load_robot(path)
     sc = Scenario(
         payloads=(PayloadEvent(0.5, pa.Payload(0.5, [0, 0, 0.1])),),
@@ -125,7 +125,7 @@ def test_the_drives_armature_acts_alike_and_reaches_the_sweep(tmp_path):
     is set from the Robot's (its mass matrix is checked against Pinocchio's CRBA at load); a
     UR5 picking up 2 kg with the direct law runs alike on both, and a sweep's ``armature`` key
     loads its arm with them."""
-    from pinadapt.sweep import sweep
+    from pinadapt.study.sweep import sweep
 
     A = [0.2, 0.2, 0.1, 0.05, 0.05, 0.02]
     robot = pa.load_robot("ur5", armature=A)
@@ -157,7 +157,7 @@ def test_continuous_joints_map_to_angles():
 
 def test_a_urdf_that_mujoco_imports_differently_is_a_clear_error(tmp_path):
     # a point-mass link: consistent (and run by the Pinocchio engine), rejected by MuJoCo
-    text = pa.robot.chain_urdf(
+    text = pa.model.urdf.chain_urdf(
         3,
         links={3: '<inertial><origin xyz="0 0 0.1"/><mass value="1"/><inertia ixx="0" iyy="0" '
                'izz="0" ixy="0" ixz="0" iyz="0"/></inertial>'},
@@ -185,7 +185,7 @@ def test_engines_by_name_and_errors():
 
 
 def test_reproduce_on_mujoco_gives_the_same_verdicts():
-    from pinadapt.experiments import reproduce
+    from pinadapt.study import reproduce
 
     kw = dict(T=8.0, figures=[2, 3, 4, 5, 6], jobs=2, progress=False)
     pin_claims = {c.id: c.holds for c in reproduce(None, **kw).claims}
@@ -196,7 +196,7 @@ def test_reproduce_on_mujoco_gives_the_same_verdicts():
 
 def test_cli_and_sweep_take_the_engine(tmp_path, capsys):
     from pinadapt.cli import main
-    from pinadapt.sweep import sweep
+    from pinadapt.study.sweep import sweep
 
     assert main(["simulate", "--out", str(tmp_path / "r"), "--T", "0.5", "--engine", "mujoco"]) == 0
     assert pa.results.Result.load(tmp_path / "r").options["engine"]["engine"] == "mujoco"
@@ -222,8 +222,8 @@ def test_without_mujoco_the_engine_says_how_to_install_it(monkeypatch):
 
 
 def test_a_mujoco_run_plays_back_and_plots(tmp_path):
-    from pinadapt.playback import export_html
-    from pinadapt.plots import plot_run
+    from pinadapt.viz.playback import export_html
+    from pinadapt.viz.plots import plot_run
 
     res = simulate(pa.make_controller("combined", "two-link"), T=1.5, engine="mujoco")
     folder = res.save(tmp_path / "run")

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pinadapt as pa
-from pinadapt.robot import chain_urdf
+from pinadapt.model.urdf import chain_urdf
 from pinadapt.sim import simulate
 
 #: CI runs a fixed set of examples; PINADAPT_FUZZ=N runs N fresh random ones per test instead

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pinadapt as pa
-from pinadapt.robot import chain_urdf
+from pinadapt.model.urdf import chain_urdf
 
 
 def _state(c):
@@ -276,7 +276,7 @@ def test_cli_sweep_whose_runs_all_fail_exits_non_zero(tmp_path, capsys):
 def test_a_rerun_study_keeps_nothing_stale_and_says_whether_it_finished(tmp_path):
     import json
 
-    from pinadapt.experiments import reproduce
+    from pinadapt.study import reproduce
 
     reproduce(tmp_path, T=0.5, figures=[5], jobs=1, progress=False, plots=False, playback=False)
     (tmp_path / "failures.json").write_text("{}")  # as an earlier failing study left it
@@ -300,7 +300,7 @@ def test_a_rerun_study_keeps_nothing_stale_and_says_whether_it_finished(tmp_path
 def test_an_interrupted_study_is_marked(tmp_path, monkeypatch):
     import json
 
-    from pinadapt.experiments import reproduce, runner
+    from pinadapt.study import reproduce, runner
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -312,7 +312,7 @@ def test_an_interrupted_study_is_marked(tmp_path, monkeypatch):
 
 
 def test_reproduce_refuses_a_non_positive_duration():
-    from pinadapt.experiments import reproduce
+    from pinadapt.study import reproduce
 
     with pytest.raises(pa.ParameterError, match="T must be positive"):
         reproduce(None, T=-1, figures=[5], progress=False)

@@ -16,11 +16,11 @@ import pinocchio as pin
 import pytest
 
 import pinadapt as pa
-from pinadapt.excitation import design_excitation
-from pinadapt.identification import identify, simulated_log, write_urdf
-from pinadapt.logs import JointLog, prepare, read_log, write_bag, write_csv
-from pinadapt.realism import perturbed_robot
-from pinadapt.reference import reference_from_dict
+from pinadapt.identify.excitation import design_excitation
+from pinadapt.identify.identification import identify, simulated_log, write_urdf
+from pinadapt.identify.logs import JointLog, prepare, read_log, write_bag, write_csv
+from pinadapt.sim.realism import perturbed_robot
+from pinadapt.sim.reference import reference_from_dict
 
 pytest.importorskip("mujoco")
 
@@ -241,8 +241,8 @@ def test_a_controller_on_the_identified_model_tracks_the_pickup_better(case):
     (the end body's ten parameters, the payload's, and the joints' friction) on the identified
     URDF against the same law on the shipped one: the bodies it does not adapt, and its
     friction's starting values, are the identified model's."""
-    from pinadapt.realism import arm_reference, realistic_scenario
     from pinadapt.sim import simulate
+    from pinadapt.sim.realism import arm_reference, realistic_scenario
 
     robot, plant, idn = case["robot"], case["plant"], case["idn"]
     fv, fc = case["friction"]

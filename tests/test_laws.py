@@ -9,8 +9,8 @@ import pytest
 from _plant import multisine, simulate, step_response
 
 import pinadapt as pa
-from pinadapt.gains import lemma1_mu_max, q_mu
-from pinadapt.laws._predictors import implicit_increment, implicit_increment_vector
+from pinadapt.control.gains import lemma1_mu_max, q_mu
+from pinadapt.control.laws.predictors import implicit_increment, implicit_increment_vector
 
 ALL_LAWS = [name for name, _, _ in pa.list_laws()]
 Q0_PAPER = np.array([-np.pi / 2, 0.57])  # q̃(0) = (−1.57, 0.57) from the reference at rest at 0
@@ -57,7 +57,7 @@ def test_unknown_option_is_not_swallowed():
 
 
 def test_every_option_of_every_law_is_documented_once():
-    from pinadapt.factory import COMMON_OPTIONS, LAWS, OPTION_DOCS
+    from pinadapt.control.factory import COMMON_OPTIONS, LAWS, OPTION_DOCS
 
     taken = set(COMMON_OPTIONS).union(*(e.options for e in LAWS.values()))
     assert taken == set(OPTION_DOCS)  # none undocumented, none documented that no law takes

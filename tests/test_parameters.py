@@ -455,7 +455,7 @@ def test_passive_form_by_bodies_equals_the_whole_robot_regressor(
     against the two whole-robot regressor calls it replaces, on random states."""
     if robot == "chain9":
         path = tmp_path / "chain9.urdf"
-        path.write_text(pa.robot.chain_urdf(9))
+        path.write_text(pa.model.urdf.chain_urdf(9))
         robot = str(path)
     r = pa.load_robot(robot)
     P = pa.Parameters(r, unknown, friction=friction)

@@ -12,8 +12,8 @@ import pinocchio as pin
 import pytest
 
 import pinadapt as pa
-from pinadapt.playback import Playback, PlaybackError, _visualizer, export_html
 from pinadapt.sim import paper_scenario, simulate
+from pinadapt.viz.playback import Playback, PlaybackError, _visualizer, export_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -162,7 +162,7 @@ def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
 
 
 def test_live_playback_starts_a_local_server_and_plays(result, capsys):
-    from pinadapt.playback import _close, play
+    from pinadapt.viz.playback import _close, play
 
     vis = play(result, speed=100.0, wait=False)
     try:

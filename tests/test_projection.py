@@ -1,4 +1,4 @@
-"""The projection onto the bounded, physically consistent set (pinadapt.projection): exact on
+"""The projection onto the bounded, physically consistent set (pinadapt.control.projection): exact on
 recorded projections against an independent conic solve, never outside the set, bounded by
 the step's work, and never raising anything but a PinadaptError."""
 
@@ -16,12 +16,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pinadapt as pa
-from pinadapt import projection as P
-from pinadapt.adaptation import DEFAULT_WORK, Adaptation
+from pinadapt.control.adaptation import DEFAULT_WORK, Adaptation
+from pinadapt.control.projection import ConvexSet, Work
+from pinadapt.control.projection.faces import box_project
 from pinadapt.errors import BoundWarning
-from pinadapt.projection import ConvexSet, Work
-from pinadapt.realism import arm_reference, realistic_scenario
 from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, realistic_scenario
 
 DATA = Path(__file__).parent / "data" / "projections.npz"
 
@@ -295,7 +295,7 @@ def test_box_projection_in_a_full_metric_is_its_active_set():
         S = A @ A.T + 0.1 * np.eye(3)
         lo, hi = np.array([0.0, 0.0, -13.0]), np.array([32.0, 6.0, 13.0])
         y = rng.normal([16, 3, 0], [30, 6, 20])
-        x = P._box_project(y, S, lo, hi)
+        x = box_project(y, S, lo, hi)
         if x is None:
             continue
         # KKT: S (x − y) + μ_hi − μ_lo = 0 with μ ≥ 0 on the active bounds only

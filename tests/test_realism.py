@@ -10,7 +10,8 @@ import pinocchio as pin
 import pytest
 
 import pinadapt as pa
-from pinadapt.realism import (
+from pinadapt.sim import Scenario, simulate
+from pinadapt.sim.realism import (
     ENCODER_COUNTS,
     REALISM,
     VELOCITY_CUTOFF,
@@ -19,7 +20,7 @@ from pinadapt.realism import (
     rated_payload,
     realistic_scenario,
 )
-from pinadapt.sim import Scenario, _Sensor, simulate
+from pinadapt.sim.simulation import _Sensor
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +123,7 @@ def test_a_short_bench_from_the_cli_and_its_resume(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "## Recommendation" in report and "## pickup+lag-severe" in report
     assert (out / "heatmap.png").stat().st_size > 10_000
-    from pinadapt.sweep import read_table
+    from pinadapt.study.sweep import read_table
 
     rows = read_table(out)
     assert len(rows) == 4 and {r["law"] for r in rows} == {"pd", "direct"}
@@ -130,7 +131,7 @@ def test_a_short_bench_from_the_cli_and_its_resume(tmp_path, capsys):
     # a killed bench resumes: remove two rows, rerun, only those two run again
     for f in sorted((out / "table").glob("*.parquet"))[:2]:
         f.unlink()
-    from pinadapt.bench import bench
+    from pinadapt.study.bench import bench
 
     again = bench("ur5", laws=["pd", "direct"], scenarios=["pickup", "pickup+lag-severe"],
                   seeds=1, T=2.0, out=out, jobs=2, progress=False)  # fmt: skip
@@ -144,8 +145,8 @@ def test_the_bench_compares_adaptation_rules_and_engines(tmp_path, capsys):
     recommendation pools them (what to run on the arm does not depend on the simulator)."""
     import pyarrow.parquet as pq
 
-    from pinadapt.bench import bench
     from pinadapt.cli import main
+    from pinadapt.study.bench import bench
 
     out = tmp_path / "b"
     argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "pd", "direct",
@@ -186,7 +187,7 @@ def test_the_bench_picks_up_and_designs_for_the_users_payload(tmp_path, capsys):
     """--payload-max sets the mass every scenario picks up and the laws' payload_max."""
     from pinadapt.cli import main
     from pinadapt.results import Result
-    from pinadapt.sweep import read_table
+    from pinadapt.study.sweep import read_table
 
     out = tmp_path / "b"
     argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "direct", "--scenarios",
@@ -211,7 +212,7 @@ def test_the_bench_and_simulate_take_the_drives_armature(tmp_path, capsys):
     """--armature (one value, or one per joint) reaches every run of a bench and the report
     says it; simulate takes it too; a wrong count is a clear error."""
     from pinadapt.cli import main
-    from pinadapt.sweep import read_table
+    from pinadapt.study.sweep import read_table
 
     out = tmp_path / "b"
     argv = ["bench", "--robot", "ur5", "--out", str(out), "--laws", "pd", "--scenarios",
@@ -369,12 +370,12 @@ def test_with_drive_inertia_the_light_wrists_meet_the_bar(name, law):
 def test_the_default_feedback_follows_the_loaded_inertia_within_the_sampled_limit(ur5):
     """K = k_s diag(D_loaded(q_ref)) with the payload allowance, each joint cut to a common
     bandwidth where λ_max(D⁻¹K) dt would pass the margin; payload_max moves it."""
-    from pinadapt import defaults
+    from pinadapt.control import defaults
 
     xarm = pa.load_robot("xarm7")
     for robot in (ur5, xarm):
         params = pa.Parameters(robot)
-        K = np.asarray(defaults.default_options(params, "direct")["P_ll"]) / 0.8
+        K = np.asarray(defaults.law_options(params, "direct")["P_ll"]) / 0.8
         target = defaults.FEEDBACK_RATE * np.diag(defaults.loaded_robot(robot).D(robot.q_reference))
         assert np.all(K <= target * (1 + 1e-12))
         ratio, _ = defaults.sampled_limit(robot, K, 0.002)
@@ -398,11 +399,11 @@ def test_the_default_adaptation_rates_by_kind_and_their_sampled_cap(ur5):
     """Mass and first moments adapt at γ = 70 /s (a payload's weight acts through them), the
     rotational inertias at 2 /s, the combined laws' VS gains at 0.2 /s; at a slow sample rate
     the fast rate is lowered until the adaptation loop's ω_a dt is at the margin."""
-    from pinadapt import defaults
+    from pinadapt.control import defaults
 
     params = pa.Parameters(ur5)
     for dt, fast in ((0.002, True), (0.01, False)):
-        o = defaults.default_options(params, "direct", dt)
+        o = defaults.law_options(params, "direct", dt)
         K = np.asarray(o["P_ll"]) / 0.8
         c_w, _ = defaults.regressor_scales(params, K)
         rate = np.asarray(o["K_d"]) * c_w
@@ -411,7 +412,7 @@ def test_the_default_adaptation_rates_by_kind_and_their_sampled_cap(ur5):
         assert np.allclose(rate[~grav], defaults.ADAPT_RATE)
         assert np.allclose(np.asarray(o["P_s"]) * c_w, defaults.ADAPT_RATE)
         assert np.allclose(np.asarray(o["K_d_slow"]) * c_w, defaults.ADAPT_RATE)
-        combined = defaults.default_options(params, "combined", dt)["P_s"]
+        combined = defaults.law_options(params, "combined", dt)["P_s"]
         assert np.allclose(np.asarray(combined) * c_w, defaults.ADAPT_RATE_VS_COMBINED)
         if fast:
             assert np.allclose(rate[grav], defaults.ADAPT_RATE_GRAVITY)
@@ -430,7 +431,7 @@ def test_the_projection_box_bounds_a_light_wrists_inertia_for_the_sampled_loop()
     mean of q̈_r,j s_j is −Λσ²) until D̂ Λ dt ≫ d_j breaks the held loop; the default projection
     box stops I_aa at INERTIA_MARGIN d_j / (Λ dt). xArm7 (last joint 1.4e-4 kg m²) with its
     rated payload and 1 mrad noise: gradient diverges, projection runs the 10 s."""
-    from pinadapt import defaults
+    from pinadapt.control import defaults
 
     robot = pa.load_robot("xarm7")
     params = pa.Parameters(robot)
@@ -464,7 +465,7 @@ def test_the_indirect_defaults_weight_the_error_and_project(ur5):
     gradient estimator at 70 s⁻¹ for masses and first moments and 0.05 s⁻¹ for the rest (in
     the metric E[W_jᵀ R W_j]), the feedback 2 Λ_c r / Λ_c² r, and the projection. The weighting
     pays under noise: unweighted, UR5's error under 1 mrad of position noise is 6× larger."""
-    from pinadapt.defaults import regressor_scales
+    from pinadapt.control.defaults import regressor_scales
 
     c = pa.make_controller("indirect", ur5)
     d = np.diag(c.params.inertia_matrix(ur5.q_reference, c.theta0))
@@ -476,7 +477,7 @@ def test_the_indirect_defaults_weight_the_error_and_project(ur5):
     for k, kind in enumerate(kinds):
         expected = 70.0 if kind == "m" or kind.startswith("mc") else 0.05
         assert rate[k] == pytest.approx(expected, rel=1e-9), c.params.names[k]
-    loaded = pa.defaults.loaded_robot(ur5)
+    loaded = pa.control.defaults.loaded_robot(ur5)
     r = np.diag(loaded.D(ur5.q_reference)) / np.diag(ur5.D(ur5.q_reference))
     r = np.clip(r, 1.0, 0.2 / (2 * 20.0 * 0.002))
     np.testing.assert_allclose(np.diag(c.K_v), 40.0 * r)
@@ -527,7 +528,7 @@ def test_every_scenario_clips_at_the_drives_and_reports_the_demand(ur5):
 def test_a_law_the_drives_cannot_follow_is_not_recommended():
     """The ranking: the best-ranked law that its drives clipped in more than 5 % of a scenario's
     samples is passed over, and the recommendation says why, with the numbers."""
-    from pinadapt.bench import _rank
+    from pinadapt.study.bench import _rank
 
     def row(law, sc, rms, share, demand):
         return {"variant": law, "law": law, "realism": json.dumps(sc.split("+")), "status": "ok",
@@ -545,7 +546,7 @@ def test_a_law_the_drives_cannot_follow_is_not_recommended():
 
 
 def test_the_bench_takes_the_users_effort_limits_and_says_what_the_urdf_lacks(tmp_path):
-    from pinadapt.bench import bench
+    from pinadapt.study.bench import bench
 
     res = bench("ur5", laws=["pd"], scenarios=["pickup"], seeds=1, T=1.5, jobs=1,
                 effort_limit=20.0, out=tmp_path / "b", progress=False)  # fmt: skip
@@ -575,9 +576,9 @@ def test_the_cli_benches_a_tree_that_branches_at_its_base(tmp_path, capsys):
     """Solo's legs by path: the default unknowns (each leg's end body) and an explicit set of
     several links from --unknown both reach every law and every run finishes."""
     from pinadapt.cli import main
-    from pinadapt.sweep import read_table
+    from pinadapt.study.sweep import read_table
 
-    solo = str(pa.robot.example_robot_data_dir() / "solo_description/robots/solo12.urdf")
+    solo = str(pa.model.urdf.example_robot_data_dir() / "solo_description/robots/solo12.urdf")
     for name, extra in (("a", []), ("b", ["--unknown", "FL_LOWER_LEG", "HR_LOWER_LEG"])):
         out = tmp_path / name
         argv = ["bench", "--robot", solo, "--out", str(out), "--laws", "direct", "--scenarios",

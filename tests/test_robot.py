@@ -117,7 +117,7 @@ def test_panda_holds_its_payload_in_the_hand_not_in_the_finger_that_kept_its_joi
 
 
 def _erd(path):
-    return str(pa.robot.example_robot_data_dir() / path)
+    return str(pa.model.urdf.example_robot_data_dir() / path)
 
 
 def test_a_tree_that_branches_at_its_base_adapts_every_chains_end_body():
@@ -132,7 +132,7 @@ def test_a_tree_that_branches_at_its_base_adapts_every_chains_end_body():
     leg = robot.chain_of("FL_LOWER_LEG")
     assert len(leg) == 3 and len(robot.chain_of("HR_LOWER_LEG")) == 3
     masses = robot.inertial_parameters()[0::10]
-    allowance = pa.defaults.payload_allowance(robot)
+    allowance = pa.control.defaults.payload_allowance(robot)
     assert allowance == pytest.approx(0.2 * masses[list(leg)].sum())
     assert allowance < 0.2 * masses.sum() / 3
 
@@ -149,7 +149,7 @@ def test_baxter_by_name_and_by_path_and_its_mimic_fingers():
         assert robot.end_bodies == ("head", "left_wrist", "right_wrist")
         assert robot.end_body == "left_wrist"  # the longer chain, the first in joint order
         assert pa.Parameters(robot).p == 30
-        assert pa.defaults.payload_allowance(robot) == 2.2
+        assert pa.control.defaults.payload_allowance(robot) == 2.2
 
 
 def test_a_tree_whose_branch_is_locked_drops_its_end():
@@ -276,7 +276,7 @@ def test_errors_are_raised_not_asserted():
     """Input checks survive python -O: none of them is an assert statement."""
     import inspect
 
-    from pinadapt import parameters, robot
+    from pinadapt.model import parameters, robot
 
     for module in (robot, parameters):
         assert "assert " not in inspect.getsource(module)
@@ -299,8 +299,8 @@ def test_the_reference_arm_is_known_by_its_file_not_its_name(tmp_path):
     import shutil
 
     copy = tmp_path / "my_arm.urdf"
-    shutil.copy(pa.robot.robots_dir() / "two_link.urdf", copy)
-    for source in (pa.robot.robots_dir() / "two_link.urdf", copy):
+    shutil.copy(pa.model.urdf.robots_dir() / "two_link.urdf", copy)
+    for source in (pa.model.urdf.robots_dir() / "two_link.urdf", copy):
         robot = pa.load_robot(str(source))
         assert robot.arm == "two-link"
         assert pa.Parameters(robot).names == ("link2.m", "link2.I_yy", "link2.mc_x")
@@ -314,14 +314,14 @@ def test_the_reference_arm_is_known_by_its_file_not_its_name(tmp_path):
     assert other.arm is None and other.default_unknowns is None
 
 
-@pytest.mark.parametrize("name", list(pa.robot.EXAMPLE_ROBOTS))
+@pytest.mark.parametrize("name", list(pa.model.loading.EXAMPLE_ROBOTS))
 def test_an_arm_by_name_and_by_path_gives_the_same_controller(name):
     """Defaults follow what the URDF holds: the same file loaded by its example-robot-data name
     or by its path (its robot named after the file) gives the same controller."""
-    entry = pa.robot.EXAMPLE_ROBOTS[name]
+    entry = pa.model.loading.EXAMPLE_ROBOTS[name]
     by_name = pa.load_robot(name)
     by_path = pa.load_robot(
-        str(pa.robot.example_robot_data_dir() / entry.urdf), lock_joints=entry.lock
+        str(pa.model.urdf.example_robot_data_dir() / entry.urdf), lock_joints=entry.lock
     )
     assert by_path.arm == by_name.arm == name
     np.testing.assert_array_equal(by_path.q_reference, by_name.q_reference)
@@ -333,7 +333,9 @@ def test_an_arm_by_name_and_by_path_gives_the_same_controller(name):
 
 
 def test_an_unknown_arm_says_which_allowance_it_assumed(tmp_path):
-    text = (pa.robot.example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf").read_text()
+    text = (
+        pa.model.urdf.example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf"
+    ).read_text()
     path = tmp_path / "my_ur5.urdf"
     path.write_text(text.replace('<mass value="0.1879"', '<mass value="0.2879"'))
     robot = pa.load_robot(str(path))

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import pinadapt as pa
-from pinadapt.reference import MultiSine, ReferenceModel
 from pinadapt.results import Result, ResultError
 from pinadapt.sim import (
     DisturbancePhase,
@@ -18,6 +17,7 @@ from pinadapt.sim import (
     paper_scenario,
     simulate,
 )
+from pinadapt.sim.reference import MultiSine, ReferenceModel
 
 
 class Constant:
@@ -251,7 +251,7 @@ def test_every_metric_a_run_can_have_is_documented_and_an_unknown_one_is_named(a
 
 
 def test_a_scenario_or_reference_of_the_wrong_kind_is_named(arm):
-    from pinadapt.realism import realistic_scenario
+    from pinadapt.sim.realism import realistic_scenario
 
     c = pa.make_controller("pd", arm)
     pair = realistic_scenario(arm, "pickup")
@@ -312,7 +312,7 @@ def test_a_scenario_round_trips_through_its_dict_with_every_field():
 
 
 def test_the_sweeps_disturbance_scale_keeps_every_other_field():
-    from pinadapt.sweep import DEFAULTS, _scenario
+    from pinadapt.study.sweep import DEFAULTS, _scenario
 
     robot = pa.load_robot("two-link")
     opts = {**DEFAULTS, "scenario": "disturbance", "disturbance_scale": 2.0}

@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 
 import pinadapt as pa
-from pinadapt.experiments import EXTENSION, FIGURES, STUDY, evaluate_claims, reproduce
-from pinadapt.experiments import runner as reproduce_module
+from pinadapt.study import EXTENSION, FIGURES, STUDY, evaluate_claims, reproduce
+from pinadapt.study import runner as reproduce_module
 
 #: What this implementation finds for each claim of §6, as judged in
-#: pinadapt.experiments.claims (the report explains every verdict short of "holds").
+#: pinadapt.study.claims (the report explains every verdict short of "holds").
 #: A change of behaviour that flips a verdict must show up here.
 EXPECTED = {
     "ideal-kd": "holds in part",  # K_d = 4I best in the reference-step peak, not by RMS
@@ -186,7 +186,7 @@ def test_full_reproduction_matches_the_recorded_verdicts(tmp_path):
     # every ratio is between runs whose saved options differ only in the effect
     _check_twins(study.results)
     # the docs' table of claims is the one this study's claims.json gives
-    from pinadapt.experiments import readme
+    from pinadapt.study import readme
 
     block = readme.from_file(tmp_path / "claims.json")
     page = Path(__file__).parents[1] / "docs" / "benchmarks" / "study.md"
@@ -196,7 +196,7 @@ def test_full_reproduction_matches_the_recorded_verdicts(tmp_path):
 def _check_twins(results):
     """Each disturbed or lagged run and its twin: the same law and controller options, the
     scenario the only difference (both read from the runs' saved options)."""
-    from pinadapt.experiments.paper import TWIN_OF
+    from pinadapt.study.paper import TWIN_OF
 
     checked = 0
     for key, twin in TWIN_OF.items():
@@ -222,8 +222,8 @@ def test_window_metrics_on_a_synthetic_result():
     """q̃₁ = t on [0, 20) with dt = 0.5 s, q̃₂ = 0, τ a square wave of amplitude 2."""
     import numpy as np
 
-    from pinadapt.experiments.paper import window_metrics
     from pinadapt.results import Result
+    from pinadapt.study.paper import window_metrics
 
     t = np.arange(0.0, 20.0, 0.5)
     e = np.stack([t, np.zeros_like(t)], axis=1)
@@ -248,8 +248,8 @@ def test_window_metrics_on_a_synthetic_result():
 def test_a_diverged_runs_plot_is_scaled_to_before_the_blow_up(tmp_path):
     import numpy as np
 
-    from pinadapt.plots import _blowup_limits, plot_figure
     from pinadapt.results import Result
+    from pinadapt.viz.plots import _blowup_limits, plot_figure
 
     t = np.arange(0.0, 10.0, 0.01)
     e = np.stack([np.sin(t), np.where(t > 9.8, np.exp(50 * (t - 9.8)), 0.1 * np.cos(t))], axis=1)

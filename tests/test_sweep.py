@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import pinadapt as pa
-from pinadapt.sweep import expand, read_table, sweep
+from pinadapt.study.sweep import expand, read_table, sweep
 
 BASE = {"law": "combined", "T": 1.5}
 GRID = {"gains.Gamma_1": [0.5, 2.0], "payload_mass": [10.0, 30.0]}
@@ -150,7 +150,7 @@ SCRIPT = textwrap.dedent(
     """
     import os, sys
     from concurrent.futures import ThreadPoolExecutor
-    import pinadapt.sweep as sw
+    import pinadapt.study.sweep as sw
     real = sw._write_row
     written = []
     def write_then_die(out, row):
@@ -230,7 +230,7 @@ def test_sweep_cli_killed_by_a_signal_resumes(tmp_path):
 def test_the_bench_takes_a_loaded_robot_and_its_locked_joints(tmp_path):
     """bench() on a Robot (not only a name): its file and locked joints reach every run; an
     explicit unknown reaches every law."""
-    from pinadapt.bench import bench
+    from pinadapt.study.bench import bench
 
     robot = pa.load_robot("panda", lock_joints=["panda_finger_joint1", "panda_finger_joint2"])
     b = bench(

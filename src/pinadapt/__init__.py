@@ -1,7 +1,12 @@
 """pinadapt: adaptive and robust adaptive control of robot manipulators, on Pinocchio."""
 
-from . import physical, results
-from .errors import (
+from pinadapt import results
+from pinadapt.control.factory import LAWS, default_options, list_laws, make_controller
+from pinadapt.control.gains import LinearGains
+from pinadapt.control.laws import Controller
+from pinadapt.control.preset import PAPER, PaperPreset
+from pinadapt.control.smoothing import Switching
+from pinadapt.errors import (
     AssumptionWarning,
     BoundWarning,
     ControllerError,
@@ -15,20 +20,10 @@ from .errors import (
     ShapeError,
     UnknownNameError,
 )
-from .factory import LAWS, default_options, list_laws, make_controller
-from .gains import LinearGains
-from .laws import Controller
-from .parameters import FRICTION_KINDS, Parameters
-from .preset import PAPER, PaperPreset
-from .robot import (
-    EXAMPLE_ROBOTS,
-    PARAMETER_COLUMNS,
-    Payload,
-    Robot,
-    load_robot,
-    reference_payload,
-)
-from .smoothing import Switching
+from pinadapt.model import physical
+from pinadapt.model.loading import EXAMPLE_ROBOTS, load_robot, reference_payload
+from pinadapt.model.parameters import FRICTION_KINDS, Parameters
+from pinadapt.model.robot import PARAMETER_COLUMNS, Payload, Robot
 
 __version__ = "0.1.0"
 

@@ -12,14 +12,24 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .errors import ResultError, UnknownNameError
+from pinadapt.errors import ResultError, UnknownNameError
 
-__all__ = ["METRICS", "Metrics", "Result", "ResultError", "compute_metrics", "remove_outputs"]
+__all__ = [
+    "METRICS",
+    "Metrics",
+    "Result",
+    "ResultError",
+    "compute_metrics",
+    "jsonable",
+    "remove_outputs",
+]
 
 #: rad: the band of the ``settling_time`` metric
 SETTLE_TOL = 0.02
@@ -160,12 +170,12 @@ class Result:
             "status": self.status,
             "message": self.message,
             "options": self.options,
-            "metrics": _jsonable(self.metrics),
+            "metrics": jsonable(self.metrics),
             "wall_time": self.wall_time,
             "names": self.names,
             "signals": sorted(self.signals),
-            "estimate": _jsonable(self.estimate),
-            "diagnostics": _jsonable(self.diagnostics),
+            "estimate": jsonable(self.estimate),
+            "diagnostics": jsonable(self.diagnostics),
         }
         (folder / "result.json").write_text(json.dumps(meta, indent=2, allow_nan=True))
         return folder
@@ -257,16 +267,18 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, path: Path) -> None
             )
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
+def jsonable(v: Any) -> Any:
+    """``v`` with NumPy arrays and scalars made lists and numbers, tuples lists, and mapping
+    keys strings: what ``json.dumps`` takes (a Result's metrics, a sweep's options)."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, Mapping):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    return v
 
 
 def _rms(x: np.ndarray) -> float:

@@ -1,0 +1,397 @@
+"""The set a bounded adaptation rule keeps Θ̂ in, and the exact projection onto it.
+
+:class:`ConvexSet` is C = {x : θ_min ≤ x ≤ θ_max, P(x_b − f_b) ⪰ 0 for every whole unknown body
+b}, with P the 4×4 pseudo-inertia of :mod:`pinadapt.model.physical` and f_b a floor body (the
+margin ε π_nom). :meth:`ConvexSet.project` is the projection exact in a given metric S (the
+law's K⁻¹: what keeps V̇_a at most its unprojected value). The solvers are tried from the
+cheapest: clipping, the face solves on the 4×4 eigenproblem (:mod:`.faces`), and the conic
+solver Clarabel (:mod:`.conic`), whose answer one more face solve makes exact — each within the
+step's work (:class:`~pinadapt.control.projection.work.Work`). Each result is checked on exit;
+the docs' "The control step in a real-time loop" explains it, their benchmark pages give the
+measured costs. :mod:`pinadapt.control.adaptation` holds the rules that call it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from scipy.linalg.lapack import dpotrf, dsyevd
+
+from pinadapt.control.projection.conic import Conic, body_conic, warm_conic
+from pinadapt.control.projection.faces import (
+    I4,
+    box_project,
+    cone_ok,
+    face_at,
+    face_project,
+    face_search,
+)
+from pinadapt.control.projection.work import (
+    CONIC_NEED,
+    FACE_SHARE,
+    POLISH_SHARE,
+    R10,
+    ProjectionStats,
+    Work,
+)
+from pinadapt.errors import ParameterError
+from pinadapt.model.physical import PSEUDO_MAP
+
+
+# ---------------------------------------------------------------------------- the convex set
+class ConvexSet:
+    """C = {x : lo ≤ x ≤ hi, P(x[idx_b] − f_b) ⪰ 0 for every body b in ``bodies``}.
+
+    ``lo``/``hi`` may hold ±inf; ``bodies`` is a list of (name, idx, f) with idx the ten
+    positions in x of the body's columns in Pinocchio's order and f ten parameters of a floor
+    body (P(x_b) ⪰ P(f): zeros for plain consistency, ε π_nom for a margin).
+    """
+
+    def __init__(
+        self,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        bodies: list[tuple[str, np.ndarray, float]] = (),  # type: ignore[assignment]
+        names: tuple[str, ...] = (),
+    ) -> None:
+        self.lo = np.asarray(lo, dtype=float).copy()
+        self.hi = np.asarray(hi, dtype=float).copy()
+        self.p = self.lo.size
+        self.names = tuple(names) or tuple(f"theta[{k}]" for k in range(self.p))
+        self.bodies = [
+            (n, np.asarray(i, dtype=int), np.broadcast_to(np.asarray(f, dtype=float), (10,)).copy())
+            for n, i, f in bodies
+        ]
+        self._has_lo = bool(np.isfinite(self.lo).any())
+        self._has_hi = bool(np.isfinite(self.hi).any())
+        self._has_box = self._has_lo or self._has_hi
+        # hot path: each body's P(π − f) as one product (a contiguous index range is a view)
+        self._lmi = []
+        for name, idx, off in self.bodies:
+            sl = (
+                slice(int(idx[0]), int(idx[0]) + 10)
+                if np.array_equal(idx, np.arange(idx[0], idx[0] + 10))
+                else idx
+            )
+            self._lmi.append((name, sl, off))
+        in_body = np.zeros(self.p, dtype=bool)
+        for _, idx, _ in self.bodies:
+            in_body[idx] = True
+        self._free = np.flatnonzero(~in_body)
+        # per caller (``slot``) and body, the face the last projection found (rank, held
+        # bounds): tried first
+        self._memo: dict[int, list[dict]] = {}
+        self._conic_cache: dict[tuple, Conic] = {}
+        self.stats = ProjectionStats()
+
+    def forget(self) -> None:
+        """Drop the faces kept from earlier projections and clear :attr:`stats` (a
+        controller's reset calls it, so that a reset run repeats the first one to the last
+        bit)."""
+        self._memo.clear()
+        self.stats.clear()
+
+    def prepare(self, S: np.ndarray) -> None:
+        """Build the conic solvers' data for the metric S ahead of the first projection that
+        needs one, and run the conic solver once in this process (its first solve costs tens
+        of milliseconds of loading): what a real-time loop's first binding step would pay."""
+        if S.ndim == 1:
+            for _, idx, off in self.bodies:
+                for tight in (False, True):
+                    body_conic(S[idx], self.lo[idx], self.hi[idx], off, tight)
+        elif self.bodies:
+            self._conic_full(S)
+        warm_conic()
+
+    # ------------------------------------------------------------------ membership
+    def contains(self, x: np.ndarray) -> bool:
+        """x ∈ C (the box inclusive, the LMIs by a Cholesky factor of P(x_b − f_b))."""
+        if self._has_box and not ((x >= self.lo) & (x <= self.hi)).all():  # NaN: outside
+            return False
+        for _, sl, off in self._lmi:
+            if dpotrf(PSEUDO_MAP.dot(x[sl] - off).reshape(4, 4), lower=1, clean=0)[1]:
+                return False
+        return True
+
+    def membership(self, x: np.ndarray):
+        """None when x ∈ C (as :meth:`contains`), else what :meth:`project` needs to know of
+        x: (x in the box, for each body whether P(x_b − f_b) has no Cholesky factor), so that a
+        rule's projection does not repeat the test."""
+        in_box = not self._has_box or bool(((x >= self.lo) & (x <= self.hi)).all())
+        bad = [
+            bool(dpotrf(PSEUDO_MAP.dot(x[sl] - off).reshape(4, 4), lower=1, clean=0)[1])
+            for _, sl, off in self._lmi
+        ]
+        if in_box and not any(bad):
+            return None
+        return in_box, bad
+
+    def slack(self, x: np.ndarray) -> float:
+        """The smallest slack of x: min over bounds of the distance to them, and over bodies of
+        λ_min(P) − ε (≥ 0 inside C, up to rounding)."""
+        x = np.asarray(x, dtype=float)
+        s = [math.inf]
+        if self._has_lo:
+            s.append(float((x - self.lo).min()))
+        if self._has_hi:
+            s.append(float((self.hi - x).min()))
+        for _, sl, off in self._lmi:
+            s.append(float(np.linalg.eigvalsh((PSEUDO_MAP @ (x[sl] - off)).reshape(4, 4))[0]))
+        return min(s)
+
+    def violations(self, x: np.ndarray) -> list[str]:
+        """What x violates, in words (for error messages)."""
+        x = np.asarray(x, dtype=float)
+        out = []
+        for k in np.flatnonzero(x < self.lo):
+            out.append(f"{self.names[k]} = {x[k]:.6g} < theta_min = {self.lo[k]:.6g}")
+        for k in np.flatnonzero(x > self.hi):
+            out.append(f"{self.names[k]} = {x[k]:.6g} > theta_max = {self.hi[k]:.6g}")
+        for name, sl, off in self._lmi:
+            lam = float(np.linalg.eigvalsh((PSEUDO_MAP @ (x[sl] - off)).reshape(4, 4))[0])
+            if lam < 0:
+                lam0 = float(np.linalg.eigvalsh((PSEUDO_MAP @ x[sl]).reshape(4, 4))[0])
+                out.append(
+                    f"body {name!r}: P(pi) - P(floor) has smallest eigenvalue {lam:.4g} < 0 "
+                    f"(P(pi) itself {lam0:.4g}): not physically consistent with the margin "
+                    "epsilon"
+                )
+        return out
+
+    def strictly_inside(self, x: np.ndarray) -> bool:
+        return self.slack(x) > 0.0
+
+    def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """x + t ⊙ d with x in C and each t as large as C allows in [0, 1]: one t per
+        coordinate outside any body (a clip to its bounds), one per body (its bounds and
+        P(x_b + t d_b − f_b) ⪰ 0: t ≤ −1/λ_min(L⁻¹ P(d_b) L⁻ᵀ), L the Cholesky factor of
+        P(x_b − f_b)). Exact, no iteration, and every component of d keeps its sign: the
+        combined law's switching term −F2 Θ_s scaled this way still opposes the sliding
+        variable, which a projection (a rotation of the step) would not guarantee."""
+        y = x + d
+        if self.contains(y):
+            return y
+        out = np.minimum(np.maximum(y, self.lo), self.hi)  # the free coordinates: clipped
+        for _, sl, off in self._lmi:
+            xb, db = x[sl], d[sl]
+            t = 1.0
+            lo, hi = self.lo[sl], self.hi[sl]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                up = np.where(db > 0.0, (hi - xb) / db, np.inf)
+                dn = np.where(db < 0.0, (lo - xb) / db, np.inf)
+            t = min(t, float(up.min()), float(dn.min()))
+            L, info = dpotrf(PSEUDO_MAP.dot(xb - off).reshape(4, 4), lower=1, clean=1)
+            if info != 0:
+                t = 0.0  # x on the cone's face (to rounding): no room along d
+            else:
+                Li = scipy.linalg.solve_triangular(L, I4, lower=True)
+                B = Li.dot(PSEUDO_MAP.dot(db).reshape(4, 4)).dot(Li.T)
+                mu = float(dsyevd(B, compute_v=0, lower=1)[0][0])
+                if mu < 0.0:
+                    t = min(t, -(1.0 - 1e-9) / mu)  # just inside the cone's face
+            out[sl] = xb + max(t, 0.0) * db
+        return out
+
+    # ------------------------------------------------------------------ projection
+    def project(
+        self,
+        y: np.ndarray,
+        S: np.ndarray,
+        inside,
+        slot: int = 0,
+        member=None,
+        *,
+        fallback: np.ndarray | None = None,
+        work: Work | None = None,
+    ) -> np.ndarray:
+        """argmin over x in C of ½ (x − y)ᵀ S (x − y): the projection exact in the S-metric.
+
+        ``S`` is symmetric positive definite (a matrix, or the diagonal of a diagonal one);
+        ``inside`` a point strictly inside C, or a function that returns one (called only when
+        the conic solve's answer must be moved into C); ``slot``: which of a law's projections
+        this is (the combined law projects Θ_d and Θ̂_c each sample: each keeps its own
+        faces); ``member``: :meth:`membership` of y when the caller has it; ``fallback``: a
+        point of C returned (per body, in a diagonal metric) when ``work`` runs out before the
+        projection is found; ``work``: the :class:`Work` left to the step (default unlimited).
+
+        With a diagonal S the problem splits: coordinates outside any body are clipped (exact),
+        each body is solved alone, first by the face solves (exact to rounding; see
+        :func:`face_project`), and what they do not solve within their share of the work by
+        the conic solver (:class:`Conic`), whose answer identifies the face that one more face
+        solve makes exact. A metric that is not diagonal couples the bodies: one conic solve.
+        What was used is counted in :attr:`stats`.
+        """
+        y = np.asarray(y, dtype=float)
+        work = Work() if work is None else work
+        stats = self.stats
+        if S.ndim == 1:
+            x = y.copy()
+            f = self._free
+            if f.size:
+                x[f] = np.minimum(np.maximum(y[f], self.lo[f]), self.hi[f])
+            if not self.bodies:
+                return x
+            memos = self._memo.get(slot)
+            if memos is None:
+                memos = self._memo[slot] = [{} for _ in self.bodies]
+            for b, ((_, idx, off), memo) in enumerate(zip(self.bodies, memos, strict=True)):
+                known = None if member is None else (True if member[0] else None, member[1][b])
+                xb = _solve_body(
+                    y[idx],
+                    S[idx],
+                    self.lo[idx],
+                    self.hi[idx],
+                    off,
+                    memo,
+                    known,
+                    work,
+                    stats,
+                    lambda idx=idx: self._inside_point(inside)[idx],
+                )
+                if xb is None:  # out of work: this body keeps its point of C
+                    stats.budget_misses += 1
+                    if fallback is None:
+                        raise ParameterError(
+                            "projection: out of work and no fallback point given (internal error)"
+                        )
+                    xb = fallback[idx]
+                x[idx] = xb
+            return x
+        if self.contains(y):
+            return y.copy()
+        stats.projections += 1
+        if not self.bodies:  # a box in a full metric: its active set, exact
+            x = box_project(y, S, self.lo, self.hi, None, work)
+            if x is not None:
+                stats.face += 1
+                return x
+        x = self._conic_full(S).solve(y, work)
+        if x is None:
+            stats.budget_misses += 1
+            if fallback is None:
+                raise ParameterError("projection: out of work and no fallback point (internal)")
+            return np.array(fallback, dtype=float)
+        stats.conic += 1
+        if not self.bodies:
+            xp = box_project(y, S, self.lo, self.hi, x, work)
+            if xp is not None:
+                stats.polished += 1
+                return xp
+        return self._into(x, inside)
+
+    def _inside_point(self, inside) -> np.ndarray:
+        return inside() if callable(inside) else inside
+
+    def _into(self, x: np.ndarray, inside) -> np.ndarray:
+        """x moved into C: clipped to the box, then mixed with a point strictly inside C just
+        enough that every body's Cholesky test passes (a conic solver's answer can lie outside
+        by its tolerance; C is convex, so the mix is in C once the share is large enough)."""
+        x = np.minimum(np.maximum(x, self.lo), self.hi)
+        if self.contains(x):
+            return x
+        z = np.asarray(self._inside_point(inside), dtype=float)
+        for t in _MIX:
+            m = x + t * (z - x)
+            if self.contains(m):
+                return m
+        return z
+
+    def _conic_full(self, S: np.ndarray) -> Conic:
+        key = ("full", S.tobytes())
+        c = self._conic_cache.get(key)
+        if c is None:
+            if len(self._conic_cache) > 8:
+                self._conic_cache.clear()
+            c = self._conic_cache[key] = Conic(
+                S, self.lo, self.hi, [(idx, off) for _, idx, off in self.bodies], False
+            )
+        return c
+
+
+#: the shares of an interior point mixed into a conic answer that is just outside C
+_MIX = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 0.5)
+
+
+def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
+    """One body's projection in a diagonal metric: y itself when inside; else the kept face
+    (and the ranks next to it), the face search, and the conic solve with its face made exact
+    by one more face solve — each only while the step's ``work`` lasts. When the face solves
+    use up the work that a conic solve needs, the conic solve is left to the body's next
+    projection (``memo["conic"]``), which starts with it: no step pays for both. None when
+    the work runs out first (the caller keeps the body's last point). ``known``: (y in the
+    box, or None when not known; whether y violates the body's LMI) from
+    :meth:`ConvexSet.membership`."""
+    if known is not None and known[0] is not None:
+        in_box = known[0]
+    else:
+        in_box = not ((y < lo).any() or (y > hi).any())
+    bad = known[1] if known is not None else not cone_ok(y, off)
+    if in_box and not bad:
+        return y.copy()
+    stats.projections += 1
+    x = None
+    if not memo.pop("conic", False):
+        share = min(FACE_SHARE, work.left)
+        face = Work(share, work.deadline)
+        if memo:  # the face of the body's last projection first, then the ranks next to it
+            rank, h_lo, h_hi, last = memo["face"]
+            x = face_at(y, S, lo, hi, off, rank, h_lo, h_hi, last, face)
+            for r in (rank - 1, rank + 1):
+                if x is not None or face.left <= 0.0:
+                    break
+                if 0 <= r <= 3:
+                    x = face_at(y, S, lo, hi, off, r, h_lo, h_hi, last, face)
+            if x is not None:
+                stats.kept_face += 1
+        if x is None and face.left > 0.0:
+            x = face_project(y, S, lo, hi, off, memo, face)
+            if x is not None:
+                stats.face += 1
+        work.left -= share - max(face.left, 0.0)
+        if x is not None:
+            return x
+        if work.left < CONIC_NEED + POLISH_SHARE:
+            memo.clear()
+            memo["conic"] = True  # the next projection of this body starts with it
+            return None
+    xc = None
+    for tight in (False, True):  # the face at 1e-7; if no face solve confirms it, at 1e-9
+        out = body_conic(S, lo, hi, off, tight).solve(y, work)
+        if out is None:
+            if xc is None:  # out of work or time: the next projection starts with it
+                memo.clear()
+                memo["conic"] = True
+                return None
+            return _into_body(xc, lo, hi, off, inside)
+        stats.conic += 1
+        xc, face = out
+        memo.clear()
+        for r, h_lo, h_hi in _faces_near(*face):  # the first whose KKT conditions hold
+            if work.left <= 0.0:
+                break
+            x = face_search(y, S, lo, hi, off, r, h_lo, h_hi, memo, 3, False, work, xc, True)
+            if x is not None:
+                stats.polished += 1
+                return x
+        memo.clear()
+    return _into_body(xc, lo, hi, off, inside)
+
+
+def _faces_near(rank, hold_lo, hold_hi):
+    """The faces to try a conic answer on, most likely first: the one its multipliers show,
+    the other ranks by distance (three small eigenvalues of a point-mass-like body can hide a
+    face of rank one), then the same without the bounds at theta_min held, then with none."""
+    ranks = sorted(range(4), key=lambda r: (abs(r - rank), r))
+    none = np.zeros_like(hold_lo)
+    for h_lo, h_hi in ((hold_lo, hold_hi), (none, hold_hi), (none, none)):
+        if h_lo is not hold_lo and not (hold_lo.any() or (h_hi is none and hold_hi.any())):
+            continue  # the same held set as before
+        for r in ranks if h_lo is hold_lo else ranks[:2]:
+            yield r, h_lo, h_hi
+
+
+def _into_body(x, lo, hi, off, inside):
+    """A conic answer for one body moved into its set (see :meth:`ConvexSet._into`)."""
+    return ConvexSet(lo, hi, [("", R10, off)])._into(x, inside)

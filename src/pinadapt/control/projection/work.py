@@ -1,0 +1,98 @@
+"""What a projection may spend and what it did: the work units of each solver iteration, the
+step's budget (work units and an optional wall-clock deadline), the shares of it the face and
+conic solves get, and the counts a rule reports in its diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+R10 = np.arange(10)
+
+
+class ProjectionStats:
+    """What the projections of one rule did since its reset (see
+    :meth:`pinadapt.control.laws.Controller.diagnostics`): ``projections`` that bound (y outside C),
+    how each body was solved — ``kept_face`` (one solve on the face of its last projection),
+    ``face`` (the face search), ``conic`` (the conic solver, its face then made exact by one
+    face solve: ``polished``; else its own answer moved into C) — and ``budget_misses``: a
+    body or a whole projection that ran out of work and kept its point of C."""
+
+    __slots__ = ("budget_misses", "conic", "face", "kept_face", "polished", "projections")
+
+    def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        self.projections = 0
+        self.kept_face = 0
+        self.face = 0
+        self.conic = 0
+        self.polished = 0
+        self.budget_misses = 0
+
+    def to_dict(self) -> dict:
+        return {k: int(getattr(self, k)) for k in self.__slots__}
+
+
+class Work:
+    """The work a step may still spend on projections, in units of about one face-solve
+    iteration (a few microseconds; see :data:`COST`), and an optional wall-clock deadline
+    (``time.perf_counter()`` seconds). :meth:`spend` is True once either is exhausted."""
+
+    __slots__ = ("deadline", "left")
+
+    def __init__(self, units: float = math.inf, deadline: float | None = None) -> None:
+        self.left = units
+        self.deadline = deadline
+
+    def spend(self, units: float) -> bool:
+        self.left -= units
+        if self.left < 0.0:
+            return True
+        d = self.deadline
+        return d is not None and time.perf_counter() > d
+
+    def seconds_left(self) -> float:
+        d = self.deadline
+        return math.inf if d is None else d - time.perf_counter()
+
+
+#: the work units each solver iteration costs (``benchmarks/bench_realtime.py`` measures a
+#: unit's time on the machine at hand): an active-set step of the face
+#: solves, a rank-one Newton step, a low-rank Newton step (free, and with bounds held), a
+#: (V, Ω) Gauss–Newton step (each extra backtracking evaluation more), the conic solver's
+#: set-up and each of its iterations
+COST = {
+    "active_set": 1.0,
+    "newton": 1.0,
+    "lowrank": 2.0,
+    "lowrank_held": 3.0,
+    "gauss_newton": 4.0,
+    "backtrack": 2.0,
+    "conic_setup": 3.0,
+    "conic_iteration": 2.0,
+}
+
+
+#: the conic solver's iterations: at most, and at least for a solve to be started (it needs
+#: 9–12 to identify the face, 11–14 to a tolerance of 1e-9 on the recorded projections of
+#: ``tests/data``)
+CONIC_MAX_ITER = 20
+
+
+CONIC_MIN_ITER = 12
+
+
+CONIC_NEED = COST["conic_setup"] + CONIC_MIN_ITER * COST["conic_iteration"]
+
+
+#: the work the face solves of one projection may use before the conic solve takes over
+FACE_SHARE = 8.0
+
+
+#: the work kept for the face solves that make a conic answer exact
+POLISH_SHARE = 12.0

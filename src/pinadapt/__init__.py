@@ -7,6 +7,7 @@ from pinadapt.control.laws import Controller
 from pinadapt.control.preset import PAPER, PaperPreset
 from pinadapt.control.smoothing import Switching
 from pinadapt.errors import (
+    ArmError,
     AssumptionWarning,
     BoundWarning,
     ControllerError,
@@ -33,6 +34,7 @@ __all__ = [
     "LAWS",
     "PAPER",
     "PARAMETER_COLUMNS",
+    "ArmError",
     "AssumptionWarning",
     "BoundWarning",
     "Controller",

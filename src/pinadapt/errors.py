@@ -96,3 +96,19 @@ def riding_message(diagnostics: dict, share: float = RIDING_SHARE) -> str | None
 class LogError(PinadaptError, ValueError):
     """A joint log cannot be read or used: a file that is not a log, a joint it lacks, time
     that goes back, a gap. The message names the file, the joint or the time."""
+
+
+class ArmError(PinadaptError, RuntimeError):
+    """A run on an arm stopped before its end, or an arm refused: the message says why.
+    ``cause`` names it (``arm_error`` for the arm's own error, ``connection_lost``,
+    ``step_error``, ``non_finite_torque``, ``overruns``, ``velocity_guard``,
+    ``stale_reference``, ``signal_SIGINT`` / ``signal_SIGTERM`` …), ``reflex`` the arm's
+    error names as it reported them (empty when the arm reported none), and ``result`` the run
+    up to the stop (a :class:`~pinadapt.results.Result`, saved where the run was to be saved;
+    None when the run had not started)."""
+
+    def __init__(self, message: str, *, cause: str = "", reflex: str = "", result=None) -> None:
+        super().__init__(message)
+        self.cause = cause
+        self.reflex = reflex
+        self.result = result

@@ -36,7 +36,7 @@ import pinocchio as pin
 from pinadapt.errors import ParameterError, RobotLoadError, UnknownNameError, known_names_message
 from pinadapt.model.robot import Robot
 
-__all__ = ["ENGINES", "Engine", "MujocoEngine", "PinocchioEngine", "make_engine"]
+__all__ = ["ENGINES", "Engine", "MujocoEngine", "PinocchioEngine", "make_engine", "mujoco_mjcf"]
 
 ENGINES = ("pinocchio", "mujoco")
 #: the largest relative difference of MuJoCo's mass matrix and bias forces against
@@ -502,6 +502,70 @@ def _mujoco_urdf(robot: Robot) -> str:
         strippath="false",
     )
     return etree.tostring(root).decode()
+
+
+def mujoco_mjcf(
+    robot: Robot,
+    *,
+    damping: object = 0.0,
+    friction: object = 0.0,
+    payload=None,
+    body: str | None = None,
+    payload_name: str = "payload",
+) -> str:
+    """The robot as an MJCF model for another MuJoCo program (a simulator that serves an arm's
+    protocol, such as franka-sim): the URDF converted as :class:`MujocoEngine` converts it,
+    with the Robot's armature, joint ``damping`` [N·m s/rad] and dry ``friction`` [N·m] (one
+    value or one per joint; the URDF's ``<dynamics>`` replaced), and an optional ``payload``
+    (a :class:`~pinadapt.Payload`) as a body named ``payload_name`` fixed to ``body`` (default
+    the end body) at the payload's centre of mass: a sphere of its mass whose inertia is the
+    payload's mean principal one. Needs the mujoco package."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ParameterError(
+            "writing an MJCF model needs the mujoco package: pip install 'pinadapt[mujoco]'"
+        ) from None
+    if robot.urdf_path is None:
+        raise RobotLoadError(f"robot {robot.name!r} was not loaded from a URDF: no MJCF")
+    nv = robot.nv
+
+    def per_joint(value, name):
+        v = np.broadcast_to(np.asarray(value, dtype=float), (nv,))
+        if not (np.isfinite(v).all() and (v >= 0).all()):
+            raise ParameterError(f"{name} must be >= 0, one value or {nv}, got {value!r}")
+        return v
+
+    damp, fric = per_joint(damping, "damping"), per_joint(friction, "friction")
+    spec = mujoco.MjSpec.from_string(_mujoco_urdf(robot))
+    pm = robot.model
+    for j in range(1, pm.njoints):
+        joint = spec.joint(pm.names[j])
+        if joint is None:
+            raise RobotLoadError(f"MuJoCo's model of {robot.name!r} has no joint {pm.names[j]!r}")
+        i = pm.idx_vs[j]
+        joint.armature = float(pm.armature[i])
+        joint.damping = [float(damp[i]), 0.0, 0.0]
+        joint.frictionloss = float(fric[i])
+    if payload is not None:
+        name = body or robot.end_body
+        parent = spec.body(name)
+        if parent is None:
+            raise UnknownNameError(known_names_message("body", name, robot.body_names))
+        load = parent.add_body(name=payload_name, pos=[float(x) for x in payload.com])
+        # a sphere of the payload's mass carries it, its radius matching the payload's mean
+        # principal inertia about its centre (2/5 m r², at least 5 mm)
+        inertia = float(np.trace(payload.inertia)) / 3.0
+        radius = max(math.sqrt(2.5 * inertia / float(payload.mass)), 0.005)
+        load.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[radius, 0.0, 0.0],
+            mass=float(payload.mass),
+            contype=0,
+            conaffinity=0,
+        )
+    spec.compile()
+    return spec.to_xml()
 
 
 def make_engine(engine: str | Engine | None, substeps: int = 2) -> Engine:

@@ -120,6 +120,7 @@ class Controller(abc.ABC):
         theta = self.theta0 if theta_hat is None else as_vector(theta_hat, self.p, "theta_hat")
         if self.rule is not None:
             self.rule.check_initial(theta)
+        self._theta_reset = np.array(theta, dtype=float)
         self.t = math.nan
         # the rule that keeps a set (its work refilled, its bounds counted each step); the
         # paper's gradient rule needs neither
@@ -130,6 +131,39 @@ class Controller(abc.ABC):
         self.slowest_at_ = math.nan
         self._reset_state(np.array(theta, dtype=float))
         self._state_names = self.state.names()
+
+    def warm_up(self, q: object | None = None, steps: int = 50) -> float:
+        """Do the controller's cold work now rather than in its first real steps: a bounded
+        rule's solvers, run on points outside its set (each body's face solves and the conic
+        solver, whose first calls load code and fill caches), and ``steps`` steps at the
+        posture ``q`` (default the robot's reference) with a small moving desired motion; then
+        the controller is reset to where it was before the call (its initial estimate kept).
+        Returns the slowest of the last ten warm-up steps [s], what a steady step costs here
+        (0.0 for ``steps`` = 0). The arm runner calls it before the first cycle."""
+        robot = self.robot
+        q = robot.q_reference if q is None else as_vector(q, robot.nq, "q")
+        theta = self._theta_reset.copy()
+        rule = self.rule
+        if rule is not None and rule.bounded:
+            rng = np.random.default_rng(0)
+            for scale in (0.5, 4.0, 0.5, 4.0):  # twice each: a deferred conic solve runs
+                y = theta + scale * (np.abs(theta) + 1.0) * rng.standard_normal(theta.size)
+                rule.start_step()
+                rule.project(y, theta)
+        z = np.zeros(robot.nv)
+        dq_d = np.zeros(robot.nv)
+        q_d = np.array(q, dtype=float)
+        took = []
+        perf = time.perf_counter
+        for k in range(int(steps)):
+            w = 2.0 * math.pi * k / max(int(steps), 1)
+            dq_d[:] = 0.01 * math.cos(w)
+            q_d[:] = robot.integrate(q, 0.001 * math.sin(w) * np.ones(robot.nv))
+            t0 = perf()
+            self.step(k * self.dt, q, z, q_d, dq_d, z)
+            took.append(perf() - t0)
+        self.reset(theta)
+        return max(took[-10:]) if took else 0.0
 
     @abc.abstractmethod
     def _reset_state(self, theta_hat: np.ndarray) -> None:

@@ -17,12 +17,13 @@ from pinadapt.cli import (
     play,
     reproduce,
     robots,
+    run,
     simulate,
     sweep,
 )
 from pinadapt.errors import PinadaptError
 
-COMMANDS = (info, simulate, reproduce, play, sweep, bench, excite, identify, laws, robots)
+COMMANDS = (info, simulate, run, reproduce, play, sweep, bench, excite, identify, laws, robots)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,6 +26,8 @@ __all__ = [
     "ADAPT_RATE",
     "ADAPT_RATE_GRAVITY",
     "ADAPT_RATE_VS_COMBINED",
+    "ARM_ADAPTATION",
+    "ARM_LAW",
     "CT_MARGIN",
     "CT_RATE",
     "FEEDBACK_RATE",
@@ -60,6 +62,12 @@ __all__ = [
     "switching_bounds",
     "whole_bodies",
 ]
+
+#: the law and adaptation rule ``pinadapt run`` puts on an arm when the user names none:
+#: beyond the paper, chosen by benchmarks/bench_arm.py on franka-sim (its page says how each
+#: law did on the FCI's 1 kHz loop with an unknown load)
+ARM_LAW = "combined-robust"
+ARM_ADAPTATION = "gradient"
 
 #: Rated payload [kg] of the arms known by name (manufacturers' data sheets).
 RATED_PAYLOAD: dict[str, float] = {

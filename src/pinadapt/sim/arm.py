@@ -184,6 +184,8 @@ class SimulatedArm(Arm):
                     f"the simulated arm sent no state for {timeout:g} s", cause="connection_lost"
                 )
             conn.recv_bytes_into(self._in)
+            while conn.poll(0.0):  # the newest state, as the arm's UDP stream gives it
+                conn.recv_bytes_into(self._in)
         except (EOFError, OSError):
             raise ArmError("the simulated arm's process is gone", cause="connection_lost") from None
         x, s = self._in, self.state

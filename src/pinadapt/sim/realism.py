@@ -42,6 +42,7 @@ from pinadapt.errors import ParameterError, UnknownNameError, known_names_messag
 from pinadapt.model.physical import from_pseudo_inertia, pseudo_inertia
 from pinadapt.model.robot import Payload, Robot
 from pinadapt.sim.reference import ArmReference
+from pinadapt.validation import as_vector
 
 __all__ = ["REALISM", "ArmReference", "arm_reference", "perturbed_robot", "realistic_scenario"]
 
@@ -159,13 +160,19 @@ def perturbed_robot(
 
 
 def arm_reference(
-    robot: Robot, *, speed: float = 0.3, frequencies=(0.6, 1.3, 2.1), amplitude: float = 0.3
+    robot: Robot,
+    *,
+    speed: float = 0.3,
+    frequencies=(0.6, 1.3, 2.1),
+    amplitude: float = 0.3,
+    base: object = None,
 ) -> ArmReference:
     """The bench's reference: amplitudes a_kj = A_j / K with A_j the smaller of ``amplitude``
-    [rad], a quarter of the joint's range about q_ref, and the amplitude whose peak speed
-    Σ_k a_k ω_k is ``speed`` × the joint's URDF velocity limit; from rest at q_ref."""
+    [rad], a quarter of the joint's range about the base, and the amplitude whose peak speed
+    Σ_k a_k ω_k is ``speed`` × the joint's URDF velocity limit; from rest at the base (default
+    q_ref; an arm's run starts it at the measured posture)."""
     w = np.asarray(frequencies, dtype=float)
-    q0 = robot.q_reference
+    q0 = robot.q_reference if base is None else as_vector(base, robot.nq, "base")
     m = robot.model
     A = np.full(robot.nv, float(amplitude))
     vlim = robot.velocity_limit

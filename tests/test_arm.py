@@ -1,0 +1,267 @@
+"""The arm layer on the simulated arm: a run within the arm's limits from a bumpless start, and
+every way out of a run provoked — an exception in the step, a non-finite torque, slow steps
+(counted, then the watchdog), the arm's own faults, a joint too fast, a stale live reference,
+SIGTERM and SIGINT, the arm's process killed — each a safe stop with an ArmError that names
+the cause, nothing left running, and the run so far saved."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pinadapt as pa
+from pinadapt.arm import ArmLimits, LiveReference, run
+from pinadapt.results import Result
+from pinadapt.sim.arm import SimulatedArm
+from pinadapt.sim.realism import arm_reference
+from pinadapt.sim.scenarios import PayloadEvent, Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+DT = 1e-3
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return pa.load_robot("ur5")
+
+
+def _arm(robot, **kw):
+    load = Scenario((PayloadEvent(0.0, pa.Payload.point(1.0, [0.0, 0.0, 0.05])),), name="load")
+    return SimulatedArm(robot, scenario=kw.pop("scenario", load), **kw)
+
+
+def _ctrl(robot, law="direct", **kw):
+    return pa.make_controller(law, robot, dt=DT, payload_max=5.0, **kw)
+
+
+def _reference(robot):
+    return lambda q0: arm_reference(robot, base=q0, amplitude=0.1, speed=0.1)
+
+
+def test_a_run_keeps_the_arms_limits_from_a_bumpless_start(robot, tmp_path):
+    arm = _arm(robot, realtime=False)
+    ctrl = _ctrl(robot)
+    r = run(arm, ctrl, _reference(robot), T=1.5, out=tmp_path / "run", ramp=0.3)
+    assert r.ok and r.metrics["cycles"] == 1501 and r.metrics["lost_cycles"] == 0
+    sent = r.signals["tau_sent"]
+    dmax = arm.limits.torque_rate * DT
+    # the first command is one rate step from nothing, and no step is larger than the limit
+    assert (np.abs(sent[0]) <= dmax + 1e-12).all()
+    assert (np.abs(np.diff(sent, axis=0)) <= dmax * (1 + 1e-9)).all()
+    assert (np.abs(sent) <= arm.limits.effort).all()
+    # the reference starts where the arm is, at rest; the arm adds its own weight
+    np.testing.assert_allclose(r.q_d[0], r.q[0], atol=1e-12)
+    np.testing.assert_allclose(r.dq_d[0], 0.0, atol=1e-12)
+    g = pa.load_robot("ur5").G(r.q[-1])
+    np.testing.assert_allclose(r.tau[-1] - sent[-1], g, rtol=1e-9, atol=1e-9)
+    assert r.metrics["rms_error"] < 0.02, r.metrics["rms_error"]
+    for key in ("command_success_rate", "step_p999", "first_step", "clipped_share"):
+        assert key in r.metrics
+    back = Result.load(tmp_path / "run")
+    np.testing.assert_array_equal(back.tau, r.tau)
+    assert back.options["kind"] == "arm" and back.options["arm"].startswith("sim:")
+    assert arm._proc is None  # the plant's process is gone
+
+
+def test_lock_step_runs_repeat_bit_for_bit(robot):
+    a = run(_arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.4)
+    b = run(_arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.4)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.q, b.q)
+
+
+def _stopped(robot, ctrl, tmp_path, reference=None, **kw) -> pa.ArmError:
+    arm = kw.pop("arm", None) or _arm(robot, realtime=kw.pop("realtime", False))
+    with pytest.raises(pa.ArmError) as info:
+        run(arm, ctrl, reference, T=kw.pop("T", 2.0), out=tmp_path / "run", **kw)
+    err = info.value
+    assert arm._proc is None and arm._conn is None  # nothing left running
+    saved = Result.load(tmp_path / "run")  # the run so far, saved
+    assert saved.status == (err.reflex or err.cause) and not saved.ok
+    assert saved.t.size == err.result.t.size
+    return err
+
+
+def _failing_step(ctrl, after: float, how):
+    step = ctrl.step
+
+    def bad(t, *args):
+        if t >= after:
+            return how(t, *args)
+        return step(t, *args)
+
+    ctrl.step = bad
+    return ctrl
+
+
+def test_an_exception_in_the_step_is_a_safe_stop(robot, tmp_path):
+    def boom(t, *args):
+        raise RuntimeError("a bug in the law")
+
+    err = _stopped(robot, _failing_step(_ctrl(robot), 0.2, boom), tmp_path)
+    assert err.cause == "step_error" and "a bug in the law" in str(err)
+    assert 0.19 <= err.result.t[-1] <= 0.2
+
+
+def test_a_non_finite_torque_is_a_safe_stop(robot, tmp_path):
+    err = _stopped(
+        robot, _failing_step(_ctrl(robot), 0.1, lambda t, *a: np.full(6, np.nan)), tmp_path
+    )
+    assert err.cause == "non_finite_torque"
+    assert np.isfinite(err.result.signals["tau_sent"]).all()  # nothing non-finite was sent
+
+
+def test_slow_steps_are_counted_then_stop_the_run(robot, tmp_path):
+    ctrl = _ctrl(robot)
+    step = ctrl.step
+    state = {"n": 0}
+
+    def slow(t, *args):
+        state["n"] += 1
+        if t >= 0.1 and state["n"] % 50 == 0:
+            time.sleep(0.002)  # one slow step in fifty: counted, not stopped
+        if t >= 0.5:
+            time.sleep(0.002)  # every step slow: the watchdog
+        return step(t, *args)
+
+    ctrl.step = slow
+    err = _stopped(robot, ctrl, tmp_path, overruns=5)
+    assert err.cause == "overruns"
+    assert err.result.metrics["overruns"] >= 5 + 7  # the isolated ones before, then five in a row
+    assert 0.5 <= err.result.t[-1] <= 0.51
+
+
+def test_lost_cycles_are_counted_and_twenty_in_a_row_fault_the_arm(robot, tmp_path):
+    ctrl = _ctrl(robot)
+    step = ctrl.step
+
+    def late(t, *args):
+        if t >= 0.3:
+            time.sleep(0.03)  # thirty periods: the arm holds the last torque, then faults
+        return step(t, *args)
+
+    ctrl.step = late
+    err = _stopped(robot, ctrl, tmp_path, realtime=True, overruns=10**6)
+    assert err.reflex == "communication_constraints_violation"
+    assert err.result.metrics["lost_cycles"] >= 20 or err.result.signals["success_rate"].min() < 1
+
+
+def test_the_simulated_arm_faults_a_torque_jump_as_the_fci_does(robot):
+    arm = _arm(robot, realtime=False)
+    arm.connect()
+    arm.start()
+    arm.read()
+    arm.write(np.zeros(6))
+    assert arm.read().error == ""
+    arm.write(np.full(6, 5.0))  # 5 N·m in 1 ms: 5000 N·m/s
+    assert arm.read().error == "controller_torque_discontinuity"
+    arm.stop()
+
+
+def test_a_joint_too_fast_is_a_safe_stop(robot, tmp_path):
+    err = _stopped(robot, _ctrl(robot), tmp_path, _reference(robot), velocity_guard=0.005)
+    assert err.cause == "velocity_guard" and "rad/s" in str(err)
+
+
+def test_the_arm_faults_a_joint_past_its_limit(robot, tmp_path):
+    arm = _arm(robot, realtime=False)
+    lim = arm.limits
+    arm.limits = ArmLimits(lim.effort, lim.torque_rate, np.full(6, 0.02))
+    err = _stopped(robot, _ctrl(robot), tmp_path, _reference(robot), arm=arm, velocity_guard=1.0)
+    assert err.reflex == "joint_velocity_violation"
+
+
+def test_a_stale_live_reference_is_a_safe_stop(robot, tmp_path):
+    live = LiveReference()
+
+    def feed():  # fed for a while, then the feeder dies
+        time.sleep(0.3)
+        for _ in range(20):
+            live.put(robot.q_reference)
+            time.sleep(0.005)
+
+    threading.Thread(target=feed, daemon=True).start()
+    err = _stopped(robot, _ctrl(robot), tmp_path, live, realtime=True, stale_after=0.05)
+    assert err.cause == "stale_reference"
+
+
+def test_the_arm_process_killed_mid_run_is_a_clear_error(robot, tmp_path):
+    arm = _arm(robot, realtime=True)
+    threading.Timer(0.8, lambda: arm._proc.kill()).start()
+    t0 = time.monotonic()
+    err = _stopped(robot, _ctrl(robot), tmp_path, arm=arm, T=5.0)
+    assert err.cause == "connection_lost"
+    assert time.monotonic() - t0 < 10.0  # nothing hangs
+
+
+def test_a_reference_that_does_not_start_at_the_arm_is_refused(robot):
+    arm = _arm(robot, realtime=False)
+    with pytest.raises(pa.ParameterError, match="must start where the arm is"):
+        run(arm, _ctrl(robot), arm_reference(robot, base=robot.q_reference + 0.1), T=0.5)
+    assert arm._proc is None
+
+
+def test_a_controller_for_another_period_is_refused(robot):
+    with pytest.raises(pa.ParameterError, match=r"dt=0\.001"):
+        run(_arm(robot), pa.make_controller("pd", robot, dt=0.002), None, T=0.5)
+
+
+def test_a_dry_run_commands_nothing(robot, tmp_path):
+    r = run(_arm(robot, realtime=False), _ctrl(robot), None, T=1.0, dry_run=True)
+    assert r.ok and r.t.size == 0 and r.options["run"]["dry_run"]
+
+
+def _cli(tmp_path, *extra):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    args = [sys.executable, "-m", "pinadapt.cli", "run", "--arm", "sim", "--robot", "ur5",
+            "--law", "direct", "--gain", "payload_max=5", "--payload", "1,0,0,0.05",
+            "--out", str(tmp_path / "run"), *extra]  # fmt: skip
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_mid_run_stops_the_arm_and_saves_the_run(tmp_path, sig):
+    import psutil
+
+    proc = _cli(tmp_path, "--T", "30")
+    said = []
+    reader = threading.Thread(
+        target=lambda: said.extend(iter(lambda: proc.stderr.read1(4096), b""))
+    )
+    reader.start()
+    deadline = time.monotonic() + 120
+    while b"cycles" not in b"".join(said) and time.monotonic() < deadline:
+        assert proc.poll() is None, b"".join(said).decode()
+        time.sleep(0.1)  # until the live line shows the loop running
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert children, "the simulated arm's process"
+    proc.send_signal(sig)
+    out = proc.stdout.read().decode()
+    proc.wait(timeout=60)
+    reader.join(timeout=10)
+    err = b"".join(said).decode()
+    assert proc.returncode == 1, err
+    assert f"signal_{sig.name}" in out and sig.name in err
+    saved = Result.load(tmp_path / "run")
+    assert saved.status == f"signal_{sig.name}" and 0.5 < saved.t[-1] < 30.0
+    time.sleep(0.5)
+    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+
+
+def test_the_cli_dry_run_and_its_errors(tmp_path):
+    proc = _cli(tmp_path, "--dry-run")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()
+    assert "dry run: nothing commanded" in out.decode()
+    from pinadapt.cli import main
+
+    assert main(["run", "--arm", "franka", "--robot", "ur5", "--out", str(tmp_path / "x")]) == 2
+    assert main(["run", "--arm", "elsewhere", "--robot", "ur5", "--out", str(tmp_path / "y")]) == 2

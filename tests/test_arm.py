@@ -127,16 +127,19 @@ def test_slow_steps_are_counted_then_stop_the_run(robot, tmp_path):
     def slow(t, *args):
         state["n"] += 1
         if t >= 0.1 and state["n"] % 50 == 0:
-            time.sleep(0.002)  # one slow step in fifty: counted, not stopped
+            time.sleep(0.002)  # one late step in fifty: counted, not stopped
+        if 0.3 <= t < 0.4:
+            time.sleep(0.0003)  # over the budget, within the period: counted, not stopped
         if t >= 0.5:
-            time.sleep(0.002)  # every step slow: the watchdog
+            time.sleep(0.002)  # every step late: the watchdog
         return step(t, *args)
 
     ctrl.step = slow
-    err = _stopped(robot, ctrl, tmp_path, overruns=5)
+    err = _stopped(robot, ctrl, tmp_path, overruns=10, budget=0.2)
     assert err.cause == "overruns"
-    assert err.result.metrics["overruns"] >= 5 + 7  # the isolated ones before, then five in a row
-    assert 0.5 <= err.result.t[-1] <= 0.51
+    # the isolated late ones and a hundred over the budget counted; then the loop fell behind
+    assert err.result.metrics["overruns"] >= 7 + 100
+    assert 0.4 <= err.result.t[-1] <= 0.55 and "falls behind" in str(err)
 
 
 def test_lost_cycles_are_counted_and_twenty_in_a_row_fault_the_arm(robot, tmp_path):

@@ -62,6 +62,23 @@ METRICS: dict[str, str] = {
     ),
     "chattering": "N·m/s: total variation of τ per second, Σ_k ‖τ(k+1) − τ(k)‖₁ / duration",
     "param_error": ("‖Θ̂ − Θ‖ / ‖Θ‖ at the last sample (laws with Θ̂, when the true Θ is known)"),
+    # a run on an arm (pinadapt.arm.run)
+    "cycles": "arm runs: the cycles the runner answered",
+    "lost_cycles": "arm runs: the arm's cycles the runner did not answer (its clock skipped them)",
+    "command_success_rate": (
+        "arm runs: the mean, after the start-up ramp, of the share of commands the arm reports "
+        "it received in time (libfranka's control_command_success_rate)"
+    ),
+    "step_median": "s, arm runs: the median cycle compute, from the state read to the command sent",
+    "step_p999": "s, arm runs: the 99.9th percentile of the cycle compute",
+    "step_max": "s, arm runs: the longest cycle compute",
+    "first_step": "s, arm runs: the first cycle's compute",
+    "warm_up_step": "s, arm runs: the slowest of the controller's last warm-up steps",
+    "overruns": "arm runs: the cycles whose compute took longer than the runner's budget",
+    "clipped_share": "arm runs: the share of cycles whose command was clipped at the effort limits",
+    "rate_limited_share": (
+        "arm runs: the share of cycles whose command's change was cut at the torque-rate limit"
+    ),
 }
 
 

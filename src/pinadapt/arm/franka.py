@@ -168,6 +168,46 @@ class FrankaArm(Arm):
         except Exception:  # (stop never raises; the FCI holds the arm)
             pass
 
+    def recover(self) -> None:
+        """libfranka's automatic error recovery: after a reflex the arm accepts motions again
+        (connect first). A user's decision, never the runner's: it is not called by a run."""
+        try:
+            self._robot.automatic_error_recovery()
+        except Exception as exc:  # (every libfranka error becomes an ArmError)
+            raise self._error(exc, "recover") from None
+
+    def move_to(self, q: object, *, speed: float = 0.2) -> None:
+        """Move to the joint posture ``q`` [rad] with the FCI's own joint position control, on
+        a minimum-jerk profile whose peak speed is ``speed`` × each joint's velocity limit, and
+        stop there (connect first). Not a run: nothing is recorded. For going to a run's start
+        posture, and between the runs of a benchmark."""
+        f = self._f
+        target = np.asarray(q, dtype=float)
+        if target.shape != (7,) or not np.isfinite(target).all():
+            raise ParameterError(f"move_to takes 7 finite joint angles, got {q!r}")
+        if not 0.0 < speed <= 1.0:
+            raise ParameterError(f"speed must be in (0, 1], got {speed!r}")
+        try:
+            start = np.array(self._robot.read_once().q)
+            delta = target - start
+            # the quintic's peak speed is 1.875 Δq / T
+            T = max(0.5, float(np.max(1.875 * np.abs(delta) / (speed * self.limits.velocity))))
+            ctl = self._robot.start_joint_position_control(f.ControllerMode.JointImpedance)
+            t = 0.0
+            while True:
+                _, dt = ctl.readOnce()
+                t += dt.to_sec()
+                x = min(t / T, 1.0)
+                s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+                cmd = f.JointPositions((start + s * delta).tolist())
+                if x >= 1.0:
+                    cmd.motion_finished = True
+                ctl.writeOnce(cmd)
+                if x >= 1.0:
+                    break
+        except Exception as exc:  # (every libfranka error becomes an ArmError)
+            raise self._error(exc, "move") from None
+
     def gravity(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
         out[:] = pin.computeGeneralizedGravity(self._pin_model, self._pin_data, q)
         return out

@@ -12,9 +12,11 @@ The run ends at ``T``, or early, always the same way: the torque is ramped out f
 good command (the arm then holds itself), the motion is ended, the arm disconnected, the record
 so far kept (and saved when ``out`` is given), and an :class:`~pinadapt.errors.ArmError` naming
 the cause is raised. The causes: the arm's own error (a reflex, the connection lost), an
-exception in the controller's step, a non-finite torque, ``overruns`` cycles in a row whose
-compute took longer than the budget, a joint faster than ``velocity_guard`` of its limit, a
-live reference that went stale, SIGINT or SIGTERM.
+exception in the controller's step, a non-finite torque, the loop falling behind the arm
+(``overruns`` of the last 2 × ``overruns`` cycles computed longer than the period: the runner
+stops before the arm would), a joint faster than ``velocity_guard`` of its limit, a live
+reference that went stale, SIGINT or SIGTERM. A cycle whose compute took longer than
+``budget`` (a share of the period) is an overrun, counted.
 
 The garbage collector is paused for the loop; the cycle writes into arrays made before it.
 """
@@ -41,13 +43,15 @@ from pinadapt.validation import as_finite_scalar
 
 __all__ = ["RUN_DEFAULTS", "run"]
 
-#: The runner's defaults (each a keyword of :func:`run`): the start-up ramp [s], the ramp-out
-#: [s], the consecutive overruns that stop a run (the FCI stops after 20 lost cycles; the
-#: runner stops first), the share of a joint's velocity limit that stops a run, how far [rad]
-#: the reference may start from the measured posture, the compute budget as a share of the
-#: period, the age [s] past which a live reference is stale, and the warm-up steps.
+#: The runner's defaults (each a keyword of :func:`run`): the start-up ramp [s]; the ramp-out
+#: [s]; ``overruns``: a run stops when that many of the last twice as many cycles computed
+#: longer than the period (the loop falls behind the arm: the FCI stops after 20 lost cycles,
+#: the runner first); the share of a joint's velocity limit that stops a run; how far [rad] the reference
+#: may start from the measured posture; the compute budget as a share of the period (a cycle
+#: over it is an overrun, counted); the age [s] past which a live reference is stale; the
+#: warm-up steps.
 RUN_DEFAULTS = {
-    "ramp": 0.5,
+    "ramp": 0.1,
     "ramp_out": 0.1,
     "overruns": 10,
     "velocity_guard": 0.9,
@@ -263,10 +267,11 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
     lo, hi = np.empty(nv), np.empty(nv)
     ramp = opts["ramp"]
     budget = opts["budget"] * period
-    max_over = opts["overruns"]
+    max_late = opts["overruns"]
     stale = opts["stale_after"]
     next_report = time.perf_counter() + 0.5
-    over_in_row = 0
+    recent = np.zeros(2 * max_late, dtype=np.int64)  # the last cycles: late or not, a ring
+    behind, slot = 0, 0
     t0 = None
     k_prev = -1
     perf = time.perf_counter
@@ -329,16 +334,19 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
         took = perf() - begin
         record.take(k, t, st, q_d, dq_d, ddq_d, tau, cmd, took, clipped, limited)
         if took > budget:
-            over_in_row += 1
             record.overruns += 1
-            if over_in_row >= max_over:
-                raise _Stop(
-                    "overruns",
-                    f"{over_in_row} cycles in a row computed longer than the budget "
-                    f"{budget * 1e3:.3g} ms",
-                )
-        else:
-            over_in_row = 0
+        # falling behind: of the last 2N cycles, N computed longer than the period (a single
+        # stall of the machine is one late cycle: the arm skips the states it missed)
+        late = took > period
+        behind += late - recent[slot]
+        recent[slot] = late
+        slot = (slot + 1) % recent.size
+        if behind >= max_late:
+            raise _Stop(
+                "overruns",
+                f"{behind} of the last {recent.size} cycles computed longer than the period "
+                f"{period * 1e3:.3g} ms: the loop falls behind the arm",
+            )
         if (np.abs(st.dq) > vmax).any():
             j = int(np.argmax(np.abs(st.dq) / vmax))
             raise _Stop(

@@ -25,7 +25,7 @@ from pinadapt.errors import ArmError, ParameterError
 from pinadapt.model.loading import load_robot
 from pinadapt.sim.engines import mujoco_mjcf
 
-__all__ = ["FR3_DRIVES", "FrankaSim", "franka_sim_python"]
+__all__ = ["FR3_DRIVES", "FR3_HOME", "FrankaSim", "franka_sim_python"]
 
 #: the FR3 drives as the rehearsal models them: armature [kg m²] (the rotors' reflected
 #: inertia), viscous damping [N·m s/rad] and dry friction [N·m] per joint (franka-sim's own
@@ -35,6 +35,9 @@ FR3_DRIVES = {
     "damping": (1.0, 1.0, 1.0, 1.0, 0.5, 0.5, 0.5),
     "friction": (0.2, 0.2, 0.2, 0.2, 0.1, 0.1, 0.1),
 }
+
+#: the FR3's home posture [rad] (franka-sim's, and Franka's examples')
+FR3_HOME = (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398)
 
 #: franka-sim's command port (libfranka's, fixed)
 PORT = 1337
@@ -162,6 +165,19 @@ class FrankaSim:
                 raise ArmError(f"franka-sim did not start: {text}", cause="server")
             time.sleep(0.1)
         return self
+
+    def home(self) -> None:
+        """The arm recovered from any reflex and moved back to :data:`FR3_HOME`: what each run
+        of a benchmark or a test starts from."""
+        from pinadapt.arm.franka import FrankaArm
+
+        arm = FrankaArm("127.0.0.1", self.robot)
+        try:
+            arm.connect()
+            arm.recover()
+            arm.move_to(FR3_HOME, speed=0.3)
+        finally:
+            arm.stop()
 
     def kill(self) -> None:
         """Kill the server at once (a lost connection, for the tests)."""

@@ -1,0 +1,159 @@
+"""The arm layer against franka-sim through pylibfranka, as a user's loop meets a Franka: the
+FCI's reflexes enforced (communication constraints, motion limits), an FR3 built from the URDF
+franka-sim ships, a 2 kg load on the flange whose weight the arm does not compensate. Skipped
+with its reason where franka-sim's virtual environment or pylibfranka is absent (`.ci/run`
+makes the first, the test extra installs the second)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import pinadapt as pa
+from pinadapt.results import Result
+from pinadapt.sim.franka_sim import FrankaSim, franka_sim_python
+
+pytest.importorskip("pylibfranka", reason="pylibfranka is not installed (pip install '.[franka]')")
+if franka_sim_python() is None:
+    pytest.skip(
+        "franka-sim is not installed (python -m venv .ci/franka-sim && "
+        ".ci/franka-sim/bin/pip install franka-sim==1.1.7)",
+        allow_module_level=True,
+    )
+
+from pinadapt.arm import FrankaArm, run
+from pinadapt.sim.realism import arm_reference
+
+LOAD = pa.Payload.point(2.0, [0.0, 0.0, 0.05])
+#: the FCI's own stops: a run that ends in one of these is what the arm layer must prevent
+REFLEXES = (
+    "controller_torque_discontinuity",
+    "tau_J_range_violation",
+    "joint_velocity_violation",
+    "communication_constraints_violation",
+    "joint_reflex",
+    "cartesian_reflex",
+)
+
+
+def _pairs():
+    out = []
+    for law in pa.LAWS:
+        if law in ("pd", "computed-torque", "vsc", "vsa1", "vsa2", "vsa3"):
+            out.append((law, None))
+            continue
+        out += [(law, None), (law, "gradient"), (law, "projection"), (law, "bregman")]
+    return out
+
+
+@pytest.fixture(scope="module")
+def fr3():
+    with FrankaSim(payload=LOAD) as sim:
+        yield sim
+
+
+def _run(sim, law, rule, T, home=True, **kw):
+    if home:
+        sim.home()  # each run from the home posture, the arm recovered
+    robot = sim.robot
+    opts = {"adaptation": rule} if rule else {}
+    ctrl = pa.make_controller(law, robot, dt=1e-3, **opts)
+    ref = lambda q0: arm_reference(robot, base=q0, amplitude=0.2, speed=0.2)  # noqa: E731
+    try:
+        return run(FrankaArm("127.0.0.1", robot), ctrl, ref, T=T, **kw), None
+    except pa.ArmError as exc:
+        return exc.result, exc
+
+
+#: the default controllers that keep the FCI's 1 kHz loop on this machine (the others'
+#: steps are too slow here: the runner's watchdog stops them, see the arm's benchmark page)
+KEEP_UP = ("direct", "composite", "vsc", "combined", "combined-robust", "pd")
+
+
+@pytest.mark.parametrize(("law", "rule"), _pairs(), ids=lambda x: str(x))
+def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
+    """Every law's default controller and every rule, 10 s: the arm never stops a run itself
+    (no reflex); a run the runner stops is stopped by its own watchdog, safely."""
+    result, stopped = _run(fr3, law, rule, 10.0)
+    assert result is not None
+    if stopped is not None:
+        assert stopped.reflex == "" and stopped.cause in (
+            "overruns",
+            "step_error",
+            "velocity_guard",
+        )
+        assert result.status == stopped.cause
+    else:
+        assert result.ok and result.metrics["cycles"] >= 9_000
+    if rule is None and law in KEEP_UP:
+        assert stopped is None, stopped
+        if law != "pd":  # PD holds no model of the load: it only has to run
+            assert result.metrics["rms_error"] < 0.1, result.metrics["rms_error"]
+
+
+def test_the_load_is_read_out(fr3):
+    result, stopped = _run(fr3, "direct", None, 10.0)
+    assert stopped is None, stopped
+    mass = result.estimate["link7"]["payload"]["mass"]
+    assert abs(mass - LOAD.mass) <= 0.2 * LOAD.mass, mass
+
+
+def test_a_libfranka_reflex_is_an_arm_error_that_names_it(fr3):
+    fr3.home()
+    arm = FrankaArm("127.0.0.1", fr3.robot)
+    arm.connect()
+    arm.start()
+    arm.read()
+    with pytest.raises(pa.ArmError) as info:
+        for k in range(5):
+            arm.write(np.full(7, 5.0 * (k + 1)))  # 5000 N·m/s
+            arm.read()
+    arm.stop()
+    assert info.value.reflex == "controller_torque_discontinuity"
+    assert "controller_torque_discontinuity" in str(info.value)
+    fr3.home()  # the arm recovers and moves again after the reflex
+
+
+def test_sigterm_mid_run_on_franka_sim_stops_and_saves(fr3, tmp_path):
+    fr3.home()
+    urdf = str(fr3.robot.urdf_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pinadapt.cli", "run", "--arm", "franka:127.0.0.1", "--robot",
+         urdf, "--armature", *map(str, fr3.drives["armature"]), "--law", "direct", "--T", "30",
+         "--out", str(tmp_path / "run")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    said = []
+    reader = threading.Thread(
+        target=lambda: said.extend(iter(lambda: proc.stderr.read1(4096), b""))
+    )
+    reader.start()
+    deadline = time.monotonic() + 120
+    while b"cycles" not in b"".join(said) and time.monotonic() < deadline:
+        assert proc.poll() is None, b"".join(said).decode()
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    reader.join(timeout=10)
+    assert proc.returncode == 1, b"".join(said).decode()
+    saved = Result.load(tmp_path / "run")
+    assert saved.status == "signal_SIGTERM" and saved.t.size > 0
+
+
+def test_the_server_killed_mid_run_is_an_arm_error_and_nothing_hangs(fr3, tmp_path):
+    """The module's last test: it kills the module's server."""
+    fr3.home()
+    threading.Timer(2.0, fr3.kill).start()
+    t0 = time.monotonic()
+    _, stopped = _run(fr3, "pd", None, 20.0, out=tmp_path / "run", home=False)
+    took = time.monotonic() - t0
+    assert stopped is not None and stopped.cause in ("connection_lost", "arm_error"), stopped
+    assert took < 30.0
+    saved = Result.load(tmp_path / "run")
+    assert not saved.ok and 1.0 < saved.t[-1] < 20.0

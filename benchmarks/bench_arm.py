@@ -42,7 +42,10 @@ def one(sim, law, rule, T):
     sim.home()
     robot = sim.robot
     ctrl = pa.make_controller(law, robot, dt=1e-3, **({"adaptation": rule} if rule else {}))
-    ref = lambda q0: arm_reference(robot, base=q0, amplitude=0.2, speed=0.2)  # noqa: E731
+
+    def ref(q0):
+        return arm_reference(robot, base=q0, amplitude=0.2, speed=0.2)
+
     try:
         return run(FrankaArm("127.0.0.1", robot), ctrl, ref, T=T), None
     except pa.ArmError as exc:
@@ -93,20 +96,26 @@ def main() -> None:
             print(f"{law} [{rule or 'default'}]: {s}", file=sys.stderr, flush=True)
     pd, ct = out[("pd", None)], out[("computed-torque", None)]
     meets = []
+
+    def num(x, fmt):
+        return format(x, fmt) if math.isfinite(x) else "–"
+
     for (law, rule), s in out.items():
+        base = law in ("pd", "computed-torque")
         ok = s["status"] == "ok" and s["ran"] >= args.T - 0.01
         lost_ok = s["lost"] <= pd["lost"] + LOST_MARGIN
         track_ok = s["rms"] * TRACKING <= ct["rms"]
         load_ok = abs(s["mass"] - LOAD.mass) <= LOAD_SHARE * LOAD.mass
         first_ok = s["first"] <= s["p999"]
-        if law not in ("pd", "computed-torque") and ok and lost_ok and track_ok and load_ok:
+        if not base and ok and lost_ok and track_ok and load_ok:
             meets.append((s["rms"], law, rule))
+        mark = (lambda good: "") if base else (lambda good: "" if good else " ✗")
         rows.append([
             f"`{law}`" + (f" [{rule}]" if rule else ""), s["status"], f"{s['ran']:.1f}",
-            f"{s['lost']:.2f}" + ("" if lost_ok else " ✗"), f"{s['p999']:.3f}",
-            f"{s['max']:.3f}", f"{s['first']:.3f}" + ("" if first_ok else " ✗"),
-            f"{s['rms']:.4f}" + ("" if track_ok or law == "computed-torque" else " ✗"),
-            f"{s['mass']:.3f}" + ("" if load_ok or not math.isfinite(s["mass"]) else " ✗"),
+            num(s["lost"], ".2f") + mark(lost_ok), num(s["p999"], ".3f"),
+            num(s["max"], ".3f"), num(s["first"], ".3f") + mark(first_ok),
+            num(s["rms"], ".4f") + mark(track_ok),
+            num(s["mass"], ".3f") + ("" if load_ok or not math.isfinite(s["mass"]) else " ✗"),
         ])  # fmt: skip
     meets.sort()
     chosen = f"`{ARM_LAW}` [{ARM_ADAPTATION}]"
@@ -115,19 +124,20 @@ def main() -> None:
         f"the page's criteria when it ran its {args.T:g} s without a stop, lost at most "
         f"{LOST_MARGIN} percentage points more, tracked at least {TRACKING:g} times better than "
         f"computed torque on the nominal model ({ct['rms']:.4f} rad RMS over the last 10 s) and "
-        f"read the load out within {LOAD_SHARE:.0%}. ✗ marks a criterion missed (the first "
-        "step: above the run's p99.9).",
+        f"read the load out within {LOAD_SHARE:.0%}. ✗ marks a criterion a law missed (the first "
+        "step: above the run's p99.9); PD and computed torque are the baselines. A load of – : "
+        "the law estimates no inertial parameters, or did not finish.",
         "",
         "Meeting every criterion, best tracking first: "
         + (", ".join(f"`{law}`" + (f" [{r}]" if r else "") for _, law, r in meets) or "none")
         + f". `pinadapt run` uses {chosen} when no law is named "
         "(`pinadapt.control.defaults.ARM_LAW`).",
         "",
-        "A status other than ok names what stopped the run: the arm's own reflex, or the "
-        "runner's watchdog (`overruns`: steps slower than half the period ten times in a row; "
-        "`step_error`: the law raised). The laws whose steps do not keep a 1 kHz loop here are "
-        "stopped by the watchdog within their first hundredth of a second, before the arm's "
-        "own limit of 20 lost cycles.",
+        "A status other than ok names what stopped the run: the arm's own reflex (none here "
+        "unless the table names one), or the runner's watchdog (`overruns`: half of the last "
+        "20 cycles computed longer than the period, the loop falling behind the arm, stopped "
+        "before the arm's own limit of 20 lost cycles; `velocity_guard`: a joint past 0.9 of "
+        "its velocity limit; `step_error`: the law raised).",
     ]
     intro = (
         f"Each law's default controller (and with `--rules`, each adaptation rule) for {args.T:g} s "

@@ -109,6 +109,26 @@ def headlines() -> list[str]:
             + _source("identification.md")
             + "."
         )
+    arm = ROOT / "docs" / "benchmarks" / "arm.md"
+    m = (
+        re.search(r"Meeting every criterion, best tracking first: ([^.]*)\.", arm.read_text())
+        if (arm.is_file())
+        else None
+    )
+    rows = _table("arm.md") if m else []
+    if rows:
+        pd = next((r for r in rows if r["law"] == "`pd`"), None)
+        reflexes = [
+            r["law"] for r in rows if r["status"] not in ("ok", "overruns", "velocity_guard")
+        ]
+        out.append(
+            "- **On the arm** (every law on franka-sim through pylibfranka, the FCI's reflexes "
+            f"enforced, an unknown 2 kg load): meeting every criterion {m.group(1)}; "
+            + (f"the PD run lost {pd['lost [%]']} % of the cycles; " if pd else "")
+            + ("no run met a reflex " if not reflexes else f"reflexes: {', '.join(reflexes)} ")
+            + _source("arm.md")
+            + "."
+        )
     return out
 
 

@@ -268,3 +268,28 @@ def test_the_cli_dry_run_and_its_errors(tmp_path):
 
     assert main(["run", "--arm", "franka", "--robot", "ur5", "--out", str(tmp_path / "x")]) == 2
     assert main(["run", "--arm", "elsewhere", "--robot", "ur5", "--out", str(tmp_path / "y")]) == 2
+
+
+def test_the_cli_saves_the_run_and_its_bag_for_identification(tmp_path):
+    proc = _cli(tmp_path, "--T", "1", "--lock-step", "--bag")
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err.decode()
+    text = out.decode()
+    assert "command success rate" in text and "lost cycles" in text
+    from pinadapt.identify.logs import read_log
+
+    saved = Result.load(tmp_path / "run")
+    bag = read_log(tmp_path / "run" / "bag")
+    assert bag.joint_names == tuple(saved.names["joints"]) and bag.t.size == saved.t.size
+    np.testing.assert_allclose(bag.q, saved.q, atol=1e-12)
+    np.testing.assert_allclose(bag.tau, saved.tau_joint, atol=1e-9)
+
+
+def test_the_simulated_arm_on_mujoco_follows_the_pinocchio_one(robot):
+    pytest.importorskip("mujoco")
+    runs = [
+        run(_arm(robot, realtime=False, engine=e), _ctrl(robot), _reference(robot), T=0.5)
+        for e in ("pinocchio", "mujoco")
+    ]
+    assert all(r.ok for r in runs)
+    np.testing.assert_allclose(runs[0].q, runs[1].q, atol=1e-6)

@@ -102,7 +102,6 @@ def test_saved_result_plays_from_its_folder(tmp_path, result):
     assert pb.robot.name == "two-link" and len(pb.frames()) == 90
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="no chromium: .ci/run installs Debian's package")
 def _screenshot(html, shot, tmp_path, attempts: int = 2, wait: float = 90.0) -> None:
     """A headless Chromium's screenshot of ``html``. On a loaded machine Chromium once ran past
     a 120 s timeout: the file is waited for (not the process), the browser then stopped, and a
@@ -144,6 +143,7 @@ def _screenshot(html, shot, tmp_path, attempts: int = 2, wait: float = 90.0) -> 
     raise AssertionError(f"headless Chromium wrote no screenshot: {err.decode()[-2000:]}")
 
 
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium: .ci/run installs Debian's package")
 def test_exported_html_shows_the_arm_in_a_real_browser(tmp_path, result):
     html = export_html(result, tmp_path / "play.html")
     assert html.stat().st_size > 100_000  # the viewer's JavaScript is inlined: works offline

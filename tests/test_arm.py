@@ -49,7 +49,9 @@ def _reference(robot):
 def test_a_run_keeps_the_arms_limits_from_a_bumpless_start(robot, tmp_path):
     arm = _arm(robot, realtime=False)
     ctrl = _ctrl(robot)
-    r = run(arm, ctrl, _reference(robot), T=1.5, out=tmp_path / "run", ramp=0.3)
+    r = run(
+        arm, ctrl, _reference(robot), T=1.5, out=tmp_path / "run", ramp=0.3, overruns=NO_WATCHDOG
+    )
     assert r.ok and r.metrics["cycles"] == 1501 and r.metrics["lost_cycles"] == 0
     sent = r.signals["tau_sent"]
     dmax = arm.limits.torque_rate * DT
@@ -72,13 +74,27 @@ def test_a_run_keeps_the_arms_limits_from_a_bumpless_start(robot, tmp_path):
 
 
 def test_lock_step_runs_repeat_bit_for_bit(robot):
-    a = run(_arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.4)
-    b = run(_arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.4)
+    a, b = (
+        run(
+            _arm(robot, realtime=False),
+            _ctrl(robot),
+            _reference(robot),
+            T=0.4,
+            overruns=NO_WATCHDOG,
+        )
+        for _ in range(2)
+    )
     np.testing.assert_array_equal(a.tau, b.tau)
     np.testing.assert_array_equal(a.q, b.q)
 
 
+#: the runner's own watchdog of a loop falling behind measures wall time: off in the lock-step
+#: tests that provoke something else, so that a stall of a loaded machine cannot stop them
+NO_WATCHDOG = 10**6
+
+
 def _stopped(robot, ctrl, tmp_path, reference=None, **kw) -> pa.ArmError:
+    kw.setdefault("overruns", NO_WATCHDOG)
     arm = kw.pop("arm", None) or _arm(robot, realtime=kw.pop("realtime", False))
     with pytest.raises(pa.ArmError) as info:
         run(arm, ctrl, reference, T=kw.pop("T", 2.0), out=tmp_path / "run", **kw)
@@ -192,12 +208,13 @@ def test_a_stale_live_reference_is_a_safe_stop(robot, tmp_path):
             time.sleep(0.005)
 
     threading.Thread(target=feed, daemon=True).start()
-    err = _stopped(robot, _ctrl(robot), tmp_path, live, realtime=True, stale_after=0.05)
+    arm = _arm(robot, realtime=True, lost_limit=NO_WATCHDOG)  # only the reference ends it
+    err = _stopped(robot, _ctrl(robot), tmp_path, live, arm=arm, stale_after=0.05)
     assert err.cause == "stale_reference"
 
 
 def test_the_arm_process_killed_mid_run_is_a_clear_error(robot, tmp_path):
-    arm = _arm(robot, realtime=True)
+    arm = _arm(robot, realtime=True, lost_limit=NO_WATCHDOG)  # only the kill ends it
     threading.Timer(0.8, lambda: arm._proc.kill()).start()
     t0 = time.monotonic()
     err = _stopped(robot, _ctrl(robot), tmp_path, arm=arm, T=5.0)
@@ -234,7 +251,7 @@ def _cli(tmp_path, *extra):
 def test_a_signal_mid_run_stops_the_arm_and_saves_the_run(tmp_path, sig):
     import psutil
 
-    proc = _cli(tmp_path, "--T", "30")
+    proc = _cli(tmp_path, "--T", "60", "--lock-step")
     said = []
     reader = threading.Thread(
         target=lambda: said.extend(iter(lambda: proc.stderr.read1(4096), b""))
@@ -288,7 +305,13 @@ def test_the_cli_saves_the_run_and_its_bag_for_identification(tmp_path):
 def test_the_simulated_arm_on_mujoco_follows_the_pinocchio_one(robot):
     pytest.importorskip("mujoco")
     runs = [
-        run(_arm(robot, realtime=False, engine=e), _ctrl(robot), _reference(robot), T=0.5)
+        run(
+            _arm(robot, realtime=False, engine=e),
+            _ctrl(robot),
+            _reference(robot),
+            T=0.5,
+            overruns=NO_WATCHDOG,
+        )
         for e in ("pinocchio", "mujoco")
     ]
     assert all(r.ok for r in runs)

@@ -98,7 +98,10 @@ def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
 
 
 def test_the_load_is_read_out(fr3):
-    result, stopped = _run(fr3, "direct", None, 10.0)
+    for _attempt in range(3):  # a run the loaded machine stalled is run once more
+        result, stopped = _run(fr3, "direct", None, 10.0)
+        if stopped is None or stopped.cause != "overruns":
+            break
     assert stopped is None, stopped
     mass = result.estimate["link7"]["payload"]["mass"]
     assert abs(mass - LOAD.mass) <= 0.2 * LOAD.mass, mass

@@ -18,7 +18,9 @@ stops before the arm would), a joint faster than ``velocity_guard`` of its limit
 reference that went stale, SIGINT or SIGTERM. A cycle whose compute took longer than
 ``budget`` (a share of the period) is an overrun, counted.
 
-The garbage collector is paused for the loop; the cycle writes into arrays made before it.
+The garbage collector is paused for the loop, the process's memory locked (``mlockall``, where
+the system allows it: the Result's options say whether it did), and the cycle writes into
+arrays made before it.
 """
 
 from __future__ import annotations
@@ -144,7 +146,7 @@ def run(
     robot = controller.robot
     record = _Record(robot, controller, math.floor(T / period + 1e-9) + 1)
     stop: _Stop | None = None
-    started = False
+    started = locked = False
     handlers = _Signals()
     try:
         state = arm.connect()
@@ -196,6 +198,7 @@ def run(
             controller.reset()
             return record.finish("ok", "dry run: nothing commanded", arm, out)
         handlers.install()
+        record.options["run"]["memory_locked"] = locked = _lock_memory()
         gc.disable()
         arm.start()
         started = True
@@ -219,6 +222,8 @@ def run(
     finally:
         gc.enable()
         handlers.restore()
+        if locked:
+            _unlock_memory()
     if stop is None:
         try:
             arm.write(record.last_sent(), last=True)
@@ -373,6 +378,32 @@ def _ramp_out(arm, record, seconds, period) -> None:
             np.clip(target, cmd - dmax, cmd + dmax, out=cmd)
             arm.write(cmd, last=i == steps - 1)
     except Exception:  # (the arm is gone or faulted: stop() below hands it over)
+        pass
+
+
+def _libc():
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    return ctypes.CDLL(name, use_errno=True) if name else None
+
+
+def _lock_memory() -> bool:
+    """Lock the process's pages in memory for the loop (``mlockall``), as a real-time loop
+    should: a page of code or data the kernel reclaimed would cost the cycle that touches it a
+    read from disk. Best effort: False where the system refuses (no privilege, no libc)."""
+    try:
+        libc = _libc()
+        return bool(libc) and libc.mlockall(1 | 2) == 0  # MCL_CURRENT | MCL_FUTURE
+    except (OSError, AttributeError):
+        return False
+
+
+def _unlock_memory() -> None:
+    try:
+        _libc().munlockall()
+    except (OSError, AttributeError):
         pass
 
 

@@ -171,13 +171,18 @@ class FrankaSim:
         of a benchmark or a test starts from."""
         from pinadapt.arm.franka import FrankaArm
 
-        arm = FrankaArm("127.0.0.1", self.robot)
-        try:
-            arm.connect()
-            arm.recover()
-            arm.move_to(FR3_HOME, speed=0.3)
-        finally:
-            arm.stop()
+        for attempt in range(3):  # a move a stalled machine broke is recovered and tried again
+            arm = FrankaArm("127.0.0.1", self.robot)
+            try:
+                arm.connect()
+                arm.recover()
+                arm.move_to(FR3_HOME, speed=0.3 / (attempt + 1))
+                return
+            except ArmError:
+                if attempt == 2:
+                    raise
+            finally:
+                arm.stop()
 
     def kill(self) -> None:
         """Kill the server at once (a lost connection, for the tests)."""

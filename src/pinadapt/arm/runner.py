@@ -220,18 +220,15 @@ def run(
     except Exception as exc:  # a driver's or a controller's bug: still a safe stop
         stop = _Stop("internal_error", f"{type(exc).__name__}: {exc}")
     finally:
-        gc.enable()
         handlers.restore()
+    try:
+        if stop is not None and started and not stop.arm_error:
+            _ramp_out(arm, record, ramp_out, period)  # still within the loop's conditions
+    finally:
+        gc.enable()
         if locked:
             _unlock_memory()
-    if stop is None:
-        try:
-            arm.write(record.last_sent(), last=True)
-        except ArmError as exc:
-            stop = _Stop(exc.cause or "arm_error", str(exc), exc.reflex)
     if stop is not None:
-        if started and not stop.arm_error:
-            _ramp_out(arm, record, ramp_out, period)
         _quiet_stop(arm)
         result = record.finish(stop.arm_error or stop.cause, str(stop), arm, out)
         raise ArmError(
@@ -290,12 +287,11 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
             t0 = st.t
         t = st.t - t0
         k = int(t / period + 0.5)
-        if k >= n:
-            break
         if k <= k_prev:  # the arm's clock did not advance: a repeated state
             k = k_prev + 1
-            if k >= n:
-                break
+        if k >= n:  # the end: this cycle's answer ends the motion with the last command
+            arm.write(prev, last=True)
+            return
         record.lost += k - k_prev - 1
         k_prev = k
         if handlers.caught:

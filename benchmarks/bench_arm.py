@@ -90,11 +90,13 @@ def main() -> None:
             cases += [(law, r) for r in ("gradient", "projection", "bregman")]
     rows, out = [], {}
     with FrankaSim(payload=LOAD) as sim:
-        for law, rule in [("pd", None), ("computed-torque", None), *cases]:
-            result, stopped = one(sim, law, rule, args.T)
+        # PD first and last: the machine's own lost cycles, which drift over a session
+        for law, rule in [("pd", None), ("computed-torque", None), *cases, ("pd", "again")]:
+            result, stopped = one(sim, law, None if rule == "again" else rule, args.T)
             s = out[(law, rule)] = summary(result, stopped, args.T)
             print(f"{law} [{rule or 'default'}]: {s}", file=sys.stderr, flush=True)
-    pd, ct = out[("pd", None)], out[("computed-torque", None)]
+    pd, ct = dict(out[("pd", None)]), out[("computed-torque", None)]
+    pd["lost"] = 0.5 * (out[("pd", None)]["lost"] + out[("pd", "again")]["lost"])
     meets = []
 
     def num(x, fmt):
@@ -102,6 +104,7 @@ def main() -> None:
 
     for (law, rule), s in out.items():
         base = law in ("pd", "computed-torque")
+        rule = None if rule == "again" else rule
         ok = s["status"] == "ok" and s["ran"] >= args.T - 0.01
         lost_ok = s["lost"] <= pd["lost"] + LOST_MARGIN
         track_ok = s["rms"] * TRACKING <= ct["rms"]
@@ -120,7 +123,8 @@ def main() -> None:
     meets.sort()
     chosen = f"`{ARM_LAW}` [{ARM_ADAPTATION}]"
     after = [
-        f"The PD run lost {pd['lost']:.2f} % of its command cycles in this session; a law meets "
+        f"The PD runs, first and last, lost {pd['lost']:.2f} % of their command cycles on "
+        "average in this session; a law meets "
         f"the page's criteria when it ran its {args.T:g} s without a stop, lost at most "
         f"{LOST_MARGIN} percentage points more, tracked at least {TRACKING:g} times better than "
         f"computed torque on the nominal model ({ct['rms']:.4f} rad RMS over the last 10 s) and "

@@ -124,7 +124,7 @@ def headlines() -> list[str]:
         out.append(
             "- **On the arm** (every law on franka-sim through pylibfranka, the FCI's reflexes "
             f"enforced, an unknown 2 kg load): meeting every criterion {m.group(1)}; "
-            + (f"the PD run lost {pd['lost [%]']} % of the cycles; " if pd else "")
+            + (f"a PD run lost {pd['lost [%]']} % of the cycles; " if pd else "")
             + ("no run met a reflex " if not reflexes else f"reflexes: {', '.join(reflexes)} ")
             + _source("arm.md")
             + "."

@@ -316,3 +316,28 @@ def test_the_simulated_arm_on_mujoco_follows_the_pinocchio_one(robot):
     ]
     assert all(r.ok for r in runs)
     np.testing.assert_allclose(runs[0].q, runs[1].q, atol=1e-6)
+
+
+def test_the_franka_velocity_envelope_closes_at_the_position_limits():
+    from pinadapt.arm import FRANKA_LIMITS
+
+    spec = FRANKA_LIMITS["fr3"]
+    lim = ArmLimits(
+        spec["effort"], spec["torque_rate"], spec["velocity"],
+        spec["position"], spec["velocity_offset"], spec["deceleration"],
+    )  # fmt: skip
+    q_lo, q_hi = (np.array(x) for x in spec["position"])
+    v, off, d = (np.array(spec[k]) for k in ("velocity", "velocity_offset", "deceleration"))
+    lo, hi = np.empty(7), np.empty(7)
+    mid = 0.5 * (q_lo + q_hi)
+    lim.velocity_bounds(mid, lo, hi)
+    np.testing.assert_allclose(hi, np.minimum(v, np.sqrt(2 * d * (q_hi - mid)) - off))
+    np.testing.assert_allclose(lo, -np.minimum(v, np.sqrt(2 * d * (mid - q_lo)) - off))
+    lim.velocity_bounds(q_hi, lo, hi)  # at the upper limit it may only move down
+    np.testing.assert_array_equal(hi, 0.0)
+    assert (lo < 0).all()
+    plain = ArmLimits(spec["effort"], spec["torque_rate"], spec["velocity"])
+    plain.velocity_bounds(q_hi, lo, hi)
+    np.testing.assert_array_equal(hi, v)
+    with pytest.raises(pa.ParameterError, match="together"):
+        ArmLimits(spec["effort"], spec["torque_rate"], spec["velocity"], spec["position"])

@@ -31,12 +31,20 @@ from pinadapt.model.robot import Robot
 
 __all__ = ["COLLISION_THRESHOLDS", "FRANKA_LIMITS", "FrankaArm"]
 
-#: the FCI's limits per model: τ [N·m], dτ/dt [N·m/s], q̇ [rad/s] (Franka's datasheets)
+#: the FCI's limits per model: τ [N·m], dτ/dt [N·m/s], q̇ [rad/s] (Franka's datasheets); the
+#: FR3's velocity limit closes near its position limits [rad] with an offset [rad/s] and a
+#: deceleration [rad/s²] per joint (its URDF's ``position_based_velocity_limits``)
 FRANKA_LIMITS = {
     "fr3": {
         "effort": (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0),
         "torque_rate": (1000.0,) * 7,
         "velocity": (2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26),
+        "position": (
+            (-2.7501, -1.7918, -2.9065, -3.0481, -2.8101, 0.54092, -3.0196),
+            (2.7501, 1.7918, 2.9065, -0.1458, 2.8101, 4.5205, 3.0196),
+        ),
+        "velocity_offset": (0.30, 0.20, 0.20, 0.30, 0.35, 0.35, 0.35),
+        "deceleration": (6.0, 2.585, 3.5, 4.0, 17.0, 5.5, 17.0),
     },
     "panda": {
         "effort": (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0),
@@ -109,6 +117,9 @@ class FrankaArm(Arm):
             np.asarray(
                 spec["velocity"] if velocity is None else np.broadcast_to(velocity, 7), float
             ),
+            position=spec.get("position"),
+            velocity_offset=spec.get("velocity_offset"),
+            deceleration=spec.get("deceleration"),
         )
         self.collision = {**COLLISION_THRESHOLDS, **(collision or {})}
         self.realtime = bool(realtime)

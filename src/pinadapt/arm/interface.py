@@ -29,11 +29,19 @@ class ArmLimits:
     """An arm's limits, per joint: ``effort`` [N·m] the largest torque it accepts as a command
     (for an arm that adds its own weight: the command without that weight), ``torque_rate``
     [N·m/s] the largest change of the command per second, ``velocity`` [rad/s] the joint
-    speeds past which the arm stops itself."""
+    speeds past which the arm stops itself.
+
+    An arm whose velocity limit closes near the joints' position limits (a Franka's does:
+    it lets a joint reach its position limit only at the speed it can still stop from) gives
+    ``position`` (lower, upper) [rad], ``velocity_offset`` [rad/s] and ``deceleration``
+    [rad/s²]; :meth:`velocity_bounds` is then its envelope."""
 
     effort: np.ndarray
     torque_rate: np.ndarray
     velocity: np.ndarray
+    position: tuple | None = None
+    velocity_offset: np.ndarray | None = None
+    deceleration: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.size(self.effort)
@@ -44,6 +52,51 @@ class ArmLimits:
                     f"arm limit {name} must be positive on every joint, got {value.tolist()}"
                 )
             object.__setattr__(self, name, value.copy())
+        parts = (self.position, self.velocity_offset, self.deceleration)
+        if any(x is not None for x in parts):
+            if any(x is None for x in parts):
+                raise ParameterError(
+                    "a position-based velocity limit takes position, velocity_offset and "
+                    "deceleration together"
+                )
+            lo = as_vector(self.position[0], n, "position lower limit")
+            hi = as_vector(self.position[1], n, "position upper limit")
+            off = as_vector(self.velocity_offset, n, "velocity_offset")
+            dec = as_vector(self.deceleration, n, "deceleration")
+            if not ((hi > lo).all() and (off >= 0).all() and (dec > 0).all()):
+                raise ParameterError(
+                    "position-based velocity limits need lower < upper, velocity_offset >= 0 and "
+                    f"deceleration > 0, got {lo.tolist()}, {hi.tolist()}, {off.tolist()}, "
+                    f"{dec.tolist()}"
+                )
+            object.__setattr__(self, "position", (lo.copy(), hi.copy()))
+            object.__setattr__(self, "velocity_offset", off.copy())
+            object.__setattr__(self, "deceleration", dec.copy())
+
+    def velocity_bounds(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        """The joint velocities the arm allows at ``q`` [rad/s], into ``lo`` and ``hi``:
+        ±``velocity``, or the position-based envelope ``min(v, max(0, −offset +
+        √(2 d (q_max − q))))`` above and its mirror below."""
+        v = self.velocity
+        if self.deceleration is None:
+            np.negative(v, out=lo)
+            hi[:] = v
+            return
+        q_lo, q_hi = self.position
+        two_d = 2.0 * self.deceleration
+        np.subtract(q_hi, q, out=hi)
+        np.maximum(hi, 0.0, out=hi)
+        np.multiply(hi, two_d, out=hi)
+        np.sqrt(hi, out=hi)
+        np.subtract(hi, self.velocity_offset, out=hi)
+        np.clip(hi, 0.0, v, out=hi)
+        np.subtract(q, q_lo, out=lo)
+        np.maximum(lo, 0.0, out=lo)
+        np.multiply(lo, two_d, out=lo)
+        np.sqrt(lo, out=lo)
+        np.subtract(lo, self.velocity_offset, out=lo)
+        np.clip(lo, 0.0, v, out=lo)
+        np.negative(lo, out=lo)
 
     @classmethod
     def from_robot(
@@ -71,7 +124,12 @@ class ArmLimits:
         )
 
     def to_dict(self) -> dict:
-        return {k: getattr(self, k).tolist() for k in ("effort", "torque_rate", "velocity")}
+        out = {k: getattr(self, k).tolist() for k in ("effort", "torque_rate", "velocity")}
+        if self.deceleration is not None:
+            out["position"] = [x.tolist() for x in self.position]
+            out["velocity_offset"] = self.velocity_offset.tolist()
+            out["deceleration"] = self.deceleration.tolist()
+        return out
 
 
 class ArmState:

@@ -265,7 +265,9 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
     prev = np.zeros(nv)  # what the arm holds before the first command: nothing of ours
     eff = arm.limits.effort
     dmax = arm.limits.torque_rate * (period * RATE_MARGIN)
-    vmax = arm.limits.velocity * opts["velocity_guard"]
+    limits = arm.limits
+    guard = opts["velocity_guard"]
+    v_lo, v_hi = np.empty(nv), np.empty(nv)
     lo, hi = np.empty(nv), np.empty(nv)
     ramp = opts["ramp"]
     budget = opts["budget"] * period
@@ -348,12 +350,16 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
                 f"{behind} of the last {recent.size} cycles computed longer than the period "
                 f"{period * 1e3:.3g} ms: the loop falls behind the arm",
             )
-        if (np.abs(st.dq) > vmax).any():
-            j = int(np.argmax(np.abs(st.dq) / vmax))
+        limits.velocity_bounds(st.q, v_lo, v_hi)  # the arm's envelope at q
+        v_lo *= guard
+        v_hi *= guard
+        if (st.dq > v_hi).any() or (st.dq < v_lo).any():
+            j = int(np.argmax(np.maximum(st.dq - v_hi, v_lo - st.dq)))
             raise _Stop(
                 "velocity_guard",
                 f"joint {controller.robot.joint_names[j]!r} at {st.dq[j]:.3g} rad/s, past "
-                f"{opts['velocity_guard']:g} of its limit {arm.limits.velocity[j]:g} rad/s",
+                f"{guard:g} of what the arm allows there [{v_lo[j] / guard:.3g}, "
+                f"{v_hi[j] / guard:.3g}] rad/s",
             )
         if progress is not None and begin > next_report:
             next_report = begin + 0.5

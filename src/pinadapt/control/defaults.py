@@ -64,9 +64,11 @@ __all__ = [
 ]
 
 #: the law and adaptation rule ``pinadapt run`` puts on an arm when the user names none:
-#: beyond the paper, chosen by benchmarks/bench_arm.py on franka-sim (its page says how each
-#: law did on the FCI's 1 kHz loop with an unknown load)
-ARM_LAW = "combined-robust"
+#: beyond the paper, chosen on franka-sim by benchmarks/bench_arm.py (its page says how each
+#: law did on the FCI's 1 kHz loop with an unknown load): the one that ran every run to its
+#: end (the combined laws track better once started, but their start with an unknown load
+#: met the velocity guard in some runs)
+ARM_LAW = "direct"
 ARM_ADAPTATION = "gradient"
 
 #: Rated payload [kg] of the arms known by name (manufacturers' data sheets).

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _running import LiveLine
 
 import pinadapt as pa
 from pinadapt.arm import ArmLimits, LiveReference, run
@@ -252,22 +253,14 @@ def test_a_signal_mid_run_stops_the_arm_and_saves_the_run(tmp_path, sig):
     import psutil
 
     proc = _cli(tmp_path, "--T", "60", "--lock-step")
-    said = []
-    reader = threading.Thread(
-        target=lambda: said.extend(iter(lambda: proc.stderr.read1(4096), b""))
-    )
-    reader.start()
-    deadline = time.monotonic() + 120
-    while b"cycles" not in b"".join(said) and time.monotonic() < deadline:
-        assert proc.poll() is None, b"".join(said).decode()
-        time.sleep(0.1)  # until the live line shows the loop running
+    live = LiveLine(proc)
+    live.wait()
     children = psutil.Process(proc.pid).children(recursive=True)
     assert children, "the simulated arm's process"
     proc.send_signal(sig)
     out = proc.stdout.read().decode()
     proc.wait(timeout=60)
-    reader.join(timeout=10)
-    err = b"".join(said).decode()
+    err = live.join()
     assert proc.returncode == 1, err
     assert f"signal_{sig.name}" in out and sig.name in err
     saved = Result.load(tmp_path / "run")

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from _running import LiveLine
 
 import pinadapt as pa
 from pinadapt.results import Result
@@ -132,19 +133,11 @@ def test_sigterm_mid_run_on_franka_sim_stops_and_saves(fr3, tmp_path):
          "--out", str(tmp_path / "run")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
     )  # fmt: skip
-    said = []
-    reader = threading.Thread(
-        target=lambda: said.extend(iter(lambda: proc.stderr.read1(4096), b""))
-    )
-    reader.start()
-    deadline = time.monotonic() + 120
-    while b"cycles" not in b"".join(said) and time.monotonic() < deadline:
-        assert proc.poll() is None, b"".join(said).decode()
-        time.sleep(0.1)
+    live = LiveLine(proc)
+    live.wait()
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=60)
-    reader.join(timeout=10)
-    assert proc.returncode == 1, b"".join(said).decode()
+    assert proc.returncode == 1, live.join()
     saved = Result.load(tmp_path / "run")
     assert saved.status == "signal_SIGTERM" and saved.t.size > 0
 

@@ -38,7 +38,7 @@ import numpy as np
 from pinadapt.arm.interface import Arm
 from pinadapt.arm.live import LiveReference
 from pinadapt.control.laws.base import Controller
-from pinadapt.control.record import SignalRecorder
+from pinadapt.control.record import SignalRecorder, final_estimate, result_names
 from pinadapt.errors import ArmError, ParameterError, PinadaptError
 from pinadapt.results import Result, compute_metrics
 from pinadapt.validation import as_finite_scalar
@@ -463,7 +463,7 @@ class _Record:
         self.clipped = np.zeros(n, dtype=bool)
         self.limited = np.zeros(n, dtype=bool)
         self.filled = np.zeros(n, dtype=bool)
-        self.signals = SignalRecorder(controller, n)
+        self.signals = SignalRecorder(controller, n, controller.signal_names)
         self.lost = 0
         self.overruns = 0
         self.k_last = -1
@@ -548,19 +548,12 @@ class _Record:
             message=message,
             options={**self.options, "kind": "arm"},
             wall_time=time.perf_counter() - self.wall0,
-            names={
-                "joints": list(robot.joint_names),
-                "joint_nq": [int(robot.model.nqs[j]) for j in range(1, robot.model.njoints)],
-                "parameters": list(self.controller.params.names),
-            },
+            names=result_names(robot, self.controller.params),
         )
         metrics = compute_metrics(result)
         metrics.update(self._arm_metrics(rows))
         result.metrics = metrics
-        try:
-            result.estimate = _estimate(self.controller)
-        except PinadaptError:
-            result.estimate = None
+        result.estimate = final_estimate(self.controller)
         result.diagnostics = self.controller.diagnostics()
         if out is not None:
             result.save(out)
@@ -585,14 +578,3 @@ class _Record:
             "clipped_share": float(self.clipped[rows].sum() / n),
             "rate_limited_share": float(self.limited[rows].sum() / n),
         }
-
-
-def _estimate(controller) -> dict | None:
-    try:
-        est = controller.estimate()
-    except PinadaptError:
-        return None
-    return {
-        body: {kind: value.to_dict() for kind, value in parts.items()}
-        for body, parts in est.items()
-    }

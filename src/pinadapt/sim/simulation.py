@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinadapt.control.laws.base import Controller
+from pinadapt.control.record import SignalRecorder, final_estimate, result_names
 from pinadapt.errors import (
     BoundWarning,
     ControllerError,
@@ -199,7 +200,6 @@ def simulate(
     quiet = eng.quiet  # no τ_d in this scenario: its row stays zero
     if quiet:
         rec["tau_dist"] = np.zeros((n, nv))
-    sig_rec: dict[str, np.ndarray] = {}
     status, message = "ok", ""
     gains = getattr(controller, "gains", None)
     lyapunov = record_signals and gains is not None and hasattr(controller, "s")
@@ -209,9 +209,7 @@ def simulate(
     names = (
         getattr(controller, "signal_names", None) if isinstance(controller, Controller) else None
     )
-    if names is not None:
-        names = tuple(x for x in names if x not in _IN_RESULT)
-    rows: list = []
+    recorder = SignalRecorder(controller, n, names)
     wall0 = time.perf_counter()
     k_done = 0
     sensor = _Sensor(robot, scenario, dt, rng)
@@ -242,21 +240,7 @@ def simulate(
         if not quiet:
             rec["tau_dist"][k] = eng.disturbance_at(t, dq, q)
         if record_signals:
-            if names is not None:  # a law's signals, read as attributes into their rows
-                if not sig_rec:
-                    for name in names:
-                        val = getattr(controller, name)
-                        sig_rec[name] = np.full((n, *np.shape(val)), np.nan)
-                    rows = [(sig_rec[name], name) for name in names]
-                for buf, name in rows:
-                    buf[k] = getattr(controller, name)
-            elif hasattr(controller, "signals"):
-                for name, val in controller.signals().items():
-                    if name in _IN_RESULT:
-                        continue
-                    if name not in sig_rec:
-                        sig_rec[name] = np.full((n, *np.shape(val)), np.nan)
-                    sig_rec[name][k] = val
+            recorder.take(k)
             if lyapunov:
                 # V of (5) with the plant's true inertia: ½ sᵀ D(q) s + ½ q̃ᵀ P_cc q̃
                 s_k, e_k = controller.s, controller.e
@@ -313,17 +297,13 @@ def simulate(
         tau=rec["tau"][:m],
         tau_joint=rec["tau_joint"][:m],
         tau_dist=rec["tau_dist"][:m],
-        signals={k: v[:m] for k, v in {**sig_rec, **({"V": V} if V is not None else {})}.items()},
+        signals={**recorder.arrays(m), **({"V": V[:m]} if V is not None else {})},
         theta_true=truth,
         status=status,
         message=message,
         options=options,
         wall_time=wall,
-        names={
-            "joints": list(robot.joint_names),
-            "joint_nq": [int(robot.model.nqs[j]) for j in range(1, robot.model.njoints)],
-            "parameters": list(params.names) if params is not None else [],
-        },
+        names=result_names(robot, params),
     )
     result.metrics = compute_metrics(
         result, payload_time=eng.switch_times[0] if eng.switch_times else None
@@ -332,7 +312,7 @@ def simulate(
         # what the law asked of the drives, before they clipped it
         result.metrics["effort_demand_ratio"] = demand
         result.metrics["saturated_share"] = clipped / m
-    result.estimate = _final_estimate(controller)
+    result.estimate = final_estimate(controller)
     diag = getattr(controller, "diagnostics", None)
     result.diagnostics = diag() if callable(diag) else None
     riding = riding_message(result.diagnostics)
@@ -340,18 +320,3 @@ def simulate(
         name = getattr(controller, "name", type(controller).__name__)
         warnings.warn(f"{name}: {riding}", BoundWarning, stacklevel=2)
     return result
-
-
-def _final_estimate(controller) -> dict | None:
-    """The controller's estimate per unknown body as plain dicts, when it has one."""
-    fn = getattr(controller, "estimate", None)
-    if fn is None:
-        return None
-    try:
-        est = fn()
-    except PinadaptError:  # a law without Θ̂, or base parameters
-        return None
-    return {body: {k: v.to_dict() for k, v in parts.items()} for body, parts in est.items()}
-
-
-_IN_RESULT = frozenset({"e", "de", "tau"})  # signals the Result already holds as arrays

@@ -334,3 +334,16 @@ def test_the_franka_velocity_envelope_closes_at_the_position_limits():
     np.testing.assert_array_equal(hi, v)
     with pytest.raises(pa.ParameterError, match="together"):
         ArmLimits(spec["effort"], spec["torque_rate"], spec["velocity"], spec["position"])
+
+
+def test_an_arm_run_plays_back_like_a_simulated_one(robot, tmp_path):
+    from pinadapt.viz.playback import export_html
+    from pinadapt.viz.plots import plot_run
+
+    r = run(
+        _arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.3, overruns=NO_WATCHDOG
+    )
+    html = export_html(r, tmp_path / "play.html")
+    assert html.stat().st_size > 100_000
+    plot_run(r, tmp_path / "run.png")
+    assert (tmp_path / "run.png").stat().st_size > 10_000

@@ -173,6 +173,10 @@ def run(
             Q = dQ = ddQ = None
         first = controller.warm_up(q0, steps=int(warm_up))
         record.options = {
+            "robot": robot.name,  # what playback and identification remake the arm from
+            "urdf": str(robot.urdf_path) if robot.urdf_path else None,
+            "locked_joints": list(robot.locked_joints),
+            "armature": np.asarray(robot.model.armature, dtype=float).tolist(),
             **(options or {}),
             **arm.describe(),
             "controller": controller.options(),

@@ -193,7 +193,6 @@ def run(args: argparse.Namespace) -> int:
             ramp=args.ramp,
             dry_run=args.dry_run,
             progress=None if args.dry_run else _live,
-            options={"robot": robot.name, "urdf": str(robot.urdf_path)},
         )
         stopped = None
     except ArmError as exc:

@@ -8,12 +8,15 @@ from pinadapt.cli import options
 
 
 def add(sub) -> None:
+    from pinadapt.study.bench import DEFAULT_SCENARIOS
+
+    effects = ", ".join(s.split("+", 1)[1] for s in DEFAULT_SCENARIOS if "+" in s)
     p = sub.add_parser(
         "bench",
         help="which law on my arm: every law x realistic scenario x seed, ranked (report.md)",
-        description="Run every law under the payload pickup plus each realistic effect (lag, "
-        "saturation, encoders, noise, delay, friction, model error, push) on an arm and rank "
-        "them; resumable (rerun the same command to finish a killed bench).",
+        description=f"Run every law under the payload pickup alone and with each realistic "
+        f"effect ({effects}), the drives' effort limits enforced in every scenario, on an arm "
+        "and rank them; resumable (rerun the same command to finish a killed bench).",
     )
     p.add_argument("--robot", default="ur5", help="URDF path or robot name (default ur5)")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock (a gripper's)")

@@ -164,7 +164,7 @@ OPTION_DOCS: dict[str, str] = {
     "payload_max": "the payload [kg] the feedback is sized for (default the arm's rated one)",
     "P_ll": "P_ll of the linear feedback (10), symmetric positive definite",
     "P_cc": "P_cc of the linear feedback (10), symmetric positive definite",
-    "Gamma": "Γ of (10); Λ = Γ⁻¹ P_cc shapes s = q̃̇ + Λ q̃",
+    "Gamma": "Γ of (10); Λ = P_cc⁻¹ Γ shapes s = q̃̇ + Λ q̃",
     "mu": "μ of (8)–(9), the decay rate V ≤ V(0) e^{−2μt} of Lemma 1 (0: none)",
     "K_d": "K_d, the adaptation gain of (17) (the estimator's gain, or P(0), on the indirect law)",
     "feedforward": '``"passive"`` (9), (14) or ``"nonpassive"`` (8), the form of (82)',

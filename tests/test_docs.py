@@ -113,5 +113,5 @@ def test_the_readmes_headlines_are_the_ones_the_benchmark_pages_give():
     spec = importlib.util.spec_from_file_location("headlines", ROOT / "benchmarks" / "headlines.py")
     headlines = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(headlines)
-    assert len(headlines.headlines()) == 5  # every page it quotes was found and read
+    assert len(headlines.headlines()) == 6  # every page it quotes was found and read
     assert headlines.current() == headlines.block()

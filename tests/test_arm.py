@@ -66,8 +66,9 @@ def test_a_run_keeps_the_arms_limits_from_a_bumpless_start(robot, tmp_path):
     g = pa.load_robot("ur5").G(r.q[-1])
     np.testing.assert_allclose(r.tau[-1] - sent[-1], g, rtol=1e-9, atol=1e-9)
     assert r.metrics["rms_error"] < 0.02, r.metrics["rms_error"]
-    for key in ("command_success_rate", "step_p999", "first_step", "clipped_share"):
-        assert key in r.metrics
+    from pinadapt.results import ARM_METRICS, METRICS
+
+    assert ARM_METRICS <= set(r.metrics) <= set(METRICS)
     back = Result.load(tmp_path / "run")
     np.testing.assert_array_equal(back.tau, r.tau)
     assert back.options["kind"] == "arm" and back.options["arm"].startswith("sim:")
@@ -236,8 +237,10 @@ def test_a_controller_for_another_period_is_refused(robot):
 
 
 def test_a_dry_run_commands_nothing(robot, tmp_path):
-    r = run(_arm(robot, realtime=False), _ctrl(robot), None, T=1.0, dry_run=True)
+    arm = _arm(robot, realtime=False)
+    r = run(arm, _ctrl(robot), None, T=1.0, dry_run=True)
     assert r.ok and r.t.size == 0 and r.options["run"]["dry_run"]
+    assert arm._proc is None  # disconnected
 
 
 def _cli(tmp_path, *extra):

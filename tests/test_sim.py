@@ -232,12 +232,14 @@ def test_metrics_and_options_are_recorded(arm):
 
 
 def test_every_metric_a_run_can_have_is_documented_and_an_unknown_one_is_named(arm, tmp_path):
-    from pinadapt.results import METRICS
+    from pinadapt.results import ARM_METRICS, METRICS
 
     sc = Scenario(payloads=(PayloadEvent(0.5, pa.Payload(5.0, [0, 0, 0.1])),), saturate=True)
     r = simulate(pa.make_controller("direct", arm), scenario=sc, T=1.0, q0=[-np.pi / 2, 0.57])
-    # with a pickup and saturating drives a run has every metric there is
-    assert set(r.metrics) == set(METRICS)
+    # with a pickup and saturating drives a simulated run has every metric there is but an
+    # arm run's
+    assert set(r.metrics) == set(METRICS) - ARM_METRICS
+    assert len(ARM_METRICS) == 11
     with pytest.raises(pa.UnknownNameError, match=r"unknown metric 'rms_torque'.*effort_rms"):
         r.metrics["rms_torque"]
     assert r.metrics.get("rms_torque") is None

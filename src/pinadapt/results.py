@@ -22,6 +22,7 @@ import numpy as np
 from pinadapt.errors import ResultError, UnknownNameError
 
 __all__ = [
+    "ARM_METRICS",
     "METRICS",
     "Metrics",
     "Result",
@@ -62,7 +63,7 @@ METRICS: dict[str, str] = {
     ),
     "chattering": "N·m/s: total variation of τ per second, Σ_k ‖τ(k+1) − τ(k)‖₁ / duration",
     "param_error": ("‖Θ̂ − Θ‖ / ‖Θ‖ at the last sample (laws with Θ̂, when the true Θ is known)"),
-    # a run on an arm (pinadapt.arm.run)
+    # a run on an arm (pinadapt.arm.run): ARM_METRICS
     "cycles": "arm runs: the cycles the runner answered",
     "lost_cycles": "arm runs: the arm's cycles the runner did not answer (its clock skipped them)",
     "command_success_rate": (
@@ -370,3 +371,7 @@ def remove_outputs(folder: Path, names) -> None:
             shutil.rmtree(p)
         elif p.exists():
             p.unlink()
+
+
+#: the metrics only a run on an arm has (:func:`pinadapt.arm.run`)
+ARM_METRICS = frozenset(k for k, v in METRICS.items() if v.startswith(("arm runs", "s, arm runs")))

@@ -200,6 +200,7 @@ def run(
                 raise _Stop("non_finite_torque", f"the first torque is not finite: {tau}")
             record.first_tau = tau
             controller.reset()
+            _quiet_stop(arm)
             return record.finish("ok", "dry run: nothing commanded", arm, out)
         handlers.install()
         record.options["run"]["memory_locked"] = locked = _lock_memory()
@@ -218,20 +219,22 @@ def run(
         stop = exc
     except ArmError as exc:
         stop = _Stop(exc.cause or "arm_error", str(exc), exc.reflex)
-    except PinadaptError:
-        _quiet_stop(arm)
-        raise
+    except PinadaptError as exc:
+        if not started:  # refused before commanding anything: the error itself
+            _quiet_stop(arm)
+            raise
+        stop = _Stop("internal_error", f"{type(exc).__name__}: {exc}")
     except Exception as exc:  # a driver's or a controller's bug: still a safe stop
         stop = _Stop("internal_error", f"{type(exc).__name__}: {exc}")
     finally:
         handlers.restore()
-    try:
-        if stop is not None and started and not stop.arm_error:
-            _ramp_out(arm, record, ramp_out, period)  # still within the loop's conditions
-    finally:
-        gc.enable()
-        if locked:
-            _unlock_memory()
+        try:
+            if stop is not None and started and not stop.arm_error:
+                _ramp_out(arm, record, ramp_out, period)  # still within the loop's conditions
+        finally:
+            gc.enable()
+            if locked:
+                _unlock_memory()
     if stop is not None:
         _quiet_stop(arm)
         result = record.finish(stop.arm_error or stop.cause, str(stop), arm, out)

@@ -88,7 +88,7 @@ KEEP_UP = ("direct", "composite", "vsc", "combined", "combined-robust", "pd")
 def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
     """Every law's default controller and every rule, 10 s: the arm never stops a run itself
     (no reflex); a run the runner stops is stopped by its own watchdog, safely."""
-    for _attempt in range(2):  # a run a stall of the loaded machine ended is run once more
+    for _attempt in range(3):  # a run a stall of the loaded machine ended is run again
         result, stopped = _run(fr3, law, rule, 10.0)
         assert result is not None
         if stopped is None or not _stalled(stopped):

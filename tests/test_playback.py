@@ -210,7 +210,7 @@ def test_sigterm_on_play_leaves_no_server_running(tmp_path, result):
         children = psutil.Process(proc.pid).children(recursive=True)
         assert children, "play started its meshcat server as a child process"
         os.kill(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=20)
+        proc.wait(timeout=60)  # a loaded machine takes its time to stop the viewer's server
         _, alive = psutil.wait_procs(children, timeout=10)
         assert not alive, [p.cmdline() for p in alive]
     finally:

@@ -286,8 +286,15 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
     t0 = None
     k_prev = -1
     perf = time.perf_counter
-    finite = np.isfinite
+    isfinite = math.isfinite
     adds_gravity = arm.adds_gravity
+    mag = np.empty(nv)  # scratch: no array is made in a cycle
+    mask = np.empty(nv, dtype=bool)
+
+    def over(a, b) -> bool:
+        np.greater(a, b, out=mask)
+        return bool(mask.any())
+
     while True:
         st = arm.read()
         if st.error:
@@ -321,7 +328,7 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
             raise _Stop(
                 "step_error", f"the controller's step raised {type(exc).__name__}: {exc}"
             ) from None
-        if not finite(tau).all():
+        if not isfinite(float(tau.dot(tau))):  # one product carries any NaN or inf
             raise _Stop("non_finite_torque", f"the controller's torque is not finite: {tau}")
         if adds_gravity:
             arm.gravity(st.q, g)
@@ -331,12 +338,13 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
         if t < ramp:  # the start-up ramp: from what the arm holds to the law's torque
             x = t / ramp
             cmd *= x * x * (3.0 - 2.0 * x)
-        clipped = bool((np.abs(cmd) > eff).any())
+        np.abs(cmd, out=mag)
+        clipped = over(mag, eff)
         if clipped:
             np.clip(cmd, -eff, eff, out=cmd)
         np.subtract(prev, dmax, out=lo)
         np.add(prev, dmax, out=hi)
-        limited = bool((cmd < lo).any() or (cmd > hi).any())
+        limited = over(lo, cmd) or over(cmd, hi)
         if limited:
             np.clip(cmd, lo, hi, out=cmd)
         arm.write(cmd)
@@ -360,7 +368,7 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
         limits.velocity_bounds(st.q, v_lo, v_hi)  # the arm's envelope at q
         v_lo *= guard
         v_hi *= guard
-        if (st.dq > v_hi).any() or (st.dq < v_lo).any():
+        if over(st.dq, v_hi) or over(v_lo, st.dq):
             j = int(np.argmax(np.maximum(st.dq - v_hi, v_lo - st.dq)))
             raise _Stop(
                 "velocity_guard",

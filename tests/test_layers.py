@@ -17,7 +17,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "pinadapt"
 
 #: the layers from the bottom up; a module may import its own layer and the ones before it
 LAYERS = (
-    ("base", ("errors", "validation", "results")),
+    ("base", ("errors", "validation", "results", "interrupts")),
     ("model", ("model",)),
     ("control", ("control",)),
     ("arm", ("arm",)),

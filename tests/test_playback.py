@@ -185,8 +185,10 @@ def test_example_robot_data_arm_plays_with_its_real_meshes(tmp_path):
     assert html.stat().st_size > 5_000_000  # the meshes are inlined: the page works offline
 
 
-def test_sigterm_on_play_leaves_no_server_running(tmp_path, result):
-    """`pinadapt play` killed with SIGTERM while it plays stops the meshcat server it started."""
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
+def test_a_signal_on_play_leaves_no_server_running(tmp_path, result, signame):
+    """`pinadapt play` stopped by SIGTERM or Ctrl-C while it waits for a browser stops the
+    meshcat server it started (a signal that pyzmq's wait swallowed once left it waiting)."""
     import os
     import signal
     import sys
@@ -209,8 +211,8 @@ def test_sigterm_on_play_leaves_no_server_running(tmp_path, result):
         time.sleep(1.0)  # playing
         children = psutil.Process(proc.pid).children(recursive=True)
         assert children, "play started its meshcat server as a child process"
-        os.kill(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=60)  # a loaded machine takes its time to stop the viewer's server
+        os.kill(proc.pid, getattr(signal, signame))
+        assert proc.wait(timeout=60) in (130, 143), proc.stderr.read()
         _, alive = psutil.wait_procs(children, timeout=10)
         assert not alive, [p.cmdline() for p in alive]
     finally:

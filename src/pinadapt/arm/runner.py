@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import gc
 import math
-import signal
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -40,6 +38,7 @@ from pinadapt.arm.live import LiveReference
 from pinadapt.control.laws.base import Controller
 from pinadapt.control.record import SignalRecorder, final_estimate, result_names
 from pinadapt.errors import ArmError, ParameterError, PinadaptError
+from pinadapt.interrupts import Interrupts
 from pinadapt.results import Result, compute_metrics
 from pinadapt.validation import as_finite_scalar
 
@@ -147,7 +146,7 @@ def run(
     record = _Record(robot, controller, math.floor(T / period + 1e-9) + 1)
     stop: _Stop | None = None
     started = locked = False
-    handlers = _Signals()
+    handlers = Interrupts()
     try:
         state = arm.connect()
         if state.q.size != robot.nq or state.dq.size != robot.nv:
@@ -429,29 +428,6 @@ def _quiet_stop(arm) -> None:
         arm.stop()
     except Exception:  # (stop never raises; a driver that does is ignored here)
         pass
-
-
-class _Signals:
-    """SIGINT and SIGTERM caught for the loop (a flag the loop reads), the handlers restored
-    after it; only in the main thread, where Python delivers signals."""
-
-    def __init__(self) -> None:
-        self.caught = ""
-        self._old: dict = {}
-
-    def install(self) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._catch)
-
-    def _catch(self, signum, frame) -> None:
-        self.caught = signal.Signals(signum).name
-
-    def restore(self) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        self._old.clear()
 
 
 class _Record:

@@ -49,12 +49,6 @@ def run(args: argparse.Namespace) -> int:
         path = export_html(args.dir, args.html, fps=args.fps)
         print(f"wrote {path} (open it in any browser, offline)")
         return 0
-    import signal
-
-    def _terminate(signum, frame):  # SIGTERM unwinds like Ctrl-C: the viewer's server stops
-        raise SystemExit(128 + signum)
-
-    signal.signal(signal.SIGTERM, _terminate)
     play(
         args.dir,
         speed=args.speed,

@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinadapt.errors import PinadaptError
+from pinadapt.interrupts import Interrupts
 from pinadapt.model.loading import load_robot
 from pinadapt.model.robot import Payload, Robot
 from pinadapt.results import Result
@@ -296,6 +297,15 @@ def _visualizer(zmq_url: str | None = None, port: int | None = None):
         ) from None
 
 
+def _wait_for_browser(vis, stop: Interrupts) -> None:
+    """meshcat's ``wait``, polled every 0.1 s so that a signal caught meanwhile ends it."""
+    sock = vis.window.zmq_socket
+    sock.send(b"wait")
+    while not sock.poll(100):
+        stop.check()
+    sock.recv()
+
+
 def _close(vis) -> None:
     proc = getattr(vis.window, "server_proc", None)
     if proc is not None:
@@ -342,24 +352,27 @@ def play(
     if not speed > 0:
         raise PlaybackError(f"speed must be positive, got {speed}")
     pb = Playback(result, fps=fps)
-    vis = _visualizer(zmq_url, port)
-    try:
-        print(f"meshcat viewer: {vis.url()}", flush=True)
-        pb.build(vis)
-        if wait:
-            vis.wait()
-        frames = pb.frames()
-        t0 = time.perf_counter()
-        for k, fr in enumerate(frames):
-            target = t0 + (fr.t - frames[0].t) / speed
-            delay = target - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-            pb.show(vis, k)
-        vis.set_animation(pb.animation(vis), play=False)
-    except BaseException:  # interrupted (Ctrl-C, or SIGTERM through the CLI): no server left
-        _close(vis)
-        raise
+    with Interrupts() as stop:  # Ctrl-C or SIGTERM: the server this call started is stopped
+        vis = _visualizer(zmq_url, port)
+        try:
+            print(f"meshcat viewer: {vis.url()}", flush=True)
+            pb.build(vis)
+            stop.check()
+            if wait:
+                _wait_for_browser(vis, stop)
+            frames = pb.frames()
+            t0 = time.perf_counter()
+            for k, fr in enumerate(frames):
+                target = t0 + (fr.t - frames[0].t) / speed
+                delay = target - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                stop.check()
+                pb.show(vis, k)
+            vis.set_animation(pb.animation(vis), play=False)
+        except BaseException:
+            _close(vis)
+            raise
     return vis
 
 

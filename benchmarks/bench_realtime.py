@@ -12,8 +12,18 @@ The table and the verdicts are written to ``docs/benchmarks/realtime.md`` with t
 CPU and the commit; the projection diagnostics of each run (conic solves, budget misses) are
 in the table too.
 
+With ``--deadline SECONDS`` it measures the arm's contract instead (written to
+``docs/benchmarks/realtime-deadline.md``): every law × rule at ``--dt`` (default 1 ms) in the
+pickup, the controller warmed up (``warm_up``) and stepped with ``deadline=SECONDS``, beside
+the same run without a deadline, and a ``pd`` run of each arm in the same process as the
+machine's own outliers. The criteria: every run's step p99.9 within the deadline; steps over
+1 ms no more than the ``pd`` run's plus one; deadline misses at most 2 % of the steps; the RMS
+error within 10 % of the run without a deadline; the first step no slower than the run's
+p99.9.
+
 Run: python benchmarks/bench_realtime.py            (every arm, law and scenario: ~15 min)
      python benchmarks/bench_realtime.py --quick    (UR5 and Panda, pickup only, 4 s)
+     python benchmarks/bench_realtime.py --deadline 0.0005   (the contract: ~25 min)
 """
 
 from __future__ import annotations
@@ -34,14 +44,17 @@ ROBOTS = ("ur5", "panda_arm", "panda", "xarm7", "ur10")
 SCENARIOS = ("pickup", "pickup+noise", "pickup+lag")
 RULES = ("gradient", "projection", "bregman")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "realtime.md"
+OUT_DEADLINE = OUT.with_name("realtime-deadline.md")
 
 
-def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, seconds=None):
+def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, deadline=None, dt=None):
     """(step times [µs], controller, Result) of one run, or None when the law does not take
-    the rule on this arm; ``seconds``: the bounded rules' wall-clock limit per step."""
+    the rule on this arm; ``deadline``: the step's [s] (then the controller is warmed up with
+    ``warm_up``; else it takes one step and is reset); ``dt``: the sample time (default the
+    law's)."""
     opts = {} if rule is None else {"adaptation": rule}
-    if seconds is not None and rule not in (None, "gradient"):
-        opts["projection_seconds"] = seconds
+    if dt is not None:
+        opts["dt"] = dt
     try:
         c = pa.make_controller(law, robot, **opts)
     except pa.ParameterError:  # bregman needs whole bodies as unknowns
@@ -49,8 +62,12 @@ def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, second
     scen, _ = realistic_scenario(robot, scenario.split("+"), seed=0, T=T)
     ref = arm_reference(robot)
     q_d, dq_d, ddq_d = (a[0] for a in ref.sample(robot, np.zeros(1)))
-    c.step(0.0, q_d.copy(), dq_d.copy(), q_d, dq_d, ddq_d)  # warm-up
-    c.reset()
+    if deadline is not None or dt is not None:
+        c.deadline = deadline
+        c.warm_up(q_d)
+    else:
+        c.step(0.0, q_d.copy(), dq_d.copy(), q_d, dq_d, ddq_d)  # warm-up
+        c.reset()
     n = round(T / c.dt)
     times = np.zeros(n)
     step = c.step
@@ -70,6 +87,118 @@ def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, second
     return times[: k[0]] * 1e6, c, res
 
 
+def deadline_bench(a, robots, laws, T: float) -> None:
+    """The arm's contract: every law × rule with and without ``a.deadline`` (see the module
+    docstring); the table and the verdicts to ``a.out``."""
+    dl, dt = a.deadline, a.dt
+    rows, fails = [], {k: [] for k in ("p999", "over1ms", "misses", "tracking", "first")}
+    total = 0
+    t_start = time.perf_counter()
+    for rname in robots:
+        robot = pa.load_robot(rname)
+        pd_us, _, _ = timed_run("pd", robot, "pickup", None, T, None, dt)
+        pd_over = int((pd_us > 1000).sum())
+        for law in laws:
+            adapts = "adaptation" in pa.LAWS[law].options
+            for rule in (a.rules or RULES) if adapts else (None,):
+                free = timed_run(law, robot, "pickup", rule, T, None, dt)
+                if free is None:
+                    continue
+                us, c, res = timed_run(law, robot, "pickup", rule, T, dl, dt)
+                d = c.diagnostics()
+                n = us.size
+                total += n
+                med, p999 = np.percentile(us, [50, 99.9])
+                over = int((us > 1000).sum())
+                misses = int(d["deadline_misses"])
+                rms, rms0 = res.metrics["rms_error"], free[2].metrics["rms_error"]
+                ratio = rms / rms0 if rms0 > 0 else 1.0
+                name = f"{rname} {law} {rule or '-'}"
+                checks = {
+                    "p999": p999 <= 1e6 * dl,
+                    "over1ms": over <= pd_over + 1,
+                    "misses": misses <= 0.02 * n,
+                    "tracking": res.ok and abs(ratio - 1.0) <= 0.10,
+                    "first": us[0] <= p999,
+                }
+                for k, ok in checks.items():
+                    if not ok:
+                        fails[k].append(name)
+                rows.append(
+                    [
+                        rname,
+                        law,
+                        rule or "-",
+                        res.status,
+                        f"{med:.0f}",
+                        f"{p999:.0f}",
+                        f"{us.max():.0f}",
+                        f"{us[0]:.0f}",
+                        f"{over} ({pd_over})",
+                        f"{misses} ({100 * misses / n:.2f} %)",
+                        str(d.get("conic", "-")),
+                        f"{rms0:.4g}",
+                        f"{rms:.4g}",
+                        f"{ratio:.3f}",
+                        "yes" if all(checks.values()) else "no",
+                    ]
+                )
+                print(" | ".join(rows[-1]), flush=True)
+    header = [
+        "robot",
+        "law",
+        "rule",
+        "status",
+        "median µs",
+        "p99.9 µs",
+        "max µs",
+        "first µs",
+        "> 1 ms (pd)",
+        "deadline misses",
+        "conic solves",
+        "RMS free [rad]",
+        "RMS deadline [rad]",
+        "ratio",
+        "all met",
+    ]
+    labels = {
+        "p999": f"step p99.9 within the deadline ({1e6 * dl:.0f} µs)",
+        "over1ms": "steps over 1 ms no more than the same arm's pd run's plus one",
+        "misses": "deadline misses at most 2 % of the steps",
+        "tracking": "RMS error within 10 % of the run without a deadline (and status ok)",
+        "first": "the first step no slower than the run's p99.9",
+    }
+    verdicts = [f"Of {len(rows)} runs ({total} steps):", ""]
+    for k, label in labels.items():
+        bad = fails[k]
+        verdicts.append(
+            f"- {label}: {'met by every run' if not bad else f'NOT met by {len(bad)}'}"
+            + ("" if not bad else ": " + ", ".join(bad))
+            + "."
+        )
+    intro = (
+        f"Every `step` of a {T:g} s pickup at dt = {1e3 * dt:g} ms timed, each law with each "
+        f"rule it accepts, the controller made with `deadline={dl:g}` and warmed up "
+        "(`warm_up`), beside the same run without a deadline (`RMS free`). A projection the "
+        "deadline cuts short keeps the last estimate (`deadline misses`, steps); a conic solve "
+        "no step has time for runs on the background thread and is finished by a later step "
+        "(`conic solves` counts those taken). `> 1 ms (pd)`: the run's steps over 1 ms, and "
+        "those of a `pd` run of the same arm in the same process, the machine's own outliers. "
+        f"Written by `benchmarks/bench_realtime.py` in {time.perf_counter() - t_start:.0f} s."
+    )
+    write_page(
+        a.out,
+        "The step within the arm's deadline",
+        intro,
+        header,
+        rows,
+        verdicts,
+        command="python benchmarks/" + " ".join(["bench_realtime.py", *sys.argv[1:]]),
+    )
+    print("\n".join(verdicts))
+    print(f"written: {a.out}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="UR5 and Panda, pickup, 4 s")
@@ -80,16 +209,23 @@ def main(argv=None) -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--rules", nargs="*", default=None, help="default: every rule")
     ap.add_argument(
-        "--seconds",
+        "--deadline",
         type=float,
         default=None,
-        help="a wall-clock limit per step for the bounded rules' projection [s]",
+        help="measure the step with this deadline [s] against the run without (see above)",
     )
+    ap.add_argument("--dt", type=float, default=None, help="the sample time [s] (--deadline: 1 ms)")
     a = ap.parse_args(argv)
     robots = a.robots or (("ur5", "panda_arm") if a.quick else ROBOTS)
     scenarios = a.scenarios or (("pickup",) if a.quick else SCENARIOS)
     T = a.T or (4.0 if a.quick else 10.0)
     laws = a.laws or [name for name, _, _ in pa.list_laws()]
+    if a.deadline is not None:
+        a.dt = a.dt or 1e-3
+        if a.out == OUT:
+            a.out = OUT_DEADLINE
+        deadline_bench(a, robots, [x for x in laws if x != "pd"], T)
+        return
     rows, worst, over_half, total = [], 0.0, 0, 0
     means: dict[tuple[str, str, str], float] = {}
     t_start = time.perf_counter()
@@ -100,7 +236,7 @@ def main(argv=None) -> None:
             rules = [r for r in (a.rules or RULES) if r in RULES]
             for rule in rules if adapts else ((None,) if a.rules is None else ()):
                 for scen in scenarios:
-                    out = timed_run(law, robot, scen, rule, T, a.seconds)
+                    out = timed_run(law, robot, scen, rule, T, None, a.dt)
                     if out is None:
                         continue
                     us, c, res = out
@@ -167,13 +303,7 @@ def main(argv=None) -> None:
         "the default controller of each law with each rule it accepts, in the bench's "
         "scenarios (the arm's multi-sine, its rated payload picked up at 1 s). `conic solves` "
         "counts the projections the face solves left to the conic solver, `budget misses` the "
-        "steps whose projection ran out of its work budget and kept the last estimate"
-        + (
-            f" (here a wall-clock limit of {1e6 * a.seconds:.0f} µs per step too, "
-            "`projection_seconds`). "
-            if a.seconds is not None
-            else ". "
-        )
+        "steps whose projection ran out of its work budget and kept the last estimate. "
         + f"Written by `benchmarks/bench_realtime.py` in {time.perf_counter() - t_start:.0f} s."
     )
     write_page(

@@ -7,7 +7,8 @@ the place of the hardware. The loop is what you would run on the arm:
 - the controller's ``dt`` is the loop's period (``make_controller(..., dt=DT)``);
 - the reference is computed before the loop (or by a cheap function of t), so that a sample's
   work is the controller's step and nothing else;
-- one step and a ``reset()`` before the loop, so the first real sample pays no first-call cost;
+- ``warm_up()`` before the loop (the solvers set up, a few steps, then reset), so that the first
+  real sample pays no first-call cost;
 - the torque is clipped at the URDF's effort limits, as the drives would;
 - a step that raises (a NaN from the driver, a non-finite torque) advances nothing, so the loop
   holds the last torque for that sample and goes on (``--fault T`` makes the stand-in driver
@@ -15,13 +16,13 @@ the place of the hardware. The loop is what you would run on the arm:
 - each step's compute time is recorded and compared with the period, since a hard real-time
   loop budgets for the slowest step and not the mean.
 
-- a bounded rule gets a wall-clock limit per step for its projection (``--step-seconds``,
-  ``make_controller(..., projection_seconds=...)``): a projection not found in time keeps the
-  last estimate for that sample, and the controller counts it (``ctrl.diagnostics()``).
+- the step gets a deadline (``--deadline``, ``make_controller(..., deadline=...)``): a
+  projection not found in the time it leaves keeps the last estimate for that sample, and the
+  controller counts it (``deadline_misses`` in ``ctrl.diagnostics()``).
 
     python examples/realtime_loop.py [--law direct] [--adaptation projection] [--dt 0.002]
                                      [--T 4] [--realtime sleep|spin] [--fault T]
-                                     [--step-seconds S]
+                                     [--deadline S]
 
 ``--realtime`` waits for each sample's deadline, as a soft real-time loop in Python would (a
 hard real-time loop belongs in the driver's thread): ``sleep`` gives the core back between
@@ -76,10 +77,10 @@ def main() -> None:
     ap.add_argument("--realtime", choices=("sleep", "spin"), default=None)
     ap.add_argument("--fault", type=float, default=None, help="a NaN reading at this time [s]")
     ap.add_argument(
-        "--step-seconds",
+        "--deadline",
         type=float,
         default=None,
-        help="wall-clock limit of a bounded rule's projection per step [s] (default none)",
+        help="the wall-clock time a step may take [s] (default none: the work budget)",
     )
     args = ap.parse_args()
     if not args.T > 1.5:
@@ -88,15 +89,13 @@ def main() -> None:
         ap.error(f"unknown law {args.law!r}; the laws: {', '.join(pa.LAWS)}")
     if not 0.0 < args.dt <= 0.01:
         ap.error(f"--dt must be a period in (0, 0.01] s, got {args.dt}")
-    if args.step_seconds is not None and not 0.0 < args.step_seconds < args.dt:
-        ap.error(f"--step-seconds must be in (0, dt), got {args.step_seconds}")
+    if args.deadline is not None and not 0.0 < args.deadline < args.dt:
+        ap.error(f"--deadline must be in (0, dt), got {args.deadline}")
 
     robot = pa.load_robot("ur5")  # or pa.load_robot("path/to/your_arm.urdf")
-    options = {"dt": args.dt}
+    options = {"dt": args.dt, "deadline": args.deadline}
     if "adaptation" in pa.LAWS[args.law].options:
         options["adaptation"] = args.adaptation
-        if args.step_seconds is not None and args.adaptation != "gradient":
-            options["projection_seconds"] = args.step_seconds
     ctrl = pa.make_controller(args.law, robot, **options)
 
     n = round(args.T / args.dt)
@@ -106,8 +105,7 @@ def main() -> None:
     arm = SimulatedArm(robot, args.dt, fault=args.fault)
 
     q, dq = arm.read()
-    ctrl.step(0.0, q, dq, Q_d[0], dQ_d[0], ddQ_d[0])  # first-call costs, outside the loop
-    ctrl.reset()
+    ctrl.warm_up(q)  # first-call costs, outside the loop
 
     compute = np.empty(n)
     errors = np.empty((n, robot.nv))
@@ -161,6 +159,11 @@ def main() -> None:
             f"projections: {d['projections']} bound ({d['kept_face']} on the kept face, "
             f"{d['face']} by the face search, {d['conic']} by the conic solve), "
             f"{d['budget_misses']} out of time or work"
+        )
+    if args.deadline is not None:
+        print(
+            f"deadline {1e6 * args.deadline:.0f} us: {d['deadline_misses']} steps kept the last "
+            f"estimate, {d['deadline_overruns']} ended after it"
         )
 
 

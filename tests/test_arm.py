@@ -90,6 +90,22 @@ def test_lock_step_runs_repeat_bit_for_bit(robot):
     np.testing.assert_array_equal(a.q, b.q)
 
 
+def test_the_step_gets_the_arms_budget_for_the_run_and_keeps_its_own(robot):
+    """A controller without a deadline runs with ``budget`` × the period as its step's (in the
+    Result's options and diagnostics) and has none again after the run; one with its own keeps
+    it."""
+    ctrl = _ctrl(robot, adaptation="projection")
+    r = run(_arm(robot, realtime=False), ctrl, _reference(robot), T=0.2, budget=0.4)
+    assert r.options["run"]["step_deadline"] == pytest.approx(0.4 * DT)
+    assert r.options["controller"]["deadline"] == pytest.approx(0.4 * DT)
+    assert r.diagnostics["deadline"] == pytest.approx(0.4 * DT)
+    assert r.diagnostics["deadline_misses"] <= r.diagnostics["missed_steps"]
+    assert ctrl.deadline is None
+    own = _ctrl(robot, adaptation="projection", deadline=3e-4)
+    r = run(_arm(robot, realtime=False), own, _reference(robot), T=0.2)
+    assert r.options["run"]["step_deadline"] == 3e-4 and own.deadline == 3e-4
+
+
 #: the runner's own watchdog of a loop falling behind measures wall time: off in the lock-step
 #: tests that provoke something else, so that a stall of a loaded machine cannot stop them
 NO_WATCHDOG = 10**6

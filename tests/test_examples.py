@@ -67,9 +67,11 @@ def test_realtime_loop_example(workdir):
     mass = float(lines[3].split(": ")[1].split()[0])
     assert abs(mass - 2.0) < 0.05
     assert lines[4].startswith("projections: ") and "out of time or work" in lines[4]
-    out = _run("realtime_loop.py", "--T", "2", "--step-seconds", "1e-9", cwd=workdir)
-    misses = int(out.splitlines()[-1].split("), ")[1].split()[0])
-    assert misses > 0  # a 1 ns limit: every binding projection keeps the last estimate
+    out = _run("realtime_loop.py", "--T", "2", "--deadline", "1e-9", cwd=workdir)
+    last = out.splitlines()[-1]
+    assert last.startswith("deadline 0 us: ")
+    misses = int(last.split(": ")[1].split()[0])
+    assert misses > 0  # a 1 ns deadline: every binding projection keeps the last estimate
     proc = subprocess.run(
         [sys.executable, str(EXAMPLES / "realtime_loop.py"), "--T", "1"],
         capture_output=True,

@@ -118,11 +118,11 @@ def test_out_of_work_keeps_the_last_estimate_and_counts_it():
 
 @pytest.mark.parametrize("seconds", [None, 1e-9])
 def test_a_starved_run_stays_in_the_set(seconds):
-    """A UR5 pickup with one unit of work a step (or a wall-clock limit of 1 ns): projections
+    """A UR5 pickup with one unit of work a step (or a step deadline of 1 ns): projections
     run out of work, each such step keeps the last estimate, every sample stays in the set,
     and the diagnostics count the misses."""
     robot = pa.load_robot("ur5")
-    opts = {"projection_work": 1.0} if seconds is None else {"projection_seconds": seconds}
+    opts = {"projection_work": 1.0} if seconds is None else {"deadline": seconds}
     ctrl = pa.make_controller("direct", robot, adaptation="projection", **opts)
     scen, _ = realistic_scenario(robot, ["pickup", "noise"], T=2.0)
     with warnings.catch_warnings():
@@ -133,7 +133,9 @@ def test_a_starved_run_stays_in_the_set(seconds):
     d = res.diagnostics
     assert d["budget_misses"] > 0 and d["steps"] == res.t.size
     assert d["work_per_step"] == (1.0 if seconds is None else DEFAULT_WORK)
-    assert d["seconds_per_step"] == seconds
+    assert d["deadline"] == seconds
+    assert d["deadline_misses"] == (0 if seconds is None else d["missed_steps"])
+    assert 0 < d["missed_steps"] <= d["budget_misses"]
 
 
 def test_a_run_is_repeatable_whatever_the_machine():

@@ -16,7 +16,9 @@ exception in the controller's step, a non-finite torque, the loop falling behind
 (``overruns`` of the last 2 × ``overruns`` cycles computed longer than the period: the runner
 stops before the arm would), a joint faster than ``velocity_guard`` of its limit, a live
 reference that went stale, SIGINT or SIGTERM. A cycle whose compute took longer than
-``budget`` (a share of the period) is an overrun, counted.
+``budget`` (a share of the period) is an overrun, counted. A controller without a
+:attr:`~pinadapt.control.laws.Controller.deadline` gets ``budget`` × the period as its step's
+deadline for the run (its own is restored after it).
 
 The garbage collector is paused for the loop, the process's memory locked (``mlockall``, where
 the system allows it: the Result's options say whether it did), and the cycle writes into
@@ -147,6 +149,9 @@ def run(
     stop: _Stop | None = None
     started = locked = False
     handlers = Interrupts()
+    own_deadline = controller.deadline
+    if own_deadline is None:  # the step's budget is the arm's: restored after the run
+        controller.deadline = float(budget) * period
     try:
         state = arm.connect()
         if state.q.size != robot.nq or state.dq.size != robot.nv:
@@ -186,6 +191,7 @@ def run(
                 "overruns": int(overruns),
                 "velocity_guard": velocity_guard,
                 "budget": budget,
+                "step_deadline": controller.deadline,
                 "warm_up": int(warm_up),
                 "dry_run": bool(dry_run),
             },
@@ -227,6 +233,7 @@ def run(
         stop = _Stop("internal_error", f"{type(exc).__name__}: {exc}")
     finally:
         handlers.restore()
+        controller.deadline = own_deadline
         try:
             if stop is not None and started and not stop.arm_error:
                 _ramp_out(arm, record, ramp_out, period)  # still within the loop's conditions
@@ -546,6 +553,9 @@ class _Record:
         result.metrics = metrics
         result.estimate = final_estimate(self.controller)
         result.diagnostics = self.controller.diagnostics()
+        run = self.options.get("run", {})
+        if "step_deadline" in run:  # the run's, whatever the controller has after it
+            result.diagnostics["deadline"] = run["step_deadline"]
         if out is not None:
             result.save(out)
         return result

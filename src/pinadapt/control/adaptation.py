@@ -90,11 +90,14 @@ class Gradient:
     def __init__(self) -> None:
         self.active_ = 0
 
-    def start_step(self) -> None:
-        """Called by the law at the start of every step (a bounded rule refills its work)."""
+    def start_step(self, deadline_at: float | None = None) -> None:
+        """Called by the law at the start of every step (a bounded rule refills its work;
+        ``deadline_at``: the ``time.perf_counter()`` by which its projections must end)."""
 
-    def end_step(self, theta: np.ndarray) -> None:
-        """Called by the law after a step advanced Θ̂ to ``theta`` (the bounds it holds)."""
+    def end_step(self, theta: np.ndarray) -> bool:
+        """Called by the law after a step advanced Θ̂ to ``theta`` (the bounds it holds);
+        True when the step's projection ran out of its budget."""
+        return False
 
     def check_initial(self, theta: np.ndarray) -> None:
         pass
@@ -127,7 +130,6 @@ class _SetRule(Gradient):
         nominal: np.ndarray,
         width: np.ndarray,
         work: float = DEFAULT_WORK,
-        seconds: float | None = None,
     ) -> None:
         super().__init__()
         self.set = cset
@@ -136,7 +138,6 @@ class _SetRule(Gradient):
         self._s_bound = width  # |Θ_s| ≤ the width of the bounds (inf where unbounded)
         self._inside = None
         self.work = float(work)
-        self.seconds = seconds
         self._work = Work(self.work)
         p = nominal.size
         # a bound counts as held within rounding of it (the rules land on it to ~1e-15)
@@ -147,21 +148,34 @@ class _SetRule(Gradient):
         self.held_hi_ = np.zeros(p, dtype=np.int64)
         self._at = np.zeros(p, dtype=bool)  # the step's comparison, without an allocation
         self.steps_ = 0
+        self.missed_steps_ = 0  # steps in which a projection ran out and kept a point of C
+        self._misses_before = 0
 
-    def start_step(self) -> None:
+    def start_step(self, deadline_at: float | None = None) -> None:
+        """Refill the step's budget: its work units, or, with a deadline, the time up to it
+        (the work then uncounted)."""
         w = self._work
-        w.left = self.work
-        if self.seconds is not None:
-            w.deadline = time.perf_counter() + self.seconds
+        if deadline_at is None:
+            w.left, w.deadline, w.span = self.work, None, math.inf
+        else:
+            w.left, w.deadline = math.inf, deadline_at
+            w.span = deadline_at - time.perf_counter()
+        self._misses_before = self.set.stats.budget_misses
 
-    def end_step(self, theta: np.ndarray) -> None:
+    def end_step(self, theta: np.ndarray) -> bool:
+        """Count the step (and the bounds ``theta`` holds); True when a projection of it ran
+        out of its budget and kept a point of the set."""
         self.steps_ += 1
+        missed = self.set.stats.budget_misses != self._misses_before
+        if missed:
+            self.missed_steps_ += 1
         if self.set._has_box:
             at = self._at
             np.less_equal(theta, self._lo_tol, out=at)
             self.held_lo_ += at
             np.greater_equal(theta, self._hi_tol, out=at)
             self.held_hi_ += at
+        return missed
 
     def diagnostics(self) -> dict:
         """Since the last reset: the projections (:class:`pinadapt.control.projection.ProjectionStats`),
@@ -187,8 +201,8 @@ class _SetRule(Gradient):
         return {
             "rule": self.kind,
             "work_per_step": self.work,
-            "seconds_per_step": self.seconds,
             **self.set.stats.to_dict(),
+            "missed_steps": int(self.missed_steps_),
             "retracted": int(getattr(self, "retracted_", 0)),
             "held": held,
         }
@@ -199,6 +213,7 @@ class _SetRule(Gradient):
         self.held_lo_[:] = 0
         self.held_hi_[:] = 0
         self.steps_ = 0
+        self.missed_steps_ = 0
         self.active_ = 0
         self.retracted_ = 0
         bad = self.set.violations(theta)
@@ -327,9 +342,8 @@ class Bregman(_SetRule):
         bodies: list[tuple[str, np.ndarray, float, float]],
         gamma: np.ndarray,
         work: float = DEFAULT_WORK,
-        seconds: float | None = None,
     ) -> None:
-        super().__init__(cset, S, nominal, width, work, seconds)
+        super().__init__(cset, S, nominal, width, work)
         self.gamma = np.asarray(gamma, dtype=float)
         # (idx, 1/γ, m_min, m_max) per body
         self._bodies = [
@@ -404,8 +418,9 @@ class Adaptation:
     ``work``: what one step may spend on its projections, in the units of
     :data:`pinadapt.control.projection.COST` (counted, so a simulation's numbers do not depend on the
     machine's speed); when the projection is not found within it, Θ̂ keeps its last value for
-    that step (a point of the set) and the miss is counted. ``seconds``: in a real loop, a
-    wall-clock limit per step on top of it (None: none; a run then depends on the machine).
+    that step (a point of the set) and the miss is counted. A controller made with a
+    ``deadline`` gives its projections the time left to it instead (a run then depends on the
+    machine; see :attr:`pinadapt.control.laws.Controller.deadline`).
     """
 
     kind: str = "gradient"
@@ -417,7 +432,6 @@ class Adaptation:
     names: tuple[str, ...] = ()
     match: np.ndarray | None = None
     work: float = DEFAULT_WORK
-    seconds: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ADAPTATIONS:
@@ -426,13 +440,6 @@ class Adaptation:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not w > 0 or w != w:
             raise GainError(f"work must be a number of units > 0, got {w!r}")
         self.work = float(w)
-        sec = self.seconds
-        if sec is not None and (
-            isinstance(sec, bool)
-            or not isinstance(sec, (int, float))
-            or not (math.isfinite(sec) and sec > 0)
-        ):
-            raise GainError(f"seconds must be a time > 0 [s] or None, got {sec!r}")
 
     def build(self, K: np.ndarray, nominal: np.ndarray) -> Gradient:
         """The rule for a law with adaptation gain ``K`` (p × p) and nominal Θ ``nominal``."""
@@ -454,7 +461,7 @@ class Adaptation:
         width = np.where(np.isfinite(w), w, np.inf)
         if self.kind == "projection":
             cset = ConvexSet(lo, hi, lmis, self.names)
-            return Projection(cset, S, nominal, width, self.work, self.seconds)
+            return Projection(cset, S, nominal, width, self.work)
         # bregman: every unknown in a whole body; the set for Θ̂_c keeps only the mass bounds
         covered = np.zeros(p, dtype=bool)
         for _, idx in self.bodies:
@@ -480,7 +487,7 @@ class Adaptation:
         gamma = np.broadcast_to(np.asarray(gamma, dtype=float), (len(self.bodies),)).copy()
         if not (np.isfinite(gamma).all() and (gamma > 0).all()):
             raise GainError(f"gamma must be positive, got {gamma.tolist()}")
-        return Bregman(cset, S, nominal, width, breg, gamma, self.work, self.seconds)
+        return Bregman(cset, S, nominal, width, breg, gamma, self.work)
 
     def to_dict(self) -> dict:
         """The option as :func:`pinadapt.make_controller` takes it (its keyword names)."""
@@ -494,7 +501,6 @@ class Adaptation:
             "theta_max": arr(self.theta_max),
             "epsilon": arr(self.epsilon),
             "projection_work": self.work,
-            "projection_seconds": self.seconds,
         }
         if self.kind == "bregman":
             out["bregman_gamma"] = arr(self.gamma)

@@ -508,7 +508,6 @@ def default_adaptation(
     epsilon: object = None,
     bregman_gamma: object = None,
     projection_work: object = None,
-    projection_seconds: object = None,
     dt: float = 0.002,
     Lambda: float = 4.0,
 ) -> Adaptation:
@@ -516,8 +515,8 @@ def default_adaptation(
     for every unknown, or one value each), the rules of the module docstring elsewhere. ``dt``
     and ``Lambda`` (the largest eigenvalue of the law's Λ) set the sampled-data bound on a
     light body's inertia about its own joint axis (:func:`sampled_inertia_bound`).
-    ``projection_work``/``projection_seconds``: the step's work budget and an optional
-    wall-clock limit (:class:`~pinadapt.control.adaptation.Adaptation`'s ``work`` and ``seconds``)."""
+    ``projection_work``: the step's work budget (:class:`~pinadapt.control.adaptation.Adaptation`'s
+    ``work``)."""
 
     if kind not in ADAPTATIONS:
         raise UnknownNameError(known_names_message("adaptation", kind, ADAPTATIONS))
@@ -579,7 +578,6 @@ def default_adaptation(
         None if bregman_gamma is None else np.asarray(bregman_gamma, dtype=float),
         params.names,
         work=DEFAULT_WORK if projection_work is None else projection_work,  # type: ignore[arg-type]
-        seconds=projection_seconds,  # type: ignore[arg-type]
     )
 
 

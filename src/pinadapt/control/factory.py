@@ -60,7 +60,6 @@ ADAPT_OPTIONS = (
     "epsilon",
     "bregman_gamma",
     "projection_work",
-    "projection_seconds",
 )
 
 _SWITCH = ("switching", "delta", "alpha")
@@ -152,7 +151,7 @@ LAWS: dict[str, LawEntry] = {
 }
 
 #: The options every law takes.
-COMMON_OPTIONS = ("P_ll", "P_cc", "Gamma", "mu", "dt", "theta0", "payload_max")
+COMMON_OPTIONS = ("P_ll", "P_cc", "Gamma", "mu", "dt", "theta0", "payload_max", "deadline")
 
 
 #: What each option of :func:`make_controller` is, by the paper's symbol where it has one. A
@@ -210,7 +209,10 @@ OPTION_DOCS: dict[str, str] = {
     "epsilon": "the margin of P(π) ⪰ ε P(π_nom) for each whole unknown body",
     "bregman_gamma": "γ of the natural (Bregman) rule",
     "projection_work": "the projection's work budget per step, in solver iterations",
-    "projection_seconds": "an optional wall-clock limit of the projection per step [s]",
+    "deadline": (
+        "the wall-clock time a step may take [s] (None: the projection's work units); a "
+        "projection it cuts short keeps the last estimate, counted (beyond the paper)"
+    ),
 }
 
 
@@ -320,6 +322,7 @@ def _build(name, entry, params, allowed, options):
     )
     opts.pop("mu", None)
     kwargs: dict[str, Any] = {"dt": options.get("dt", 0.002), "theta0": options.get("theta0")}
+    deadline = opts.pop("deadline", None)
     opts.pop("dt", None)
     opts.pop("theta0", None)
     if "adaptation" in allowed:
@@ -334,4 +337,6 @@ def _build(name, entry, params, allowed, options):
         )
     kwargs.update({k: v for k, v in opts.items() if k in entry.options})
     kwargs.update(entry.fixed)
-    return entry.cls(params, gains, **kwargs)
+    controller = entry.cls(params, gains, **kwargs)
+    controller.deadline = deadline
+    return controller

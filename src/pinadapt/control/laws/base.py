@@ -24,7 +24,9 @@ import pinocchio as pin
 from pinadapt.control.adaptation import Adaptation, Gradient
 from pinadapt.control.gains import LinearGains
 from pinadapt.control.laws.state import AdaptiveState, Signals
-from pinadapt.errors import ControllerError, ParameterError, PinadaptError, ShapeError
+from pinadapt.control.projection.conic import ConicWorker
+from pinadapt.control.projection.work import DEADLINE_RESERVE
+from pinadapt.errors import ControllerError, GainError, ParameterError, PinadaptError, ShapeError
 from pinadapt.model.parameters import Parameters
 from pinadapt.validation import as_finite_scalar, as_vector
 
@@ -94,6 +96,8 @@ class Controller(abc.ABC):
         self._lam = diag_or_none(gains.Lambda)
         self._k = diag_or_none(gains.K)
         self._pcc = diag_or_none(gains.P_cc)
+        self._deadline: float | None = None
+        self._projection_time = math.inf
         self.t = math.nan
         self.e = np.zeros(self.nv)
         self.de = np.zeros(self.nv)
@@ -127,10 +131,42 @@ class Controller(abc.ABC):
         self._bounded = self.rule if self.rule is not None and self.rule.bounded else None
         self.steps_ = 0
         self.failed_steps_ = 0
+        self.overruns_ = 0
+        self.deadline_misses_ = 0
         self.slowest_step_ = 0.0
         self.slowest_at_ = math.nan
         self._reset_state(np.array(theta, dtype=float))
         self._state_names = self.state.names()
+
+    @property
+    def deadline(self) -> float | None:
+        """The wall-clock time [s] a step may take, or None (the default: a bounded rule's
+        projections then spend :data:`~pinadapt.control.adaptation.Adaptation.work` units, so
+        a run repeats bit for bit on any machine).
+
+        With a deadline, each step's projections get the time the step has left, less
+        :data:`~pinadapt.control.projection.work.DEADLINE_RESERVE` of the deadline for what
+        follows them: a body not projected by then keeps its last estimate, a point of the
+        set (counted as ``deadline_misses`` in :meth:`diagnostics`), and its next projection
+        starts with the conic solve the miss cut short, so a hard case is finished over
+        several steps. A step that ends after its deadline anyway (the law's own work, or the
+        machine) is counted as ``deadline_overruns``. The arm runner sets it from the arm's
+        period when it is None. Settable at any time; laws without a projection only count
+        their overruns."""
+        return self._deadline
+
+    @deadline.setter
+    def deadline(self, seconds: float | None) -> None:
+        if seconds is not None:
+            if isinstance(seconds, bool) or not isinstance(seconds, (int, float, np.floating)):
+                raise GainError(f"deadline must be a time > 0 [s] or None, got {seconds!r}")
+            seconds = float(seconds)
+            if not (math.isfinite(seconds) and seconds > 0.0):
+                raise GainError(f"deadline must be a time > 0 [s] or None, got {seconds!r}")
+        if seconds is not None and self.rule is not None and self.rule.bounded:
+            ConicWorker.start()  # the thread for the conic solves a step has no time for
+        self._deadline = seconds
+        self._projection_time = math.inf if seconds is None else (1.0 - DEADLINE_RESERVE) * seconds
 
     def warm_up(self, q: object | None = None, steps: int = 50) -> float:
         """Do the controller's cold work now rather than in its first real steps: a bounded
@@ -271,7 +307,7 @@ class Controller(abc.ABC):
         before = self._take(self)
         rule = self._bounded
         if rule is not None:
-            rule.start_step()
+            rule.start_step(None if self._deadline is None else t_start + self._projection_time)
         try:
             tau, increments = self._step(q, dq, q_d, dq_d, ddq_d)
             # a non-finite input or state reaches τ, so one dot product checks it (q̈_d too,
@@ -298,9 +334,11 @@ class Controller(abc.ABC):
         self.t = float(t)
         self.steps_ += 1
         self.tau = tau
-        if rule is not None:
-            rule.end_step(self._estimate_theta())
+        if rule is not None and rule.end_step(self._estimate_theta()) and self._deadline:
+            self.deadline_misses_ += 1
         took = _clock() - t_start
+        if self._deadline is not None and took > self._deadline:
+            self.overruns_ += 1
         if took > self.slowest_step_:
             self.slowest_step_ = took
             self.slowest_at_ = self.t
@@ -313,14 +351,20 @@ class Controller(abc.ABC):
         that adapts Θ̂, its rule's report (``rule``; for a bounded rule the binding
         ``projections``, how each was solved — ``kept_face``, ``face``, ``conic``,
         ``polished`` —, ``budget_misses``: steps whose projection ran out of its work and kept
-        the last estimate, and ``held``: each bound Θ̂ sat at with the share of the steps)."""
+        the last estimate, ``missed_steps``: the steps with at least one such body, and
+        ``held``: each bound Θ̂ sat at with the share of the steps), and with a
+        :attr:`deadline` (``deadline``, its value now), ``deadline_misses`` (the missed steps
+        while one was set) and ``deadline_overruns`` (steps that took longer than it)."""
         out = {
             "law": self.name,
             "steps": int(self.steps_),
             "failed_steps": int(self.failed_steps_),
             "slowest_step_s": float(self.slowest_step_),
             "slowest_step_at": float(self.slowest_at_),
+            "deadline": self._deadline,
         }
+        out["deadline_misses"] = int(self.deadline_misses_)
+        out["deadline_overruns"] = int(self.overruns_)
         if self.rule is not None:
             out.update(self.rule.diagnostics())
         return out
@@ -388,6 +432,7 @@ class Controller(abc.ABC):
             "law": self.name,
             "dt": self.dt,
             "theta0": self.theta0.tolist(),
+            "deadline": self._deadline,
             **self.gains.to_dict(),
             **self._adaptation_options(),
         }

@@ -6,12 +6,21 @@ answer sits on is returned so that a face solve can make it exact.
 from __future__ import annotations
 
 import math
+import time
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dsyevd
 
-from pinadapt.control.projection.work import CONIC_MAX_ITER, CONIC_MIN_ITER, COST, R10, Work
+from pinadapt.control.projection.work import (
+    CONIC_MAX_ITER,
+    CONIC_MIN_ITER,
+    COST,
+    R10,
+    ConicClock,
+    Work,
+)
 from pinadapt.model.physical import PSEUDO_INV, PSEUDO_MAP
 
 _body_conic_cache: dict[bytes, Conic] = {}
@@ -96,7 +105,7 @@ class Conic:
             clarabel.PSDTriangleConeT(4) for _ in lmis
         ]
         self._clarabel = clarabel
-        self._solvers: dict[tuple, object] = {}
+        self._solvers: dict[int, list] = {}
 
     def _b(self, y):
         fl, fh = self.fl, self.fh
@@ -105,26 +114,30 @@ class Conic:
         return np.concatenate(parts)
 
     def _solver(self, b, iters: int, seconds: float):
-        """A Clarabel solver for this problem with ``b`` (kept per iteration limit and reused:
-        a data update is much cheaper than a new solver)."""
-        key = (iters, math.isfinite(seconds))
-        solver = self._solvers.get(key)
-        if solver is not None and not math.isfinite(seconds):
-            solver.update(b=b)
-            return solver
-        cl = self._clarabel
-        st = cl.DefaultSettings()
-        st.verbose = False
-        st.presolve_enable = False
-        st.equilibrate_enable = False
-        st.iterative_refinement_enable = False
-        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = self.tol
-        st.max_iter = iters
-        if math.isfinite(seconds):
+        """A Clarabel solver for this problem with ``b``, one per iteration limit, made once and
+        reused (a data update, and a settings update for a wall-clock limit, cost about a
+        microsecond each; a new solver costs its set-up)."""
+        entry = self._solvers.get(iters)
+        if entry is None:
+            cl = self._clarabel
+            st = cl.DefaultSettings()
+            st.verbose = False
+            st.presolve_enable = False
+            st.equilibrate_enable = False
+            st.iterative_refinement_enable = False
+            st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = self.tol
+            st.max_iter = iters
             st.time_limit = seconds
-        solver = cl.DefaultSolver(self.P, self.q, self.A, b, self.cones, st)
-        if not math.isfinite(seconds):
-            self._solvers[key] = solver
+            entry = self._solvers[iters] = [
+                cl.DefaultSolver(self.P, self.q, self.A, b, self.cones, st),
+                st,
+            ]
+            return entry[0]
+        solver, st = entry
+        solver.update(b=b)
+        if seconds != st.time_limit:
+            st.time_limit = seconds
+            solver.update(settings=st)
         return solver
 
     def solve(self, y, work: Work):
@@ -138,6 +151,7 @@ class Conic:
         secs = work.seconds_left()
         if secs <= 0.0:
             return None
+        t0 = time.perf_counter()
         try:
             sol = self._solver(self._b(y), iters, secs).solve()
         except (ValueError, RuntimeError, ArithmeticError):
@@ -145,6 +159,7 @@ class Conic:
         work.left -= COST["conic_setup"] + COST["conic_iteration"] * sol.iterations
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
+        ConicClock.record(time.perf_counter() - t0)
         x = y + self.Ri.dot(np.asarray(sol.x))
         if not np.isfinite(x).all():
             return None
@@ -161,3 +176,55 @@ class Conic:
         ws = dsyevd(SVEC_INV.dot(s[self.nb :]).reshape(4, 4), compute_v=0, lower=1)[0]
         rank = int((wz[::-1] > ws).sum())  # Z's large eigenvalues pair with S's small ones
         return x, (min(max(rank, 0), 3), hold_lo, hold_hi)
+
+
+class ConicWorker:
+    """The conic solves that a step's deadline leaves no time for, run on one background
+    thread (Clarabel releases the GIL while it iterates): a step hands one body's problem
+    over (:meth:`submit`) and keeps that body's estimate; a later step of the same body
+    takes the answer (:meth:`take`), whose face one face solve on that step's point makes
+    exact. The thread's own solvers are not shared with the steps'. One per process, started
+    at the first hand-over; a thread that only waits costs nothing."""
+
+    _pool = None
+    _solvers: ClassVar[dict[bytes, Conic]] = {}
+
+    @classmethod
+    def start(cls) -> None:
+        """Start the thread (a controller with a deadline does it in its warm-up)."""
+        if cls._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            cls._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pinadapt-conic")
+            cls._pool.submit(lambda: None).result()
+
+    @classmethod
+    def prepare(cls, S, lo, hi, off) -> Conic:
+        """The thread's solver for one body, built now (in the caller's thread: building one
+        takes milliseconds, which the thread would spend holding the GIL)."""
+        key = S.tobytes() + lo.tobytes() + hi.tobytes() + off.tobytes()
+        c = cls._solvers.get(key)
+        if c is None:
+            if len(cls._solvers) > 64:
+                cls._solvers.clear()
+            c = cls._solvers[key] = Conic(S, lo, hi, [(R10, off)])
+        return c
+
+    @classmethod
+    def submit(cls, y, S, lo, hi, off):
+        cls.start()
+        return cls._pool.submit(cls._solve, cls.prepare(S, lo, hi, off), y.copy())
+
+    @staticmethod
+    def _solve(conic, y):
+        return conic.solve(y, Work())
+
+    @staticmethod
+    def take(job):
+        """The answer of a finished hand-over ((x, face) or None), or False while it runs."""
+        if not job.done():
+            return False
+        try:
+            return job.result()
+        except Exception:  # a failed solve is a miss like any other
+            return None

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dpotrf, dsyevd
 
-from pinadapt.control.projection.conic import Conic, body_conic, warm_conic
+from pinadapt.control.projection.conic import Conic, ConicWorker, body_conic, warm_conic
 from pinadapt.control.projection.faces import (
     I4,
     box_project,
@@ -33,6 +33,7 @@ from pinadapt.control.projection.work import (
     FACE_SHARE,
     POLISH_SHARE,
     R10,
+    ConicClock,
     ProjectionStats,
     Work,
 )
@@ -101,6 +102,7 @@ class ConvexSet:
             for _, idx, off in self.bodies:
                 for tight in (False, True):
                     body_conic(S[idx], self.lo[idx], self.hi[idx], off, tight)
+                ConicWorker.prepare(S[idx], self.lo[idx], self.hi[idx], off)
         elif self.bodies:
             self._conic_full(S)
         warm_conic()
@@ -332,12 +334,31 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         return y.copy()
     stats.projections += 1
     x = None
+    timed = work.deadline is not None
+    if timed and "job" in memo:  # a conic solve handed to the background thread
+        done = ConicWorker.take(memo["job"])
+        if done is not False:
+            del memo["job"]
+            if done is not None:
+                stats.conic += 1
+                x = _polish(y, S, lo, hi, off, memo, work, *done)
+                if x is not None:
+                    stats.polished += 1
+                    return x
+                # the face of an earlier point is not this one's: the earlier point's
+                # projection (in C) is taken, and this point handed over in its turn
+                memo["job"] = ConicWorker.submit(y, S, lo, hi, off)
+                return _into_body(done[0], lo, hi, off, inside)
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
+        if timed and work.seconds_left() < ConicClock.seconds:
+            share = math.inf  # no conic solve fits: the face solves may use the time left
         face = Work(share, work.deadline)
-        if memo:  # the face of the body's last projection first, then the ranks next to it
-            rank, h_lo, h_hi, last = memo["face"]
-            x = face_at(y, S, lo, hi, off, rank, h_lo, h_hi, last, face)
+        if (
+            "face" in memo
+        ):  # the face of the body's last projection first, then the ranks next to it
+            rank, h_lo, h_hi, last, last_a = memo["face"]
+            x = face_at(y, S, lo, hi, off, rank, h_lo, h_hi, last, face, last_a)
             for r in (rank - 1, rank + 1):
                 if x is not None or face.left <= 0.0:
                     break
@@ -352,6 +373,12 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         work.left -= share - max(face.left, 0.0)
         if x is not None:
             return x
+        if timed and work.seconds_left() < ConicClock.seconds:  # the kept face stays
+            if work.span > ConicClock.seconds:
+                memo["conic"] = True  # a step's whole time fits one: the next one starts with it
+            elif "job" not in memo:  # no step's time fits one: the background thread solves it
+                memo["job"] = ConicWorker.submit(y, S, lo, hi, off)
+            return None
         if work.left < CONIC_NEED + POLISH_SHARE:
             memo.clear()
             memo["conic"] = True  # the next projection of this body starts with it
@@ -362,21 +389,34 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         if out is None:
             if xc is None:  # out of work or time: the next projection starts with it
                 memo.clear()
-                memo["conic"] = True
+                if not timed or work.span > ConicClock.seconds:
+                    memo["conic"] = True
+                else:
+                    memo["job"] = ConicWorker.submit(y, S, lo, hi, off)
                 return None
             return _into_body(xc, lo, hi, off, inside)
         stats.conic += 1
         xc, face = out
         memo.clear()
-        for r, h_lo, h_hi in _faces_near(*face):  # the first whose KKT conditions hold
-            if work.left <= 0.0:
-                break
-            x = face_search(y, S, lo, hi, off, r, h_lo, h_hi, memo, 3, False, work, xc, True)
-            if x is not None:
-                stats.polished += 1
-                return x
-        memo.clear()
+        x = _polish(y, S, lo, hi, off, memo, work, xc, face)
+        if x is not None:
+            stats.polished += 1
+            return x
     return _into_body(xc, lo, hi, off, inside)
+
+
+def _polish(y, S, lo, hi, off, memo, work, xc, face):
+    """The exact projection of y on the first face near a conic answer (xc, face) whose KKT
+    conditions hold (kept in ``memo``), or None (``memo`` then cleared)."""
+    memo.pop("face", None)
+    for r, h_lo, h_hi in _faces_near(*face):
+        if work.left <= 0.0 or work.seconds_left() <= 0.0:
+            break
+        x = face_search(y, S, lo, hi, off, r, h_lo, h_hi, memo, 3, False, work, xc, True)
+        if x is not None:
+            return x
+    memo.pop("face", None)
+    return None
 
 
 def _faces_near(rank, hold_lo, hold_hi):

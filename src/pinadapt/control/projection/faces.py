@@ -73,7 +73,8 @@ def face_project(y, S, lo, hi, off, memo=None, work=None):
     the multipliers of the fixed bounds ≥ 0, x in the box and the cone), so the caller can fall
     back to the conic solve; a returned x is the exact projection (the problem is convex, so
     these conditions are sufficient). ``memo`` (a dict kept per body) receives the face it returns, as
-    ``memo["face"] = (rank, held at lo, held at hi, x)`` (see :func:`face_at`)."""
+    ``memo["face"] = (rank, held at lo, held at hi, x, the face's multipliers a)`` (see
+    :func:`face_at`)."""
     work = Work() if work is None else work
     hold_lo, hold_hi = y < lo, y > hi
     freed = False
@@ -130,7 +131,7 @@ def face_project(y, S, lo, hi, off, memo=None, work=None):
         if not checked and not cone_ok(x, off):
             return None  # another face than the smallest eigenvector's
         if memo is not None:
-            memo["face"] = (rank, hold_lo, hold_hi, x)
+            memo["face"] = (rank, hold_lo, hold_hi, x, a)
         return x
     return None
 
@@ -150,6 +151,7 @@ def face_search(
     work=None,
     start=None,
     close=False,
+    start_a=None,
 ):
     """The projection on a face of the given rank (0: the cone does not bind) by an active set
     on the box from the held bounds given — those the solution crosses held, those whose
@@ -157,9 +159,19 @@ def face_search(
     checked, else None; ``memo`` receives the face found (and the point); ``fallback``: see
     :func:`_face_multipliers`; ``start``: a point near the solution (the conic solver's) whose
     pseudo-inertia's eigenvectors start the Newton solves of faces of rank two and three (and,
-    ``close``, a point as close as the conic solver's, of rank one too)."""
+    ``close``, a point as close as the conic solver's, of rank one too); ``start_a``: the
+    multipliers of the same face's last solution, which start a rank-one Newton solve at its
+    (ω, v) (a body that rides a face moves little from one sample to the next: two or three
+    steps instead of up to twelve from the linearised ω)."""
     work = Work() if work is None else work
     warm = None
+    newton = None
+    if start_a is not None and rank == 1:
+        Z = PSEUDO_INV.T.dot(start_a).reshape(4, 4)  # ω v vᵀ
+        om0 = float(np.trace(Z))
+        if om0 > 0.0 and math.isfinite(om0):
+            k = int(np.argmax(np.diag(Z)))
+            newton = (om0, Z[:, k] / math.sqrt(om0 * Z[k, k]))
     if start is not None and (rank > 1 or (close and rank == 1)):
         warm = dsyevd(PSEUDO_MAP.dot(start - off).reshape(4, 4), compute_v=1, lower=1)[:2]
     hold_lo, hold_hi = hold_lo.copy(), hold_hi.copy()
@@ -184,7 +196,7 @@ def face_search(
             face = (y, S, off, base, hold)
             if warm is not None:  # U = V √w from the start's eigenpairs; v for rank one
                 w, V = (w, warm[1]) if rank == 1 else warm
-            a = _face_multipliers(Y, w, V, _face_map(si), rank, face, fallback, work)
+            a = _face_multipliers(Y, w, V, _face_map(si), rank, face, fallback, work, newton)
             if a is None:
                 return None
             x = base + si * a
@@ -203,21 +215,34 @@ def face_search(
         if not cone_ok(x, off):
             return None  # the cone (for rank 0 too: the box projection may leave it)
         if memo is not None:
-            memo["face"] = (rank, hold_lo, hold_hi, x)
+            memo["face"] = (rank, hold_lo, hold_hi, x, a)
         return x
     return None
 
 
-def face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi, last=None, work=None):
+def face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi, last=None, work=None, last_a=None):
     """The projection if it lies on the given face — the bounds ``hold_lo``/``hold_hi`` held
     and ``rank`` eigenvalues of P(x − f) at 0 (0: the cone does not bind) — else None: one
     solve of :func:`face_search`, no active-set steps. A body that rides a face from sample
     to sample (the xArm7's last link, on a face of rank three with its mass bound held) is
     projected by one solve instead of a search over held sets and ranks; ``last``, the point
     that face gave last time, starts the Newton solves of a face of rank two or three (the
-    estimate moves little from one sample to the next)."""
+    estimate moves little from one sample to the next); ``last_a``, its multipliers, the
+    Newton solve of a face of rank one."""
     return face_search(
-        y, S, lo, hi, off, rank, hold_lo, hold_hi, steps=3, fallback=False, work=work, start=last
+        y,
+        S,
+        lo,
+        hi,
+        off,
+        rank,
+        hold_lo,
+        hold_hi,
+        steps=3,
+        fallback=False,
+        work=work,
+        start=last,
+        start_a=last_a,
     )
 
 
@@ -226,7 +251,7 @@ def cone_ok(x, off) -> bool:
     return dpotrf(PSEUDO_MAP.dot(x - off).reshape(4, 4), lower=1, clean=0)[1] == 0
 
 
-def _face_multipliers(Y, w, V, Gt, rank: int, face=None, fallback=True, work=None):
+def _face_multipliers(Y, w, V, Gt, rank: int, face=None, fallback=True, work=None, newton=None):
     """Mᵀ vec(V Ω Vᵀ), what the face of the given rank adds to the held point (x = base + S⁻¹
     times it; on a held coordinate, its entry is that bound's multiplier plus S (b − y)), by
     :func:`_face_newton` or, for a face of rank two or three, :func:`_face_lowrank` (``face`` =
@@ -250,7 +275,7 @@ def _face_multipliers(Y, w, V, Gt, rank: int, face=None, fallback=True, work=Non
         if not fallback:
             return None
     if rank == 1:
-        sol = _face_newton(Y, w, V, Gt, work=work)
+        sol = _face_newton(Y, w, V, Gt, work=work, start=newton)
         if sol is None or sol[0] < 0.0:
             return None
         return sol[0] * PSEUDO_MAP.T.dot(np.outer(sol[1], sol[1]).ravel())
@@ -576,21 +601,28 @@ def _rank_indices(r: int) -> tuple:
     return out
 
 
-def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None):
+def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None, start=None):
     """Newton's method on (Y − δ I + ω G(v vᵀ)) v = 0, ½ (vᵀv − 1) = 0 in (v, ω), from the
     smallest eigenpair of Y; returns (ω, v), or None when it does not converge. It stops after a
     step below 1e-8 (relative), which quadratic convergence makes ~1e-16 from the solution. At
     most 12 steps: on a UR5 transient 134 of 228 solves converged in 2–6 steps, 58 took 9–29 and
     36 none in 30; the long ones are left to the rank-two face and the conic solve, which is
-    cheaper than iterating on."""
+    cheaper than iterating on. ``start``: (ω, v) to start from instead (the last solution of
+    the same face), its v turned to the side of Y's smallest eigenvector."""
     v = V[:, 0].copy()
     delta = 1e-12 * max(float(w[3]), 1e-300)
-    Gv = Gt.dot(v)
-    gv = Gv.dot(v)  # G(v vᵀ)
-    curv = float(v.dot(gv).dot(v))
-    if not curv > 0.0 or not math.isfinite(curv):
-        return None
-    om = (delta - float(w[0])) / curv  # the linearised step
+    if start is not None:
+        om, v0 = start
+        v = v0 if v0.dot(v) >= 0.0 else -v0
+        Gv = Gt.dot(v)
+        gv = Gv.dot(v)
+    else:
+        Gv = Gt.dot(v)
+        gv = Gv.dot(v)  # G(v vᵀ)
+        curv = float(v.dot(gv).dot(v))
+        if not curv > 0.0 or not math.isfinite(curv):
+            return None
+        om = (delta - float(w[0])) / curv  # the linearised step
     J = np.zeros((5, 5))
     F = np.zeros(5)
     Yd = Y - delta * I4

@@ -41,13 +41,17 @@ class ProjectionStats:
 class Work:
     """The work a step may still spend on projections, in units of about one face-solve
     iteration (a few microseconds; see :data:`COST`), and an optional wall-clock deadline
-    (``time.perf_counter()`` seconds). :meth:`spend` is True once either is exhausted."""
+    (``time.perf_counter()`` seconds; ``span``: the time from the step's start to it).
+    :meth:`spend` is True once either is exhausted."""
 
-    __slots__ = ("deadline", "left")
+    __slots__ = ("deadline", "left", "span")
 
-    def __init__(self, units: float = math.inf, deadline: float | None = None) -> None:
+    def __init__(
+        self, units: float = math.inf, deadline: float | None = None, span: float = math.inf
+    ) -> None:
         self.left = units
         self.deadline = deadline
+        self.span = span
 
     def spend(self, units: float) -> bool:
         self.left -= units
@@ -96,3 +100,21 @@ FACE_SHARE = 8.0
 
 #: the work kept for the face solves that make a conic answer exact
 POLISH_SHARE = 12.0
+
+
+#: the share of a step's deadline kept for what follows its projections (the rest of the
+#: step, and the overshoot of a solver iteration that started just before the limit)
+DEADLINE_RESERVE = 0.4
+
+
+class ConicClock:
+    """What a conic solve takes on this machine: the slowest of the recent ones (a maximum
+    that decays by ``DECAY`` per solve), so that a step with a deadline starts one only when
+    the time left to it is enough."""
+
+    DECAY = 0.98
+    seconds = 0.0
+
+    @classmethod
+    def record(cls, seconds: float) -> None:
+        cls.seconds = max(cls.DECAY * cls.seconds, seconds)

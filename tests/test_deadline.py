@@ -1,0 +1,122 @@
+"""A step's deadline (``make_controller(..., deadline=...)``): checked at the boundary, kept in
+``options()``, a projection it cuts short keeps the last estimate and is counted, a body whose
+conic solve no step has time for is handed to the background thread and finished there, and
+without a deadline nothing changes."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+import pinadapt as pa
+from pinadapt.control.projection import conic, convex
+from pinadapt.control.projection.work import DEADLINE_RESERVE, Work
+from pinadapt.errors import BoundWarning
+from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, realistic_scenario
+
+
+@pytest.mark.parametrize("bad", [0.0, -1e-3, math.nan, math.inf, "1ms", True, [1e-3]])
+def test_a_bad_deadline_is_a_gain_error(bad):
+    with pytest.raises(pa.GainError, match="deadline must be a time > 0"):
+        pa.make_controller("direct", "ur5", deadline=bad)
+    ctrl = pa.make_controller("pd", "two-link")
+    with pytest.raises(pa.GainError, match=repr(bad).replace("[", r"\[").replace("]", r"\]")):
+        ctrl.deadline = bad
+    assert ctrl.deadline is None
+
+
+@pytest.mark.parametrize("law", ["direct", "combined-robust", "indirect", "pd", "vsa1"])
+def test_every_law_takes_a_deadline_and_options_remake_it(law):
+    ctrl = pa.make_controller(law, "ur5", dt=1e-3, deadline=5e-4)
+    opts = ctrl.options()
+    assert opts["deadline"] == 5e-4
+    again = pa.make_controller(opts.pop("law"), "ur5", **opts)
+    assert again.deadline == 5e-4 and again.options() == ctrl.options()
+    d = ctrl.diagnostics()
+    assert d["deadline"] == 5e-4 and d["deadline_misses"] == 0 and d["deadline_overruns"] == 0
+
+
+def _outside(ctrl):
+    """A point well outside the rule's set, from the nominal estimate."""
+    rng = np.random.default_rng(1)
+    th0 = ctrl.theta0
+    return th0, th0 + 4.0 * (np.abs(th0) + 1.0) * rng.standard_normal(th0.size)
+
+
+def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkeypatch):
+    """With faces that fail and no time for a conic solve, the step keeps its point of the
+    set (a miss) and hands the body to the background thread; the step after takes the
+    thread's answer and makes it exact: the projection the unlimited solve gives."""
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta, y = _outside(ctrl)
+    exact = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+    cset.forget()
+    monkeypatch.setattr(convex, "face_at", lambda *a, **k: None)
+    monkeypatch.setattr(convex, "face_project", lambda *a, **k: None)
+    monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)  # no step has time for one
+    w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+    x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    np.testing.assert_array_equal(x, theta)  # the miss: the last estimate, a point of C
+    assert cset.stats.budget_misses == 1 and cset.contains(x)
+    job = cset._memo[0][0]["job"]
+    job.result(timeout=10.0)  # the background thread's solve
+    w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+    x2 = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    assert cset.stats.conic == 1 and cset.stats.polished == 1 and cset.contains(x2)
+    np.testing.assert_allclose(x2, exact, rtol=1e-9, atol=1e-12)
+    assert "job" not in cset._memo[0][0]
+
+
+def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():
+    """A deadline no projection can meet (1 ns): every binding step keeps the last estimate;
+    deadline_misses counts those steps, each a point of the set."""
+    robot = pa.load_robot("ur5")
+    ctrl = pa.make_controller("direct", robot, adaptation="projection", deadline=1e-9)
+    scen, _ = realistic_scenario(robot, ["pickup"], T=1.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundWarning)
+        res = simulate(ctrl, arm_reference(robot), scenario=scen, T=1.5)
+    d = res.diagnostics
+    th = res.signals["theta_hat"]
+    assert all(ctrl.rule.set.contains(t) for t in th)
+    assert d["deadline_misses"] == d["missed_steps"] > 0
+    assert d["deadline_overruns"] > 0  # every step is over 1 ns
+    # a missed step leaves Θ̂ where it was: as many repeated samples as missed steps at least
+    same = int((np.abs(np.diff(th, axis=0)).max(axis=1) == 0.0).sum())
+    assert same >= d["deadline_misses"] - 1
+
+
+def test_without_a_deadline_a_run_repeats_to_the_last_bit():
+    """The default budget is counted, not timed: two runs, one after a controller that had a
+    deadline in the same process, give the same torques to the last bit."""
+    robot = pa.load_robot("ur5")
+    scen, _ = realistic_scenario(robot, ["pickup"], T=1.5)
+
+    def run(**opts):
+        c = pa.make_controller("direct", robot, adaptation="projection", **opts)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BoundWarning)
+            return simulate(c, arm_reference(robot), scenario=scen, T=1.5)
+
+    a = run()
+    run(deadline=3e-4)
+    b = run()
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert a.diagnostics["deadline"] is None and a.diagnostics["deadline_misses"] == 0
+
+
+def test_the_projection_gets_the_deadline_less_the_reserve():
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", deadline=1e-3)
+    w = ctrl.rule._work
+    t0 = time.perf_counter()
+    ctrl.rule.start_step(t0 + ctrl._projection_time)
+    assert ctrl._projection_time == pytest.approx((1.0 - DEADLINE_RESERVE) * 1e-3)
+    assert w.left == math.inf and w.deadline == pytest.approx(t0 + 6e-4)
+    ctrl.rule.start_step(None)
+    assert w.deadline is None and w.left == ctrl.rule.work

@@ -15,6 +15,7 @@ import pytest
 import pinadapt as pa
 from pinadapt.control.projection import conic, convex
 from pinadapt.control.projection.work import DEADLINE_RESERVE, Work
+from pinadapt.control.projection.worker import ConicWorker
 from pinadapt.errors import BoundWarning
 from pinadapt.sim import simulate
 from pinadapt.sim.realism import arm_reference, realistic_scenario
@@ -65,7 +66,11 @@ def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkey
     np.testing.assert_array_equal(x, theta)  # the miss: the last estimate, a point of C
     assert cset.stats.budget_misses == 1 and cset.contains(x)
     job = cset._memo[0][0]["job"]
-    job.result(timeout=10.0)  # the background thread's solve
+    for _ in range(1000):  # the worker process's solve (its start takes a second or so)
+        ConicWorker._drain()
+        if job[2] in ConicWorker._results:
+            break
+        time.sleep(0.01)
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x2 = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     assert cset.stats.conic == 1 and cset.stats.polished == 1 and cset.contains(x2)
@@ -120,3 +125,41 @@ def test_the_projection_gets_the_deadline_less_the_reserve():
     assert w.left == math.inf and w.deadline == pytest.approx(t0 + 6e-4)
     ctrl.rule.start_step(None)
     assert w.deadline is None and w.left == ctrl.rule.work
+
+
+@pytest.mark.parametrize("how", ["exit", "kill"])
+def test_the_worker_process_ends_with_the_process_that_started_it(how):
+    """The conic worker of a controller with a deadline is gone when its process exits, or is
+    killed (its pipe closes, and it ends on reading that)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, time, pinadapt as pa\n"
+        "from pinadapt.control.projection.worker import ConicWorker\n"
+        "c = pa.make_controller('direct', 'panda_arm', adaptation='projection', deadline=5e-4)\n"
+        "assert ConicWorker.wait_ready()\n"
+        "print(ConicWorker._proc.pid, flush=True)\n" + ("time.sleep(60)\n" if how == "kill" else "")
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    pid = int(proc.stdout.readline())
+    if how == "kill":
+        proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    for _ in range(200):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        try:  # reaped by init, or a zombie of ours: both count as gone once it exited
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().split()[2] == "Z":
+                    break
+        except OSError:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, signal.SIGKILL)
+        raise AssertionError(f"the worker {pid} outlived its parent ({how})")

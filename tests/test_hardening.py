@@ -51,6 +51,8 @@ def test_a_failing_step_advances_nothing(law):
     with pytest.raises(pa.ShapeError, match=r"dq has the wrong shape: expected \(2,\), got \(3,\)"):
         c.step(0.01, q, np.zeros(3), z, z, z)
     _same(before, _state(c))
+    # every refused step is counted as failed, and none as a step
+    assert c.diagnostics()["failed_steps"] == 5 and c.diagnostics()["steps"] == 5
     # and the next good step is the one an untouched controller would take
     twin = pa.make_controller(law, "two-link")
     rng = np.random.default_rng(1)
@@ -398,3 +400,53 @@ def test_a_malformed_urdf_is_one_error_and_no_parser_noise(tmp_path, capfd):
     with pytest.raises(pa.RobotLoadError, match=r"<limit> of a .*revolute.* joint is missing"):
         pa.load_robot(bad)
     assert capfd.readouterr().err == ""
+
+
+def test_every_command_has_a_description_and_every_option_a_help_with_its_default():
+    """`pinadapt COMMAND --help` describes the command, and each option says what it is and,
+    when it has one, its default."""
+    import argparse
+
+    from pinadapt.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, p in sub.choices.items():
+        if not p.description:
+            missing.append(f"{name}: no description")
+        for a in p._actions:
+            if isinstance(a, argparse._HelpAction):
+                continue
+            what = f"{name} {'/'.join(a.option_strings) or a.dest}"
+            if not a.help:
+                missing.append(f"{what}: no help")
+            elif (
+                a.option_strings
+                and a.default not in (None, False, argparse.SUPPRESS)
+                and "default" not in a.help
+            ):
+                missing.append(f"{what}: its default {a.default!r} unsaid")
+    assert not missing, missing
+
+
+def test_a_warning_on_the_command_line_is_one_line_without_source(tmp_path):
+    """An AssumptionWarning from `pinadapt simulate` (no rated payload known for the arm) is
+    printed as one line naming the warning, not as Python's file:line and its source."""
+    import subprocess
+    import sys
+
+    urdf = tmp_path / "chain.urdf"
+    urdf.write_text(chain_urdf(3))
+    argv = ["simulate", "--robot", str(urdf), "--law", "pd", "--T", "0.05"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "pinadapt.cli", *argv, "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    err = proc.stderr
+    lines = [x for x in err.splitlines() if "AssumptionWarning" in x]
+    assert lines and lines[0].startswith("pinadapt: AssumptionWarning: "), err
+    assert not any(".py:" in x for x in err.splitlines()), err

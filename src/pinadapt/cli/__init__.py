@@ -41,7 +41,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(message, category, filename, lineno, line=None) -> str:
+    """A warning as the command line prints it: its class and its text, one line, no source."""
+    return f"pinadapt: {category.__name__}: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    warnings.formatwarning = _one_line
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -43,7 +43,11 @@ def add(sub) -> None:
         "--T", type=options.number("positive"), default=10.0, help="seconds per run (default 10)"
     )
     p.add_argument(
-        "--seeds", type=options.positive_int, default=3, help="runs per law and scenario"
+        "--seeds",
+        type=options.positive_int,
+        default=3,
+        help="runs per law and scenario (each seed draws the noise and the model error); "
+        "default %(default)s",
     )
     p.add_argument(
         "--adaptation",
@@ -61,7 +65,12 @@ def add(sub) -> None:
         help="payload [kg] picked up and designed for (default the arm's rated payload, else "
         "20%% of its moving mass)",
     )
-    p.add_argument("--jobs", type=options.positive_int, default=None, help="worker processes")
+    p.add_argument(
+        "--jobs",
+        type=options.positive_int,
+        default=None,
+        help="worker processes (default: one per core this process may use)",
+    )
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
     p.add_argument(
         "--engine",

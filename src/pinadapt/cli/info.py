@@ -14,8 +14,17 @@ from pinadapt.model.parameters import Parameters
 
 
 def add(sub) -> None:
-    p = sub.add_parser("info", help="print a robot's dynamics and its unknown parameters")
-    p.add_argument("--robot", default="two-link", help="URDF path or robot name (pinadapt robots)")
+    p = sub.add_parser(
+        "info",
+        help="print a robot's dynamics and its unknown parameters",
+        description="Print a robot's joints, limits and masses, and the unknown parameters a "
+        "controller would adapt (their names, nominal values and bounds).",
+    )
+    p.add_argument(
+        "--robot",
+        default="two-link",
+        help="URDF path or robot name (pinadapt robots); default %(default)s",
+    )
     options.add_unknown(p)
     p.add_argument("--friction", action="store_true", help="add viscous and Coulomb unknowns")
     p.add_argument("--lock", nargs="*", metavar="JOINT", help="joints to lock")

@@ -6,7 +6,12 @@ import argparse
 
 
 def add(sub) -> None:
-    p = sub.add_parser("list", help="list every law with its section of the paper")
+    p = sub.add_parser(
+        "list",
+        help="list every law with its section of the paper",
+        description="List every law by the name make_controller and --law take, with its "
+        "section of the paper and one line on what it does.",
+    )
     p.set_defaults(func=run)
 
 

@@ -22,10 +22,13 @@ def add(sub) -> None:
         "--speed",
         type=options.number("positive"),
         default=1.0,
-        help="playback speed (1 = real time)",
+        help="playback speed (1 = real time); default %(default)s",
     )
     p.add_argument(
-        "--fps", type=options.number("positive"), default=30.0, help="frames per simulated second"
+        "--fps",
+        type=options.number("positive"),
+        default=30.0,
+        help="frames per simulated second; default %(default)s",
     )
     p.add_argument("--port", type=int, default=None, help="ZMQ port of the meshcat server to start")
     p.add_argument("--zmq-url", default=None, help="connect to a running meshcat server")

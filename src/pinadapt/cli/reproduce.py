@@ -12,6 +12,9 @@ def add(sub) -> None:
     p = sub.add_parser(
         "reproduce",
         help="run the paper's study (Figs. 2-16): results, figures, report.md, claims.json",
+        description="Run the paper's §6 study on its two-link arm: every figure's runs, the "
+        "figures, report.md (each claim of the paper against what the runs measured), "
+        "claims.json and a playback of the runs.",
     )
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument(

@@ -8,7 +8,12 @@ from pinadapt.model.loading import EXAMPLE_ROBOTS
 
 
 def add(sub) -> None:
-    p = sub.add_parser("robots", help="list the robots known by name")
+    p = sub.add_parser(
+        "robots",
+        help="list the robots known by name",
+        description="List the robots --robot takes by name (the paper's arm and the arms of "
+        "example-robot-data), with their joints and end body; any other arm by its URDF path.",
+    )
     p.set_defaults(func=run)
 
 

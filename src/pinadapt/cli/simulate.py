@@ -24,12 +24,18 @@ def add(sub) -> None:
     p.add_argument("--robot", default="two-link", help="URDF path or robot name (default two-link)")
     options.add_armature(p)
     p.add_argument("--law", default="combined", help="law name (pinadapt list); default combined")
-    p.add_argument("--scenario", default="ideal", choices=["ideal", "disturbance", "unmodelled"])
+    p.add_argument(
+        "--scenario",
+        default="ideal",
+        choices=["ideal", "disturbance", "unmodelled"],
+        help="the paper's scenario: ideal, a disturbance torque, or unmodelled actuator "
+        "dynamics (see --eta); default %(default)s",
+    )
     p.add_argument(
         "--eta",
         type=options.number("positive"),
         default=0.1,
-        help="actuator time constant for 'unmodelled'",
+        help="the actuators' time constant [s] of --scenario unmodelled; default %(default)s",
     )
     p.add_argument(
         "--payload", type=options.parse_payload, help="MASS or MASS,X,Y,Z: a point payload"

@@ -24,8 +24,8 @@ import pinocchio as pin
 from pinadapt.control.adaptation import Adaptation, Gradient
 from pinadapt.control.gains import LinearGains
 from pinadapt.control.laws.state import AdaptiveState, Signals
-from pinadapt.control.projection.conic import ConicWorker
 from pinadapt.control.projection.work import DEADLINE_RESERVE
+from pinadapt.control.projection.worker import ConicWorker
 from pinadapt.errors import ControllerError, GainError, ParameterError, PinadaptError, ShapeError
 from pinadapt.model.parameters import Parameters
 from pinadapt.validation import as_finite_scalar, as_vector
@@ -164,7 +164,7 @@ class Controller(abc.ABC):
             if not (math.isfinite(seconds) and seconds > 0.0):
                 raise GainError(f"deadline must be a time > 0 [s] or None, got {seconds!r}")
         if seconds is not None and self.rule is not None and self.rule.bounded:
-            ConicWorker.start()  # the thread for the conic solves a step has no time for
+            ConicWorker.start()  # the process for the conic solves a step has no time for
         self._deadline = seconds
         self._projection_time = math.inf if seconds is None else (1.0 - DEADLINE_RESERVE) * seconds
 
@@ -181,6 +181,8 @@ class Controller(abc.ABC):
         theta = self._theta_reset.copy()
         rule = self.rule
         if rule is not None and rule.bounded:
+            if self._deadline is not None:  # the process for the conic solves: its imports done
+                ConicWorker.wait_ready()
             rng = np.random.default_rng(0)
             for scale in (0.5, 4.0, 0.5, 4.0):  # twice each: a deferred conic solve runs
                 y = theta + scale * (np.abs(theta) + 1.0) * rng.standard_normal(theta.size)
@@ -283,7 +285,11 @@ class Controller(abc.ABC):
         step count and the last step's signals are as before the call.
         """
         if (type(t) is not float and type(t) is not _f64_scalar) or t - t != 0.0:
-            t = as_finite_scalar(t, "t")  # not a real number, NaN or infinite: raises
+            try:
+                t = as_finite_scalar(t, "t")  # not a real number, NaN or infinite: raises
+            except PinadaptError:
+                self.failed_steps_ += 1
+                raise
         nq, nv = self.nq, self.nv
         # float64 vectors of the right size pass at the cost of a few comparisons
         if not (
@@ -300,9 +306,13 @@ class Controller(abc.ABC):
             and q.shape == q_d.shape == (nq,)
             and dq.shape == dq_d.shape == ddq_d.shape == (nv,)
         ):
-            q, dq = as_vector(q, nq, "q"), as_vector(dq, nv, "dq")
-            q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
-            ddq_d = as_vector(ddq_d, nv, "ddq_d")
+            try:
+                q, dq = as_vector(q, nq, "q"), as_vector(dq, nv, "dq")
+                q_d, dq_d = as_vector(q_d, nq, "q_d"), as_vector(dq_d, nv, "dq_d")
+                ddq_d = as_vector(ddq_d, nv, "ddq_d")
+            except PinadaptError:  # refused for its shape or its values: a failed step too
+                self.failed_steps_ += 1
+                raise
         t_start = _clock()
         before = self._take(self)
         rule = self._bounded

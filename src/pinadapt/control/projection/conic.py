@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import time
-from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -160,6 +159,10 @@ class Conic:
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
         ConicClock.record(time.perf_counter() - t0)
+        return self.answer(y, sol)
+
+    def answer(self, y, sol):
+        """What :meth:`solve` returns, from Clarabel's solution ``sol`` for ``y``."""
         x = y + self.Ri.dot(np.asarray(sol.x))
         if not np.isfinite(x).all():
             return None
@@ -176,55 +179,3 @@ class Conic:
         ws = dsyevd(SVEC_INV.dot(s[self.nb :]).reshape(4, 4), compute_v=0, lower=1)[0]
         rank = int((wz[::-1] > ws).sum())  # Z's large eigenvalues pair with S's small ones
         return x, (min(max(rank, 0), 3), hold_lo, hold_hi)
-
-
-class ConicWorker:
-    """The conic solves that a step's deadline leaves no time for, run on one background
-    thread (Clarabel releases the GIL while it iterates): a step hands one body's problem
-    over (:meth:`submit`) and keeps that body's estimate; a later step of the same body
-    takes the answer (:meth:`take`), whose face one face solve on that step's point makes
-    exact. The thread's own solvers are not shared with the steps'. One per process, started
-    at the first hand-over; a thread that only waits costs nothing."""
-
-    _pool = None
-    _solvers: ClassVar[dict[bytes, Conic]] = {}
-
-    @classmethod
-    def start(cls) -> None:
-        """Start the thread (a controller with a deadline does it in its warm-up)."""
-        if cls._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
-
-            cls._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pinadapt-conic")
-            cls._pool.submit(lambda: None).result()
-
-    @classmethod
-    def prepare(cls, S, lo, hi, off) -> Conic:
-        """The thread's solver for one body, built now (in the caller's thread: building one
-        takes milliseconds, which the thread would spend holding the GIL)."""
-        key = S.tobytes() + lo.tobytes() + hi.tobytes() + off.tobytes()
-        c = cls._solvers.get(key)
-        if c is None:
-            if len(cls._solvers) > 64:
-                cls._solvers.clear()
-            c = cls._solvers[key] = Conic(S, lo, hi, [(R10, off)])
-        return c
-
-    @classmethod
-    def submit(cls, y, S, lo, hi, off):
-        cls.start()
-        return cls._pool.submit(cls._solve, cls.prepare(S, lo, hi, off), y.copy())
-
-    @staticmethod
-    def _solve(conic, y):
-        return conic.solve(y, Work())
-
-    @staticmethod
-    def take(job):
-        """The answer of a finished hand-over ((x, face) or None), or False while it runs."""
-        if not job.done():
-            return False
-        try:
-            return job.result()
-        except Exception:  # a failed solve is a miss like any other
-            return None

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dpotrf, dsyevd
 
-from pinadapt.control.projection.conic import Conic, ConicWorker, body_conic, warm_conic
+from pinadapt.control.projection.conic import Conic, body_conic, warm_conic
 from pinadapt.control.projection.faces import (
     I4,
     box_project,
@@ -32,11 +32,11 @@ from pinadapt.control.projection.work import (
     CONIC_NEED,
     FACE_SHARE,
     POLISH_SHARE,
-    R10,
     ConicClock,
     ProjectionStats,
     Work,
 )
+from pinadapt.control.projection.worker import ConicWorker
 from pinadapt.errors import ParameterError
 from pinadapt.model.physical import PSEUDO_MAP
 
@@ -347,7 +347,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                     return x
                 # the face of an earlier point is not this one's: the earlier point's
                 # projection (in C) is taken, and this point handed over in its turn
-                memo["job"] = ConicWorker.submit(y, S, lo, hi, off)
+                job = ConicWorker.submit(y, S, lo, hi, off)
+                if job is not None:
+                    memo["job"] = job
                 return _into_body(done[0], lo, hi, off, inside)
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
@@ -377,7 +379,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
             if work.span > ConicClock.seconds:
                 memo["conic"] = True  # a step's whole time fits one: the next one starts with it
             elif "job" not in memo:  # no step's time fits one: the background thread solves it
-                memo["job"] = ConicWorker.submit(y, S, lo, hi, off)
+                job = ConicWorker.submit(y, S, lo, hi, off)
+                if job is not None:
+                    memo["job"] = job
             return None
         if work.left < CONIC_NEED + POLISH_SHARE:
             memo.clear()
@@ -392,7 +396,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 if not timed or work.span > ConicClock.seconds:
                     memo["conic"] = True
                 else:
-                    memo["job"] = ConicWorker.submit(y, S, lo, hi, off)
+                    job = ConicWorker.submit(y, S, lo, hi, off)
+                    if job is not None:
+                        memo["job"] = job
                 return None
             return _into_body(xc, lo, hi, off, inside)
         stats.conic += 1
@@ -433,5 +439,14 @@ def _faces_near(rank, hold_lo, hold_hi):
 
 
 def _into_body(x, lo, hi, off, inside):
-    """A conic answer for one body moved into its set (see :meth:`ConvexSet._into`)."""
-    return ConvexSet(lo, hi, [("", R10, off)])._into(x, inside)
+    """A conic answer for one body moved into its set, as :meth:`ConvexSet._into` does for a
+    whole set: clipped to the box, then mixed with a point strictly inside just enough."""
+    x = np.minimum(np.maximum(x, lo), hi)
+    if cone_ok(x, off):
+        return x
+    z = np.asarray(inside() if callable(inside) else inside, dtype=float)
+    for t in _MIX:
+        m = x + t * (z - x)
+        if cone_ok(m, off) and not ((m < lo).any() or (m > hi).any()):
+            return m
+    return z

@@ -1,0 +1,221 @@
+"""The conic solves a step's deadline leaves no time for, run in a process of their own.
+
+A conic solve of one body costs more than a 1 kHz step's share on a small machine (the
+benchmark page of the deadline measures it), and Clarabel holds Python's lock while it
+iterates: on a thread it would stop the steps for a whole solve. So a step that has no time
+for one hands the body's problem to :class:`ConicWorker` (one process per controlling
+process, started when a controller with a bounded rule gets a deadline, fed through a pipe)
+and keeps that body's estimate; a later step of the same body takes the answer, whose face one
+face solve on that step's own point makes exact. A hand-over costs the step one pipe write,
+taking an answer one read; nothing waits. The process is stopped at exit, and a worker that
+died makes every later hand-over a miss, never an error.
+
+:meth:`ConicWorker.start` runs :func:`serve` in a new interpreter; it is not for use by hand.
+"""
+
+from __future__ import annotations
+
+import atexit
+import itertools
+import math
+import os
+import subprocess
+import sys
+from multiprocessing.connection import Connection
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from pinadapt.control.projection.conic import Conic
+from pinadapt.control.projection.work import CONIC_MAX_ITER, R10
+
+
+class _Solution(NamedTuple):
+    """What :meth:`Conic.answer` reads of Clarabel's solution."""
+
+    x: np.ndarray
+    z: np.ndarray
+    s: np.ndarray
+
+
+class ConicWorker:
+    """The process and its pipe (class state: one per controlling process)."""
+
+    _proc: ClassVar[subprocess.Popen | None] = None
+    _out: ClassVar[Connection | None] = None
+    _in: ClassVar[Connection | None] = None
+    _dead: ClassVar[bool] = False
+    _solvers: ClassVar[dict[bytes, Conic]] = {}  # the steps' side: reads the answers
+    _sent: ClassVar[set[bytes]] = set()  # the problems the process has
+    _busy: ClassVar[dict[bytes, int]] = {}  # problem -> the job it solves
+    _results: ClassVar[dict[int, tuple]] = {}
+    _tokens = itertools.count(1)
+
+    @classmethod
+    def start(cls) -> bool:
+        """Start the process (once; about a second, for its imports). False if it cannot."""
+        if cls._proc is not None or cls._dead:
+            return not cls._dead
+        r1, w1 = os.pipe()
+        r2, w2 = os.pipe()
+        try:
+            cls._proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-c",
+                    "import sys; from pinadapt.control.projection.worker import serve; "
+                    "serve(int(sys.argv[1]), int(sys.argv[2]))",
+                    str(r1),
+                    str(w2),
+                ],
+                pass_fds=(r1, w2),
+                stdin=subprocess.DEVNULL,
+            )
+        except OSError:
+            for fd in (r1, w1, r2, w2):
+                os.close(fd)
+            cls._dead = True
+            return False
+        os.close(r1)
+        os.close(w2)
+        cls._out = Connection(w1, readable=False)
+        cls._in = Connection(r2, writable=False)
+        atexit.register(cls.stop)
+        return True
+
+    @classmethod
+    def wait_ready(cls, timeout: float = 10.0) -> bool:
+        """Start the process if need be and wait until it answers (its imports done): a
+        controller's warm-up calls it, so that the first hand-over of a run is not the one
+        that waits for them. False when it does not answer within ``timeout`` [s]."""
+        import time
+
+        if cls._out is None and not cls.start():
+            return False
+        token = next(cls._tokens)
+        try:
+            cls._out.send((token, b"", None, None))
+        except (OSError, ValueError):
+            cls._fail()
+            return False
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            cls._drain()
+            if cls._results.pop(token, None) is not None:
+                return True
+            if cls._in is None:
+                return False
+            time.sleep(0.005)
+        return False
+
+    @classmethod
+    def stop(cls) -> None:
+        """Close the pipe (the process then ends) and reap it."""
+        proc, cls._proc = cls._proc, None
+        for conn in (cls._out, cls._in):
+            if conn is not None:
+                conn.close()
+        cls._out = cls._in = None
+        if proc is not None:
+            try:
+                proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        cls._sent.clear()
+        cls._busy.clear()
+        cls._results.clear()
+
+    @classmethod
+    def prepare(cls, S, lo, hi, off) -> tuple[bytes, Conic]:
+        """The key of one body's problem and the steps' own Conic for it (which reads the
+        process's answers), built now, ahead of the first hand-over."""
+        key = S.tobytes() + lo.tobytes() + hi.tobytes() + off.tobytes()
+        c = cls._solvers.get(key)
+        if c is None:
+            if len(cls._solvers) > 64 and not cls._busy:
+                cls._solvers.clear()
+            c = cls._solvers[key] = Conic(S, lo, hi, [(R10, off)])
+        return key, c
+
+    @classmethod
+    def submit(cls, y, S, lo, hi, off):
+        """Hand one body's projection of ``y`` over; the job for :meth:`take`, or None when
+        the process is busy with this body already or is not running."""
+        if cls._out is None and not cls.start():
+            return None
+        key, conic = cls.prepare(S, lo, hi, off)
+        cls._drain()
+        if key in cls._busy:
+            return None
+        token = next(cls._tokens)
+        data = None if key in cls._sent else (S, lo, hi, off)
+        try:
+            cls._out.send((token, key, data, conic._b(y)))
+        except (OSError, ValueError):  # the process is gone
+            cls._fail()
+            return None
+        cls._sent.add(key)
+        cls._busy[key] = token
+        return conic, y.copy(), token
+
+    @classmethod
+    def take(cls, job):
+        """The answer of a finished hand-over ((x, face) or None), or False while it runs."""
+        conic, y, token = job
+        cls._drain()
+        out = cls._results.pop(token, None)
+        if out is None:
+            return None if cls._in is None else False
+        status, x, z, s = out
+        if status not in ("Solved", "AlmostSolved"):
+            return None
+        return conic.answer(y, _Solution(x, z, s))
+
+    @classmethod
+    def _drain(cls) -> None:
+        conn = cls._in
+        try:
+            while conn is not None and conn.poll():
+                token, key, status, x, z, s = conn.recv()
+                if cls._busy.get(key) == token:
+                    del cls._busy[key]
+                if len(cls._results) > 256:  # answers no step came back for (a reset)
+                    cls._results.clear()
+                cls._results[token] = (status, x, z, s)
+        except (OSError, EOFError):
+            cls._fail()
+
+    @classmethod
+    def _fail(cls) -> None:
+        cls._dead = True
+        cls.stop()
+
+
+def serve(read_fd: int, write_fd: int) -> None:
+    """The process: each problem's solver made once, then each hand-over solved in turn (an
+    empty key is a ping, answered at once)."""
+    inp = Connection(read_fd, writable=False)
+    out = Connection(write_fd, readable=False)
+    solvers: dict[bytes, Conic] = {}
+    while True:
+        try:
+            token, key, data, b = inp.recv()
+        except (EOFError, OSError):
+            return
+        if data is not None:
+            S, lo, hi, off = data
+            solvers[key] = Conic(S, lo, hi, [(R10, off)])
+        conic = solvers.get(key)
+        if not key:
+            out.send((token, key, "Ready", None, None, None))
+            continue
+        try:
+            sol = conic._solver(b, CONIC_MAX_ITER, math.inf).solve()
+            answer = (str(sol.status), np.asarray(sol.x), np.asarray(sol.z), np.asarray(sol.s))
+        except Exception:  # any failure is the step's miss
+            answer = ("Failed", None, None, None)
+        try:
+            out.send((token, key, *answer))
+        except (OSError, ValueError):
+            return

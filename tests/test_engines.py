@@ -217,7 +217,7 @@ def test_without_mujoco_the_engine_says_how_to_install_it(monkeypatch):
     import sys
 
     monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
-    with pytest.raises(pa.ParameterError, match=r"pip install 'pinadapt\[mujoco\]'"):
+    with pytest.raises(pa.ParameterError, match=r"pip install '\.\[mujoco\]' in pinadapt's folder"):
         make_engine("mujoco")
 
 

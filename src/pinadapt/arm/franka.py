@@ -1,4 +1,4 @@
-"""A Franka FR3 or Panda through its FCI, with pylibfranka (``pip install "pinadapt[franka]"``).
+"""A Franka FR3 or Panda through its FCI, with pylibfranka (``pip install ".[franka]"``).
 
 The FCI adds the weight of the arm's own links to every torque command (and of the load it was
 told of with ``set_load``: none here, so that the laws estimate an unknown load's weight, which
@@ -68,7 +68,7 @@ def _franka():
         import pylibfranka
     except ImportError:
         raise ParameterError(
-            "the Franka driver needs pylibfranka: pip install 'pinadapt[franka]'"
+            "the Franka driver needs pylibfranka: pip install '.[franka]' in pinadapt's folder"
         ) from None
     return pylibfranka
 

@@ -71,14 +71,14 @@ def add(sub) -> None:
         default=None,
         help="worker processes (default: one per core this process may use)",
     )
-    p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler address (the dask extra)")
     p.add_argument(
         "--engine",
         nargs="+",
         default=["pinocchio"],
         choices=["pinocchio", "mujoco"],
         help="what integrates the plant (default pinocchio); several rank every law once per "
-        "engine, as 'law @engine' (mujoco: pip install 'pinadapt[mujoco]')",
+        "engine, as 'law @engine' (mujoco: pip install '.[mujoco]' in pinadapt's folder)",
     )
     p.set_defaults(func=run)
 

@@ -167,7 +167,7 @@ def engine_arg(p: argparse.ArgumentParser) -> None:
         default="pinocchio",
         choices=["pinocchio", "mujoco"],
         help="what integrates the plant: Pinocchio (default) or MuJoCo on the same URDF "
-        "(pip install 'pinadapt[mujoco]')",
+        "(pip install '.[mujoco]' in pinadapt's folder)",
     )
 
 
@@ -188,7 +188,7 @@ def executor_for(address: str | None):
         from distributed import Client
     except ImportError:
         raise PinadaptError(
-            "--scheduler needs Dask's distributed: pip install 'pinadapt[dask]'"
+            "--scheduler needs Dask's distributed: pip install '.[dask]' in pinadapt's folder"
         ) from None
     try:
         client = Client(address, timeout=10)

@@ -30,7 +30,7 @@ def add(sub) -> None:
         "--arm",
         required=True,
         metavar="ARM",
-        help="franka:HOST (a Franka's FCI at HOST; pip install 'pinadapt[franka]') or sim (the "
+        help="franka:HOST (a Franka's FCI at HOST; pip install '.[franka]' in pinadapt's folder) or sim (the "
         "project's own plant in a process of its own, at the arm's period)",
     )
     p.add_argument("--robot", required=True, help="the arm's URDF (path or robot name)")

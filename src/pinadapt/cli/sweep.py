@@ -19,7 +19,7 @@ def add(sub) -> None:
     )
     p.add_argument("config", help="the sweep's TOML file (see examples/sweep_combined.toml)")
     p.add_argument("--out", required=True, help="output folder (the table and each run)")
-    p.add_argument("--scheduler", default=None, help="a Dask scheduler address (pinadapt[dask])")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler address (the dask extra)")
     p.add_argument(
         "--jobs",
         type=options.positive_int,

@@ -5,8 +5,8 @@ controller's (saturated) torque U, and has it advance one sample with U held:
 
 - :class:`PinocchioEngine` (default): the robot's own Pinocchio model (with each payload event
   applied), accelerations by ABA;
-- :class:`MujocoEngine`: a MuJoCo model compiled from the same URDF (``pip install
-  "pinadapt[mujoco]"``), accelerations by ``mj_forward``; a simulator the controller does not
+- :class:`MujocoEngine`: a MuJoCo model compiled from the same URDF (the mujoco extra,
+  ``pip install ".[mujoco]"``), accelerations by ``mj_forward``; a simulator the controller does not
   share, to validate a law on dynamics computed by other code.
 
 Both integrate the same way, so that their difference is the dynamics alone: classical RK4 with
@@ -276,7 +276,7 @@ class MujocoEngine(Engine):
             import mujoco
         except ImportError:
             raise ParameterError(
-                "the MuJoCo engine needs the mujoco package: pip install 'pinadapt[mujoco]'"
+                "the MuJoCo engine needs the mujoco package: pip install '.[mujoco]' in pinadapt's folder"
             ) from None
         self.mj = mujoco
 
@@ -524,7 +524,7 @@ def mujoco_mjcf(
         import mujoco
     except ImportError:
         raise ParameterError(
-            "writing an MJCF model needs the mujoco package: pip install 'pinadapt[mujoco]'"
+            "writing an MJCF model needs the mujoco package: pip install '.[mujoco]' in pinadapt's folder"
         ) from None
     if robot.urdf_path is None:
         raise RobotLoadError(f"robot {robot.name!r} was not loaded from a URDF: no MJCF")

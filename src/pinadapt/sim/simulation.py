@@ -145,7 +145,7 @@ def simulate(
         Initial state; default q_d(0) and 0 (the §6 study passes q(0) = (−π/2, 0.57)).
     engine
         What integrates the plant: ``"pinocchio"`` (default), ``"mujoco"`` (the same URDF
-        compiled by MuJoCo, ``pinadapt[mujoco]``) or an :class:`~pinadapt.sim.engines.Engine`
+        compiled by MuJoCo, the mujoco extra) or an :class:`~pinadapt.sim.engines.Engine`
         (:mod:`pinadapt.sim.engines`); ``substeps`` RK4 steps per sample either way.
     """
     dt = as_finite_scalar(getattr(controller, "dt", None), "controller.dt")

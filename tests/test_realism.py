@@ -606,3 +606,36 @@ def test_the_indirect_law_on_panda_keeps_tracking_with_every_rule(tmp_path, caps
         assert "panda_link7: mass" in text
         peak = float(text.split("peak torque [N·m]")[1].split()[0])
         assert peak < 100.0, rule  # the drives' largest limit is 87 N·m
+
+
+def test_the_recommendation_calls_a_failed_or_runaway_run_what_it_is():
+    """A failed run and a run whose error ran past RUNAWAY are no survivors of the severe lag,
+    and a law passed over between the recommended one and the next has its reason."""
+    from pinadapt.study.bench import RUNAWAY, SEVERE, _rank
+
+    def row(law, sc, rms, status="ok", peak=0.1):
+        return {"variant": law, "law": law, "realism": json.dumps(sc.split("+")),
+                "status": status, "rms_after_payload": rms, "max_after_payload": peak,
+                "saturated_share": 0.0, "effort_demand_ratio": 0.5}  # fmt: skip
+
+    scs = ["pickup", "pickup+push", SEVERE]
+    rows = [
+        row("direct", "pickup", 1e-3),
+        row("direct", "pickup+push", 1e-3),
+        row("direct", SEVERE, 60.0, peak=10 * RUNAWAY),  # finished, but ran away
+        row("composite", "pickup", 1.5e-3),
+        row("composite", "pickup+push", math.nan, status="failed"),  # a non-finite torque
+        row("composite", SEVERE, 0.2),
+        row("indirect", "pickup", 5e-3),
+        row("indirect", "pickup+push", 2e-3),
+        row("indirect", SEVERE, math.nan, status="failed"),
+    ]
+    ranking, text = _rank(rows, ["direct", "composite", "indirect"], scs)
+    assert [law for law, _ in ranking] == ["direct", "composite", "indirect"]
+    assert text.startswith("Run `direct`: no run of it diverged, failed or ran away")
+    assert "Next: `indirect`" in text
+    assert "Passed over between them: `composite` (pickup+push: 1 failed of 1)." in text
+    assert text.endswith(
+        "Under the severe lag (η = 0.1 s) only composite survives (no run diverged, failed or "
+        "ran away past 1 rad)."
+    )

@@ -42,6 +42,9 @@ DEFAULT_SCENARIOS: tuple[str, ...] = (
 #: tracking, is; one held by the clip is not)
 SATURATION_SHARE = 0.05
 SEVERE = "pickup+lag-severe"
+#: a run whose largest error after the pickup exceeds this [rad] ran away: it finished, but it
+#: is no survivor and counts as a failure of its law in that scenario
+RUNAWAY = 1.0
 
 
 @dataclass
@@ -248,6 +251,12 @@ def _cells(rows, laws, scenarios):
                 "runs": len(rs),
                 "diverged": sum(r["status"] == "diverged" for r in rs),
                 "failed": sum(r["status"] in ("failed", "error") for r in rs),
+                "ran_away": sum(
+                    r["status"] == "ok"
+                    and np.isfinite(r.get("max_after_payload", math.nan))
+                    and float(r["max_after_payload"]) > RUNAWAY
+                    for r in rs
+                ),
                 "diverged_at": [
                     round(float(r["diverged_at"]), 2)
                     for r in rs
@@ -285,8 +294,21 @@ def _cells(rows, laws, scenarios):
 def _score(cell) -> float:
     """Lower is better: a law that diverges or fails in any seed ranks after every law that
     does not (the RMS error after the pickup otherwise)."""
-    bad = cell["diverged"] + cell["failed"]
-    return math.inf if bad or not np.isfinite(cell["rms"]) else cell["rms"]
+    return math.inf if _bad(cell) or not np.isfinite(cell["rms"]) else cell["rms"]
+
+
+def _bad(cell) -> int:
+    """The runs of a cell that diverged, failed or ran away."""
+    return cell["diverged"] + cell["failed"] + cell["ran_away"]
+
+
+def _what_went_wrong(cell) -> str:
+    parts = [
+        f"{cell[k]} {word}"
+        for k, word in (("diverged", "diverged"), ("failed", "failed"), ("ran_away", "ran away"))
+        if cell[k]
+    ]
+    return ", ".join(parts) + f" of {cell['runs']}"
 
 
 def _rank(rows, laws, scenarios):
@@ -304,22 +326,31 @@ def _rank(rows, laws, scenarios):
         law
         for law, _ in ranking
         if beyond[law] is None
-        and all(
-            cells[law, sc]["diverged"] + cells[law, sc]["failed"] == 0
-            for sc in scenarios
-            if sc != SEVERE
-        )
+        and all(_bad(cells[law, sc]) == 0 for sc in scenarios if sc != SEVERE)
     ]
     if robust:
         best = robust[0]
         rms = np.nanmean([cells[best, sc]["rms"] for sc in scenarios if sc != SEVERE])
         text = (
-            f"Run `{best}`: it never diverged outside the severe lag and has the best mean rank "
+            f"Run `{best}`: no run of it diverged, failed or ran away outside the severe lag, and "
+            "it has the best mean rank "
             f"({dict(ranking)[best]:.1f} over {len(scenarios)} scenarios; mean RMS error after "
             f"the pickup {rms:.4g} rad)."
         )
         if len(robust) > 1:
             text += f" Next: `{robust[1]}` (mean rank {dict(ranking)[robust[1]]:.1f})."
+            order = [law for law, _ in ranking]
+            skipped = [
+                law
+                for law in order[order.index(robust[0]) + 1 : order.index(robust[1])]
+                if beyond[law] is None
+            ]
+            if skipped:
+                text += (
+                    " Passed over between them: "
+                    + "; ".join(f"`{law}` ({_why_not(cells, law, scenarios)})" for law in skipped)
+                    + "."
+                )
     else:
         text = (
             "Every law diverged, or needed more torque than the drives give, in some scenario "
@@ -329,6 +360,8 @@ def _rank(rows, laws, scenarios):
     if robust:  # the laws ranked ahead of the recommended one
         ahead = ahead[: ahead.index(robust[0])]
     refused = [(law, beyond[law]) for law in ahead if beyond[law] is not None]
+    if robust:  # ranked ahead of the recommended law, without a drive limit: runs went wrong
+        refused += [(law, _why_not(cells, law, scenarios)) for law in ahead if beyond[law] is None]
     if refused:
         text += (
             " Not recommended although ranked ahead: "
@@ -336,11 +369,25 @@ def _rank(rows, laws, scenarios):
             + "."
         )
     if SEVERE in scenarios:
-        survivors = [law for law in laws if cells[law, SEVERE]["diverged"] == 0]
+        survivors = [law for law in laws if _bad(cells[law, SEVERE]) == 0]
         text += " Under the severe lag (η = 0.1 s) " + (
-            f"only {', '.join(survivors)} survive." if survivors else "every law diverges."
+            f"only {', '.join(survivors)} {'survives' if len(survivors) == 1 else 'survive'} "
+            "(no run diverged, failed or ran away past "
+            f"{RUNAWAY:g} rad)."
+            if survivors
+            else f"no law survives (each diverged, failed or ran away past {RUNAWAY:g} rad)."
         )
     return ranking, text
+
+
+def _why_not(cells, law, scenarios) -> str:
+    """Why a law ranked well is not recommended: the scenarios in which runs went wrong."""
+    bad = [
+        f"{sc}: {_what_went_wrong(cells[law, sc])}"
+        for sc in scenarios
+        if sc != SEVERE and _bad(cells[law, sc])
+    ]
+    return "; ".join(bad) if bad else "no finished run in some scenario"
 
 
 def _assumption_text(robot, armature) -> str:
@@ -391,8 +438,8 @@ def _fmt(x) -> str:
 
 
 def summary_table(rows: list[dict]) -> str:
-    """Law × scenario: the mean RMS error after the pickup [rad] (× where a seed diverged or
-    failed), the laws in the order of their mean rank."""
+    """Law × scenario: the mean RMS error after the pickup [rad] (× where a seed diverged,
+    failed or ran away), the laws in the order of their mean rank."""
     laws = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(_scenario_of(r) for r in rows))
     cells = _cells(rows, laws, scenarios)
@@ -402,9 +449,7 @@ def summary_table(rows: list[dict]) -> str:
     for law, _ in ranking:
         cs = [cells[law, sc] for sc in scenarios]
         lines.append(
-            f"| {law} | "
-            + " | ".join("×" if c["diverged"] or c["failed"] else f"{c['rms']:.3g}" for c in cs)
-            + " |"
+            f"| {law} | " + " | ".join("×" if _bad(c) else f"{c['rms']:.3g}" for c in cs) + " |"
         )
     return "\n".join(lines)
 
@@ -470,40 +515,43 @@ def write_report(
         + ("the given effort limits" if effort_limit is not None else "the URDF's effort limits")
         + f"); a law its drives clipped in more than {100 * SATURATION_SHARE:g} % of a "
         "scenario's samples (the severe lag aside) needs more than they give and is not "
-        "recommended. Means over the seeds that finished; a law that diverged in a seed ranks "
-        "after every law that did not." + _assumption_text(robot_obj, armature),
+        "recommended. Means over the seeds that finished; a law with a run that diverged, "
+        f"failed (a non-finite torque, an error) or ran away (an error past {RUNAWAY:g} rad after "
+        "the pickup) ranks after every law without one in that scenario."
+        + _assumption_text(robot_obj, armature),
         "",
         "## Recommendation",
         "",
         result.recommendation,
         "",
-        "## Mean RMS error after the pickup [rad] (× diverged in a seed)",
+        "## Mean RMS error after the pickup [rad] (× a run diverged, failed or ran away)",
         "",
         summary_table(rows),
         "",
         "## Overall ranking (mean rank over the scenarios)",
         "",
-        "| rank | law | mean rank | diverged runs (scenario: times) |",
+        "| rank | law | mean rank | runs that went wrong (scenario: what, diverged at t [s]) |",
         "|---|---|---|---|",
     ]
     for i, (law, mean_rank) in enumerate(result.ranking, 1):
         div = "; ".join(
-            f"{sc}: {cells[law, sc]['diverged_at']}"
+            f"{sc}: {_what_went_wrong(cells[law, sc])}"
+            + (f", at {cells[law, sc]['diverged_at']}" if cells[law, sc]["diverged_at"] else "")
             for sc in scenarios
-            if cells[law, sc]["diverged"]
+            if _bad(cells[law, sc])
         )
         lines.append(f"| {i} | {law} | {mean_rank:.1f} | {div or 'none'} |")
     head = (
         "| law | RMS after pickup [rad] | worst joint (RMS) | max error | settling [s] | "
         "RMS τ | commanded peak τ / limit | clipped [% of samples] | chattering | "
-        "payload mass error | diverged |"
+        "payload mass error [share of the true] | diverged / failed / ran away |"
     )
     for sc in scenarios:
         lines += ["", f"## {sc}", "", head, "|---" * 11 + "|"]
         for law in sorted(laws, key=lambda law, sc=sc: _score(cells[law, sc])):
             c = cells[law, sc]
-            div = f"{c['diverged']}/{c['runs']}" + (
-                f" at {c['diverged_at']}" if c["diverged"] else ""
+            div = f"{c['diverged']} / {c['failed']} / {c['ran_away']} of {c['runs']}" + (
+                f", diverged at {c['diverged_at']} s" if c["diverged_at"] else ""
             )
             lines.append(
                 f"| {law} | {_fmt(c['rms'])} | {c['worst_joint']} ({_fmt(c['worst'])}) | "
@@ -516,8 +564,8 @@ def write_report(
     lines += _riding_lines(rows)
     lines += [
         "",
-        "Figures: `heatmap.png` (mean RMS error after the pickup, law × scenario, × = diverged in "
-        "a seed), `laws.png`. Every run's row: `table/` (Parquet), every Result: `runs/`.",
+        "Figures: `heatmap.png` (mean RMS error after the pickup, law × scenario, × = a run "
+        "diverged, failed or ran away), `laws.png`. Every run's row: `table/` (Parquet), every Result: `runs/`.",
     ]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
@@ -576,7 +624,7 @@ def _engine_lines(cells, laws, scenarios) -> list[str]:
         diff, split = 0.0, []
         for sc in scenarios:
             cs = [cells[m, sc] for m in members]
-            bad = [c["diverged"] + c["failed"] > 0 for c in cs]
+            bad = [_bad(c) > 0 for c in cs]
             if any(bad) and not all(bad):
                 split.append(sc)
             vals = [c["rms"] for c in cs]
@@ -606,12 +654,12 @@ def _plots(cells, laws, scenarios, out: Path) -> None:
     for i, law in enumerate(laws):
         for j, sc in enumerate(scenarios):
             c = cells[law, sc]
-            txt = "×" if c["diverged"] or c["failed"] else f"{c['rms']:.2g}"
+            txt = "×" if _bad(c) else f"{c['rms']:.2g}"
             ax.text(
                 j, i, txt, ha="center", va="center", fontsize=7, color="r" if txt == "×" else "w"
             )
     fig.colorbar(im, ax=ax, label="log10 RMS error after pickup [rad]")
-    ax.set_title("pinadapt bench: RMS error after the pickup (× diverged)")
+    ax.set_title("pinadapt bench: RMS error after the pickup (× diverged, failed or ran away)")
     fig.tight_layout()
     fig.savefig(out / "heatmap.png", dpi=110)
     plt.close(fig)

@@ -637,5 +637,5 @@ def test_the_recommendation_calls_a_failed_or_runaway_run_what_it_is():
     assert "Passed over between them: `composite` (pickup+push: 1 failed of 1)." in text
     assert text.endswith(
         "Under the severe lag (η = 0.1 s) only composite survives (no run diverged, failed or "
-        "ran away past 1 rad)."
+        "ran away past 3.14 rad)."
     )

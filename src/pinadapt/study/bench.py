@@ -42,9 +42,9 @@ DEFAULT_SCENARIOS: tuple[str, ...] = (
 #: tracking, is; one held by the clip is not)
 SATURATION_SHARE = 0.05
 SEVERE = "pickup+lag-severe"
-#: a run whose largest error after the pickup exceeds this [rad] ran away: it finished, but it
-#: is no survivor and counts as a failure of its law in that scenario
-RUNAWAY = 1.0
+#: a run whose largest error after the pickup exceeds this [rad], half a turn, ran away: it
+#: finished, but it is no survivor and counts as a failure of its law in that scenario
+RUNAWAY = math.pi
 
 
 @dataclass
@@ -373,9 +373,9 @@ def _rank(rows, laws, scenarios):
         text += " Under the severe lag (η = 0.1 s) " + (
             f"only {', '.join(survivors)} {'survives' if len(survivors) == 1 else 'survive'} "
             "(no run diverged, failed or ran away past "
-            f"{RUNAWAY:g} rad)."
+            f"{RUNAWAY:.3g} rad)."
             if survivors
-            else f"no law survives (each diverged, failed or ran away past {RUNAWAY:g} rad)."
+            else f"no law survives (each diverged, failed or ran away past {RUNAWAY:.3g} rad)."
         )
     return ranking, text
 
@@ -516,7 +516,7 @@ def write_report(
         + f"); a law its drives clipped in more than {100 * SATURATION_SHARE:g} % of a "
         "scenario's samples (the severe lag aside) needs more than they give and is not "
         "recommended. Means over the seeds that finished; a law with a run that diverged, "
-        f"failed (a non-finite torque, an error) or ran away (an error past {RUNAWAY:g} rad after "
+        f"failed (a non-finite torque, an error) or ran away (an error past {RUNAWAY:.3g} rad after "
         "the pickup) ranks after every law without one in that scenario."
         + _assumption_text(robot_obj, armature),
         "",

@@ -290,15 +290,7 @@ class ConvexSet:
         """x moved into C: clipped to the box, then mixed with a point strictly inside C just
         enough that every body's Cholesky test passes (a conic solver's answer can lie outside
         by its tolerance; C is convex, so the mix is in C once the share is large enough)."""
-        x = np.minimum(np.maximum(x, self.lo), self.hi)
-        if self.contains(x):
-            return x
-        z = np.asarray(self._inside_point(inside), dtype=float)
-        for t in _MIX:
-            m = x + t * (z - x)
-            if self.contains(m):
-                return m
-        return z
+        return _mixed_in(x, self.lo, self.hi, self.contains, lambda: self._inside_point(inside))
 
     def _conic_full(self, S: np.ndarray) -> Conic:
         key = ("full", S.tobytes())
@@ -441,12 +433,25 @@ def _faces_near(rank, hold_lo, hold_hi):
 def _into_body(x, lo, hi, off, inside):
     """A conic answer for one body moved into its set, as :meth:`ConvexSet._into` does for a
     whole set: clipped to the box, then mixed with a point strictly inside just enough."""
+    return _mixed_in(
+        x,
+        lo,
+        hi,
+        lambda m: cone_ok(m, off) and not ((m < lo).any() or (m > hi).any()),
+        lambda: inside() if callable(inside) else inside,
+    )
+
+
+def _mixed_in(x, lo, hi, ok, inside):
+    """x clipped to the box [lo, hi], then, unless ``ok`` of it, mixed with ``inside()`` (a
+    point strictly inside the set) by the first share of :data:`_MIX` that ``ok`` accepts; the
+    inside point itself when none does."""
     x = np.minimum(np.maximum(x, lo), hi)
-    if cone_ok(x, off):
+    if ok(x):
         return x
-    z = np.asarray(inside() if callable(inside) else inside, dtype=float)
+    z = np.asarray(inside(), dtype=float)
     for t in _MIX:
         m = x + t * (z - x)
-        if cone_ok(m, off) and not ((m < lo).any() or (m > hi).any()):
+        if ok(m):
             return m
     return z

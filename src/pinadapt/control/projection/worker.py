@@ -1,7 +1,7 @@
 """The conic solves a step's deadline leaves no time for, run in a process of their own.
 
-A conic solve of one body costs more than a 1 kHz step's share on a small machine (the
-benchmark page of the deadline measures it), and Clarabel holds Python's lock while it
+A conic solve of one body can cost more than a 1 kHz step's share on a small machine (the
+development log has what it cost on the one this was built on), and Clarabel holds Python's lock while it
 iterates: on a thread it would stop the steps for a whole solve. So a step that has no time
 for one hands the body's problem to :class:`ConicWorker` (one process per controlling
 process, started when a controller with a bounded rule gets a deadline, fed through a pipe)

@@ -40,12 +40,25 @@ def step_response(r=(1.0, 1.5), xi=0.707, omega=4.0):
 
 
 def simulate(
-    controller, plant, ref, q0, T, *, dt=None, substeps=4, switch_at=None, plant_after=None
+    controller,
+    plant,
+    ref,
+    q0,
+    T,
+    *,
+    dt=None,
+    substeps=4,
+    switch_at=None,
+    plant_after=None,
+    receives=None,
+    tell=False,
 ):
     """Run ``controller`` on ``plant`` (a Robot) from (q0, 0); returns a dict of arrays.
 
     The torque is held over each sample and the plant integrated by RK4 with ``substeps``.
     ``plant_after`` replaces the plant from ``switch_at`` on (a payload pickup).
+    ``receives(t, tau)``: the torque the plant gets instead of the step's (a ramp, a clip);
+    with ``tell`` the controller is told it (``Controller.applied``).
     """
     dt = controller.dt if dt is None else dt
     model = plant.model
@@ -57,6 +70,10 @@ def simulate(
         P = plant_after if (switch_at is not None and t >= switch_at) else plant
         q_d, dq_d, ddq_d = ref(t)
         tau = controller.step(t, q, dq, q_d, dq_d, ddq_d)
+        if receives is not None:
+            tau = receives(t, tau)
+            if tell:
+                controller.applied(tau)
         e = P.difference(q_d, q)
         s = controller.s
         V = 0.5 * s @ P.D(q) @ s + 0.5 * e @ controller.gains.P_cc @ e  # (5)

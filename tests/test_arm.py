@@ -106,6 +106,25 @@ def test_the_step_gets_the_arms_budget_for_the_run_and_keeps_its_own(robot):
     assert r.options["run"]["step_deadline"] == 3e-4 and own.deadline == 3e-4
 
 
+def test_the_controller_is_told_what_the_arm_received(robot):
+    """Each cycle the runner tells the controller the torque the arm got (``applied``): the
+    command after the start-up ramp and the limits, with the weight the arm adds itself. A
+    law that predicts the torque (indirect) then reads no model error into the ramp."""
+    ctrl = _ctrl(robot, law="indirect", adaptation="gradient")
+    told = []
+    own = ctrl.applied
+    ctrl.applied = lambda tau: (told.append(np.array(tau, copy=True)), own(tau))[1]
+    r = run(
+        _arm(robot, realtime=False), ctrl, _reference(robot), T=0.5, ramp=0.2,
+        overruns=NO_WATCHDOG,
+    )  # fmt: skip
+    assert r.ok and len(told) == r.metrics["cycles"]
+    g = np.array([robot.G(q) for q in r.q[: len(told)]])
+    np.testing.assert_allclose(told, r.signals["tau_sent"][: len(told)] + g, atol=1e-9)
+    assert not np.allclose(told[:100], r.tau[:100])  # the ramp: not the law's torque
+    assert r.metrics["rms_error"] < 0.02, r.metrics["rms_error"]
+
+
 #: the runner's own watchdog of a loop falling behind measures wall time: off in the lock-step
 #: tests that provoke something else, so that a stall of a loaded machine cannot stop them
 NO_WATCHDOG = 10**6

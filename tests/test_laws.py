@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -203,6 +204,61 @@ def test_indirect_with_exact_parameters_is_linear_error_dynamics(arm):
     # the torque is held over each 1 ms sample: the continuous closed form holds to 0.3 % of q̃(0)
     np.testing.assert_allclose(out["e"], e_lin, atol=5e-3)
     assert np.abs(c.e_f).max() < 1e-4
+
+
+@pytest.mark.parametrize(
+    ("law", "options", "error"),
+    [
+        ("indirect", {}, "e_f"),
+        ("composite", {}, "e_fa"),
+        ("composite", {"prediction": "vector"}, "e_f"),
+    ],
+)
+def test_a_law_that_predicts_the_torque_filters_the_one_the_plant_received(
+    arm, law, options, error
+):
+    """Θ̂ = Θ and a plant that gets less than the step's torque (a start-up ramp, then a clip):
+    told with ``applied``, the prediction error stays at the filters' sampling error; not
+    told, the law reads the difference as a model error."""
+
+    def receives(t, tau):  # the ramp of an arm's start, then a clip at 80 % of the torque
+        return tau * min(t / 0.2, 1.0) if t < 0.2 else 0.8 * tau
+
+    worst = {}
+    for tell in (True, False):
+        c = pa.make_controller(law, arm, dt=0.001, K_d=1e-12, **options)
+        peak = []
+        step = c.step
+
+        def watched(*a, c=c, step=step, peak=peak):
+            tau = step(*a)
+            peak.append(float(np.abs(getattr(c.predictor, error)).max()))
+            return tau
+
+        c.step = watched
+        simulate(c, arm, step_response(), Q0_PAPER, T=1.0, receives=receives, tell=tell)
+        worst[tell] = max(peak)
+    # N·m (e_f) or W (e_fa); the told run's is the filters' sampling error at the ramp's kinks
+    assert worst[True] < 5e-3, worst
+    assert worst[False] > 1e4 * worst[True], worst
+
+
+def test_applied_is_checked_and_needs_a_step(arm):
+    c = pa.make_controller("indirect", arm, dt=0.001)
+    with pytest.raises(pa.ControllerError, match="no step"):
+        c.applied(np.zeros(2))
+    c.step(0.0, Q0_PAPER, np.zeros(2), Q0_PAPER, np.zeros(2), np.zeros(2))
+    with pytest.raises(pa.ShapeError, match=r"expected \(2,\), got \(3,\)"):
+        c.applied(np.zeros(3))
+    with pytest.raises(pa.NonFiniteError, match="index 1"):
+        c.applied([0.0, math.nan])
+    before = c.predictor._tau0.copy()
+    c.applied([1.0, 2.0])
+    np.testing.assert_array_equal(c.predictor._tau0, [1.0, 2.0])
+    assert not np.array_equal(before, c.predictor._tau0)
+    d = pa.make_controller("direct", arm, dt=0.001)  # no prediction: nothing to change
+    d.step(0.0, Q0_PAPER, np.zeros(2), Q0_PAPER, np.zeros(2), np.zeros(2))
+    d.applied([1.0, 2.0])
 
 
 # --------------------------------------------------------------------------- adaptation

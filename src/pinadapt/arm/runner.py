@@ -3,8 +3,10 @@
 Each cycle, :func:`run` reads the arm (blocking until it sends its state), takes the
 reference's sample for the arm's clock, has the controller step, takes off the weight the arm
 adds itself, scales the torque by the start-up ramp, clips it at the arm's effort limits and
-its change at the arm's torque-rate limit (both counted, never silent), writes it, and records
-the cycle. Before the first cycle the controller is warmed up (its solvers set up, its first
+its change at the arm's torque-rate limit (both counted, never silent), writes it, tells the
+controller what the arm received (:meth:`~pinadapt.control.laws.Controller.applied`: a law that
+predicts the torque must not read the ramp or a limit as a model error), and records the
+cycle. Before the first cycle the controller is warmed up (its solvers set up, its first
 projections and steps done, then reset), so that the first real cycle costs what a steady one
 does; the reference must start where the arm is, at rest.
 
@@ -295,6 +297,7 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
     isfinite = math.isfinite
     adds_gravity = arm.adds_gravity
     mag = np.empty(nv)  # scratch: no array is made in a cycle
+    got = np.empty(nv)
     mask = np.empty(nv, dtype=bool)
 
     def over(a, b) -> bool:
@@ -355,6 +358,13 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
             np.clip(cmd, lo, hi, out=cmd)
         arm.write(cmd)
         prev[:] = cmd
+        # what the arm received, in the controller's convention: a law that predicts the
+        # torque must not read the ramp, a clip or the rate limit as a model error
+        if adds_gravity:
+            np.add(cmd, g, out=got)
+            controller.applied(got)
+        else:
+            controller.applied(cmd)
         took = perf() - begin
         record.take(k, t, st, q_d, dq_d, ddq_d, tau, cmd, took, clipped, limited)
         if took > budget:

@@ -354,6 +354,32 @@ class Controller(abc.ABC):
             self.slowest_at_ = self.t
         return tau
 
+    def applied(self, tau: object) -> None:
+        """Tell the controller the torque the arm received over the last step's sample, when it
+        is not the one :meth:`step` returned: scaled by a start-up ramp, clipped at the effort
+        limits, rate limited, held after a lost cycle. The laws whose estimator predicts the
+        torque (``indirect``, ``composite``, the combined laws' Θ_d) filter this one instead,
+        so that what the loop did to the torque is not read as a model error; for the others it
+        changes nothing. :func:`pinadapt.arm.run` calls it every cycle; :func:`~pinadapt.sim.simulate`
+        does not (its plant receives the step's torque, or a scenario's lag and limits as the
+        unknown parts of the plant).
+
+        ``tau`` has size nv, in the controller's convention (the whole rigid-body torque,
+        including any gravity the arm adds itself). Raises
+        :class:`~pinadapt.errors.ControllerError` before the first step after a reset.
+        """
+        if not (type(tau) is _ndarray and tau.dtype is _f64 and tau.shape == (self.nv,)):
+            tau = as_vector(tau, self.nv, "tau")
+        elif not math.isfinite(tau.dot(tau)):
+            tau = as_vector(tau, self.nv, "tau")  # raises, naming the entry
+        if self.steps_ == 0:
+            raise ControllerError(
+                "applied() names the torque the arm received for the last step, and no step "
+                "has been taken since the controller's reset"
+            )
+        if self.predictor is not None:
+            self.predictor.applied(tau)
+
     def diagnostics(self) -> dict:
         """What the controller did since its reset, for a user to read and a Result to keep:
         ``steps``, ``failed_steps`` (steps that raised and advanced nothing), the slowest

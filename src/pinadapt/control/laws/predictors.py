@@ -75,10 +75,11 @@ class EnergyPredictor:
         self.fpow = 0.0
         self.floss = np.zeros(p)
         self._started = False
-        self._prev_pow: tuple[np.ndarray, np.ndarray] | None = None
         self._rl0 = np.zeros(p)
         self.w_f = np.zeros(p)
         self.e_fa = 0.0
+        self._tau0 = np.zeros(self.params.nv)
+        self._dq0 = np.zeros(self.params.nv)
 
     def error(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, float]:
         p, flt, H = self.params.p, self.filter, self._H
@@ -88,8 +89,8 @@ class EnergyPredictor:
             fWH, fpow, floss = H[2].copy(), 0.0, np.zeros(p)
         else:
             fWH = self._w_foh.dot(H)
-            dq0, tau0 = self._prev_pow
-            x0, x1 = float(tau0.dot(dq0)), float(tau0.dot(dq))
+            tau0 = self._tau0
+            x0, x1 = float(tau0.dot(self._dq0)), float(tau0.dot(dq))
             fpow = flt.a * self.fpow + flt.b * x0 + flt.c * (x1 - x0)
             floss = flt.foh(self.floss, self._rl0, rl) if self._friction else self.floss
         self._pending = (fWH, fpow, floss, dq, rl)
@@ -108,8 +109,14 @@ class EnergyPredictor:
         H[0] = fWH
         H[1] = H[2]
         self.fpow, self.floss, self._rl0 = fpow, floss, rl
-        self._prev_pow = (dq, tau)
+        # copies: the caller owns the arrays (an arm's driver refills its q̇ in place)
+        self._dq0[:] = dq
+        self._tau0[:] = tau
         self._started = True
+
+    def applied(self, tau: np.ndarray) -> None:
+        """The torque the plant received over the last sample, in place of the one committed."""
+        self._tau0[:] = tau
 
 
 class TorquePredictor:
@@ -169,8 +176,13 @@ class TorquePredictor:
         P, Zs = self._Yp, self._Z
         P[0], P[1] = fYp, P[2]
         Zs[0], Zs[1] = fZ, Zs[2]
-        self.ftau, self._tau0 = ftau, tau
+        self.ftau = ftau
+        self._tau0[:] = tau  # a copy: the caller owns the array step returned
         self._started = True
+
+    def applied(self, tau: np.ndarray) -> None:
+        """The torque the plant received over the last sample, in place of the one committed."""
+        self._tau0[:] = tau
 
 
 def implicit_increment(

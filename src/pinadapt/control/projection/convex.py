@@ -327,7 +327,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     stats.projections += 1
     x = None
     timed = work.deadline is not None
-    if timed and "job" in memo:  # a conic solve handed to the background thread
+    if timed and "job" in memo:  # a conic solve handed to the worker process
         done = ConicWorker.take(memo["job"])
         if done is not False:
             del memo["job"]
@@ -370,7 +370,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         if timed and work.seconds_left() < ConicClock.seconds:  # the kept face stays
             if work.span > ConicClock.seconds:
                 memo["conic"] = True  # a step's whole time fits one: the next one starts with it
-            elif "job" not in memo:  # no step's time fits one: the background thread solves it
+            elif "job" not in memo:  # no step's time fits one: the worker process solves it
                 job = ConicWorker.submit(y, S, lo, hi, off)
                 if job is not None:
                     memo["job"] = job

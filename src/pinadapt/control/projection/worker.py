@@ -19,6 +19,9 @@ import atexit
 import itertools
 import math
 import os
+import pickle
+import select
+import struct
 import subprocess
 import sys
 from multiprocessing.connection import Connection
@@ -38,18 +41,30 @@ class _Solution(NamedTuple):
     s: np.ndarray
 
 
+#: a message's header: (token, problem id, kind or status, two sizes); its floats follow.
+#: Kinds to the process: _PING, _SETUP (a pickled problem follows), _SOLVE (its b follows);
+#: statuses back: _SOLVED (x, z, s follow, x and z of the sizes given) or _FAILED
+_HEAD = struct.Struct("<qiiii")
+_PING, _SETUP, _SOLVE = 0, 1, 2
+_SOLVED, _FAILED = 0, 1
+
+
 class ConicWorker:
-    """The process and its pipe (class state: one per controlling process)."""
+    """The process and its pipe (class state: one per controlling process). A problem is
+    sent once and named by a small id after; a hand-over and an answer are one raw message
+    each (no pickling of arrays), read after a poll of the pipe that allocates nothing."""
 
     _proc: ClassVar[subprocess.Popen | None] = None
     _out: ClassVar[Connection | None] = None
     _in: ClassVar[Connection | None] = None
+    _poll: ClassVar[select.poll | None] = None
     _dead: ClassVar[bool] = False
-    _solvers: ClassVar[dict[bytes, Conic]] = {}  # the steps' side: reads the answers
-    _sent: ClassVar[set[bytes]] = set()  # the problems the process has
-    _busy: ClassVar[dict[bytes, int]] = {}  # problem -> the job it solves
+    _solvers: ClassVar[dict[bytes, tuple[int, Conic]]] = {}  # the steps' side: reads answers
+    _sent: ClassVar[set[int]] = set()  # the problems the process has
+    _busy: ClassVar[dict[int, int]] = {}  # problem id -> the job it solves
     _results: ClassVar[dict[int, tuple]] = {}
     _tokens = itertools.count(1)
+    _ids = itertools.count(1)
 
     @classmethod
     def start(cls) -> bool:
@@ -80,6 +95,8 @@ class ConicWorker:
         os.close(w2)
         cls._out = Connection(w1, readable=False)
         cls._in = Connection(r2, writable=False)
+        cls._poll = select.poll()
+        cls._poll.register(r2, select.POLLIN | select.POLLHUP)
         atexit.register(cls.stop)
         return True
 
@@ -94,7 +111,7 @@ class ConicWorker:
             return False
         token = next(cls._tokens)
         try:
-            cls._out.send((token, b"", None, None))
+            cls._out.send_bytes(_HEAD.pack(token, 0, _PING, 0, 0))
         except (OSError, ValueError):
             cls._fail()
             return False
@@ -115,7 +132,7 @@ class ConicWorker:
         for conn in (cls._out, cls._in):
             if conn is not None:
                 conn.close()
-        cls._out = cls._in = None
+        cls._out = cls._in = cls._poll = None
         if proc is not None:
             try:
                 proc.wait(timeout=2.0)
@@ -127,16 +144,16 @@ class ConicWorker:
         cls._results.clear()
 
     @classmethod
-    def prepare(cls, S, lo, hi, off) -> tuple[bytes, Conic]:
-        """The key of one body's problem and the steps' own Conic for it (which reads the
+    def prepare(cls, S, lo, hi, off) -> tuple[int, Conic]:
+        """The id of one body's problem and the steps' own Conic for it (which reads the
         process's answers), built now, ahead of the first hand-over."""
         key = S.tobytes() + lo.tobytes() + hi.tobytes() + off.tobytes()
-        c = cls._solvers.get(key)
-        if c is None:
+        entry = cls._solvers.get(key)
+        if entry is None:
             if len(cls._solvers) > 64 and not cls._busy:
                 cls._solvers.clear()
-            c = cls._solvers[key] = Conic(S, lo, hi, [(R10, off)])
-        return key, c
+            entry = cls._solvers[key] = (next(cls._ids), Conic(S, lo, hi, [(R10, off)]))
+        return entry
 
     @classmethod
     def submit(cls, y, S, lo, hi, off):
@@ -144,19 +161,21 @@ class ConicWorker:
         the process is busy with this body already or is not running."""
         if cls._out is None and not cls.start():
             return None
-        key, conic = cls.prepare(S, lo, hi, off)
+        pid, conic = cls.prepare(S, lo, hi, off)
         cls._drain()
-        if key in cls._busy:
+        if pid in cls._busy:
             return None
         token = next(cls._tokens)
-        data = None if key in cls._sent else (S, lo, hi, off)
         try:
-            cls._out.send((token, key, data, conic._b(y)))
+            if pid not in cls._sent:
+                data = pickle.dumps((S, lo, hi, off))
+                cls._out.send_bytes(_HEAD.pack(token, pid, _SETUP, 0, 0) + data)
+            cls._out.send_bytes(_HEAD.pack(token, pid, _SOLVE, 0, 0) + conic._b(y).tobytes())
         except (OSError, ValueError):  # the process is gone
             cls._fail()
             return None
-        cls._sent.add(key)
-        cls._busy[key] = token
+        cls._sent.add(pid)
+        cls._busy[pid] = token
         return conic, y.copy(), token
 
     @classmethod
@@ -167,22 +186,26 @@ class ConicWorker:
         out = cls._results.pop(token, None)
         if out is None:
             return None if cls._in is None else False
-        status, x, z, s = out
-        if status not in ("Solved", "AlmostSolved"):
+        if out[0] != _SOLVED:
             return None
-        return conic.answer(y, _Solution(x, z, s))
+        return conic.answer(y, _Solution(*out[1:]))
 
     @classmethod
     def _drain(cls) -> None:
-        conn = cls._in
+        conn, poll = cls._in, cls._poll
         try:
-            while conn is not None and conn.poll():
-                token, key, status, x, z, s = conn.recv()
-                if cls._busy.get(key) == token:
-                    del cls._busy[key]
+            while conn is not None and poll.poll(0):
+                msg = conn.recv_bytes()
+                token, pid, status, nx, nz = _HEAD.unpack_from(msg)
+                if cls._busy.get(pid) == token:
+                    del cls._busy[pid]
                 if len(cls._results) > 256:  # answers no step came back for (a reset)
                     cls._results.clear()
-                cls._results[token] = (status, x, z, s)
+                if status == _SOLVED and pid:
+                    v = np.frombuffer(msg, offset=_HEAD.size)
+                    cls._results[token] = (status, v[:nx], v[nx : nx + nz], v[nx + nz :])
+                else:
+                    cls._results[token] = (status,)
         except (OSError, EOFError):
             cls._fail()
 
@@ -193,29 +216,41 @@ class ConicWorker:
 
 
 def serve(read_fd: int, write_fd: int) -> None:
-    """The process: each problem's solver made once, then each hand-over solved in turn (an
-    empty key is a ping, answered at once)."""
+    """The process: each problem's solver made once, then each hand-over solved in turn (a
+    ping is answered at once). It runs at the lowest CPU priority: on a machine with fewer
+    free cores than busy processes, the control loop (and an arm's server) comes first, and
+    a late answer is only a later step's."""
+    try:
+        os.nice(19)
+    except OSError:  # (lowering one's own priority is always allowed; never fatal)
+        pass
     inp = Connection(read_fd, writable=False)
     out = Connection(write_fd, readable=False)
-    solvers: dict[bytes, Conic] = {}
+    solvers: dict[int, Conic] = {}
     while True:
         try:
-            token, key, data, b = inp.recv()
+            msg = inp.recv_bytes()
         except (EOFError, OSError):
             return
-        if data is not None:
-            S, lo, hi, off = data
-            solvers[key] = Conic(S, lo, hi, [(R10, off)])
-        conic = solvers.get(key)
-        if not key:
-            out.send((token, key, "Ready", None, None, None))
+        token, pid, kind, _, _ = _HEAD.unpack_from(msg)
+        if kind == _SETUP:
+            S, lo, hi, off = pickle.loads(msg[_HEAD.size :])
+            solvers[pid] = Conic(S, lo, hi, [(R10, off)])
             continue
+        answer = _HEAD.pack(token, pid, _FAILED, 0, 0)
+        if kind == _PING:
+            answer = _HEAD.pack(token, pid, _SOLVED, 0, 0)
+        elif pid in solvers:
+            try:
+                b = np.frombuffer(msg, offset=_HEAD.size)
+                sol = solvers[pid]._solver(b.copy(), CONIC_MAX_ITER, math.inf).solve()
+                if str(sol.status) in ("Solved", "AlmostSolved"):
+                    x, z = np.asarray(sol.x), np.asarray(sol.z)
+                    v = np.concatenate([x, z, np.asarray(sol.s)])
+                    answer = _HEAD.pack(token, pid, _SOLVED, x.size, z.size) + v.tobytes()
+            except Exception:  # any failure is the step's miss
+                pass
         try:
-            sol = conic._solver(b, CONIC_MAX_ITER, math.inf).solve()
-            answer = (str(sol.status), np.asarray(sol.x), np.asarray(sol.z), np.asarray(sol.s))
-        except Exception:  # any failure is the step's miss
-            answer = ("Failed", None, None, None)
-        try:
-            out.send((token, key, *answer))
+            out.send_bytes(answer)
         except (OSError, ValueError):
             return

@@ -23,16 +23,29 @@ def machine() -> str:
     return f"{model}, {os.cpu_count()} cores"
 
 
+#: the arm's default law, which benchmarks/bench_arm.py writes (as the benchmarks write their pages)
+CHOICE = "src/pinadapt/control/arm_choice.json"
+
+
 def commit() -> str:
-    """The commit measured (with ``+dirty`` when the work tree had changes outside docs/, whose
-    pages the benchmarks themselves write)."""
+    """The commit measured (with ``+dirty`` when the work tree had changes outside docs/ and
+    :data:`CHOICE`, which the benchmarks themselves write)."""
     top = Path(__file__).resolve().parents[1]
     try:
         rev = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=top, capture_output=True, text=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!docs"],
+            [
+                "git",
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                ".",
+                ":!docs",
+                f":!{CHOICE}",
+            ],
             cwd=top,
             capture_output=True,
             text=True,

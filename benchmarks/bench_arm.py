@@ -14,21 +14,22 @@ Needs pylibfranka (pip install ".[franka]") and franka-sim in a virtual environm
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
-from _report import write_page
+from _report import CHOICE, provenance, write_page
 
 import pinadapt as pa
 from pinadapt.arm import FrankaArm, run
-from pinadapt.control.defaults import ARM_ADAPTATION, ARM_LAW
 from pinadapt.sim.franka_sim import FrankaSim
 from pinadapt.sim.realism import arm_reference
 
-PAGE = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "arm.md"
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = ROOT / "docs" / "benchmarks" / "arm.md"
 LOAD = pa.Payload.point(2.0, [0.0, 0.0, 0.05])
 #: the criteria of the page: lost cycles at most the PD run's plus this [percentage points],
 #: tracking this many times better than computed torque, the load read out within this share
@@ -121,7 +122,21 @@ def main() -> None:
             num(s["mass"], ".3f") + ("" if load_ok or not math.isfinite(s["mass"]) else " ✗"),
         ])  # fmt: skip
     meets.sort()
-    chosen = f"`{ARM_LAW}` [{ARM_ADAPTATION}]"
+    command = (
+        "python benchmarks/bench_arm.py" + (" --rules" if args.rules else "")
+        + ("" if args.T == 20.0 else f" --T {args.T:g}")
+    )  # fmt: skip
+    if meets and args.laws is None:  # every law ran: the arm's default is the best of them
+        _, law, rule = meets[0]
+        choice = {"law": law, "adaptation": rule, "written": provenance(command).strip("*")}
+        (ROOT / CHOICE).write_text(json.dumps(choice, indent=2) + "\n")
+        chosen = f"`{law}`" + (f" [{rule}]" if rule else "") + ", the best of them,"
+    else:
+        old = json.loads((ROOT / CHOICE).read_text())
+        chosen = f"`{old['law']}`" + (f" [{old['adaptation']}]" if old["adaptation"] else "")
+        chosen += " (from an earlier run: this one " + (
+            "met none)" if not meets else "ran some laws only)"
+        )
     after = [
         f"The PD runs, first and last, lost {pd['lost']:.2f} % of their command cycles on "
         "average in this session; a law meets "
@@ -135,7 +150,7 @@ def main() -> None:
         "Meeting every criterion, best tracking first: "
         + (", ".join(f"`{law}`" + (f" [{r}]" if r else "") for _, law, r in meets) or "none")
         + f". `pinadapt run` uses {chosen} when no law is named "
-        "(`pinadapt.control.defaults.ARM_LAW`).",
+        "(`pinadapt.control.defaults.ARM_LAW`, which this benchmark writes).",
         "",
         "A status other than ok names what stopped the run: the arm's own reflex (none here "
         "unless the table names one), or the runner's watchdog (`overruns`: half of the last "
@@ -156,13 +171,21 @@ def main() -> None:
         PAGE,
         "On the arm: every law on franka-sim",
         intro,
-        ["law", "status", "ran [s]", "lost [%]", "step p99.9 [ms]", "step max [ms]",
-         "first step [ms]", "RMS, last 10 s [rad]", "load [kg]"],
+        [
+            "law",
+            "status",
+            "ran [s]",
+            "lost [%]",
+            "step p99.9 [ms]",
+            "step max [ms]",
+            "first step [ms]",
+            "RMS, last 10 s [rad]",
+            "load [kg]",
+        ],
         rows,
         after,
-        command="python benchmarks/bench_arm.py" + (" --rules" if args.rules else "")
-        + ("" if args.T == 20.0 else f" --T {args.T:g}"),
-    )  # fmt: skip
+        command=command,
+    )
     print(f"wrote {PAGE}")
 
 

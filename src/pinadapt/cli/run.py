@@ -40,14 +40,15 @@ def add(sub) -> None:
     p.add_argument(
         "--law",
         default=None,
-        help=f"law name (pinadapt list); default {ARM_LAW}, the law chosen for an arm's 1 kHz loop",
+        help=f"law name (pinadapt list); default {ARM_LAW}, the law the arm's benchmark chose "
+        "for a 1 kHz loop (docs: benchmarks, on the arm)",
     )
     p.add_argument(
         "--adaptation",
         default=None,
         choices=["gradient", "projection", "bregman"],
-        help=f"how the estimate moves (default {ARM_ADAPTATION} with the default law, else the "
-        "law's own)",
+        help=f"how the estimate moves (default {ARM_ADAPTATION or 'its own'} with the default "
+        "law, else the law's own)",
     )
     p.add_argument(
         "--gain",

@@ -8,6 +8,8 @@ page "How the defaults are derived" explains each rule and its reason.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,6 +29,7 @@ __all__ = [
     "ADAPT_RATE_GRAVITY",
     "ADAPT_RATE_VS_COMBINED",
     "ARM_ADAPTATION",
+    "ARM_CHOICE",
     "ARM_LAW",
     "CT_MARGIN",
     "CT_RATE",
@@ -63,13 +66,14 @@ __all__ = [
     "whole_bodies",
 ]
 
-#: the law and adaptation rule ``pinadapt run`` puts on an arm when the user names none:
-#: beyond the paper, chosen on franka-sim by benchmarks/bench_arm.py (its page says how each
-#: law did on the FCI's 1 kHz loop with an unknown load): the one that ran every run to its
-#: end (the combined laws track better once started, but their start with an unknown load
-#: met the velocity guard in some runs)
-ARM_LAW = "direct"
-ARM_ADAPTATION = "gradient"
+#: what benchmarks/bench_arm.py chose for an arm's loop (beyond the paper): among the laws that
+#: met every criterion of its page on franka-sim's FCI loop with an unknown load, the one that
+#: tracked best; written by that benchmark beside this module (a rerun, never an edit)
+ARM_CHOICE: dict[str, Any] = json.loads(Path(__file__).with_name("arm_choice.json").read_text())
+#: the law and adaptation rule ``pinadapt run`` puts on an arm when the user names none (the
+#: rule None: the law's own)
+ARM_LAW: str = ARM_CHOICE["law"]
+ARM_ADAPTATION: str | None = ARM_CHOICE["adaptation"]
 
 #: Rated payload [kg] of the arms known by name (manufacturers' data sheets).
 RATED_PAYLOAD: dict[str, float] = {

@@ -166,3 +166,24 @@ def test_the_default_bounds_are_the_signs_and_the_users_statement(ur5):
     boxed = D.default_adaptation(params, payload_radius=0.25, payload_max=5.0)
     lo, _ = D.body_box(params.pi_nominal[-10:], 1.5 * params.pi_nominal[-10] + 5.0, 0.25)
     assert np.all(np.isfinite(boxed.theta_max)) and boxed.theta_min.tolist() == lo.tolist()
+
+
+def test_the_arms_default_law_is_the_one_its_benchmark_chose():
+    """``pinadapt run``'s default is what benchmarks/bench_arm.py wrote (a law and a rule it
+    takes, made on the FR3's loop), and the arm's benchmark page names the same law as the
+    best of the laws that met its criteria."""
+    from pathlib import Path
+
+    from pinadapt.control.factory import LAWS
+
+    assert D.ARM_LAW in LAWS, D.ARM_CHOICE
+    assert D.ARM_ADAPTATION in (None, *pa.control.adaptation.ADAPTATIONS)
+    if D.ARM_ADAPTATION is not None:
+        assert "adaptation" in LAWS[D.ARM_LAW].options
+    assert D.ARM_CHOICE["written"].startswith("Written by `python benchmarks/bench_arm.py")
+    page = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "arm.md"
+    line = next(x for x in page.read_text().splitlines() if x.startswith("Meeting every"))
+    chosen = f"`{D.ARM_LAW}`" + (f" [{D.ARM_ADAPTATION}]" if D.ARM_ADAPTATION else "")
+    assert f"uses {chosen}, the best of them," in line, line
+    first = line.split(": ", 1)[1].split(".", 1)[0].split(", ")[0]
+    assert first == chosen, (first, chosen)

@@ -639,3 +639,45 @@ def test_the_recommendation_calls_a_failed_or_runaway_run_what_it_is():
         "Under the severe lag (η = 0.1 s) only composite survives (no run diverged, failed or "
         "ran away past 3.14 rad)."
     )
+
+
+def test_the_arm_loop_limits_the_commands_rate_and_loses_its_share(ur5):
+    """The ``arm`` effect: the controller at the arm's period, its command (the torque less the
+    arm's weight) changing by at most 1000 N·m/s · dt per sample, 3 % of the commands lost (the
+    plant holds the one before), joint friction; the controller is told what was sent."""
+    from pinadapt.sim.realism import ARM_LOST_SHARE, ARM_PERIOD, ARM_TORQUE_RATE
+
+    sc, _ = realistic_scenario(ur5, ["pickup", "arm"], T=3.0)
+    assert (sc.period, sc.torque_rate, sc.lost_share) == (1e-3, 1000.0, 0.03)
+    assert np.any(np.asarray(sc.friction_coulomb) > 0)
+    with pytest.raises(pa.ParameterError, match="make it with dt=0.001"):
+        simulate(pa.make_controller("direct", ur5), arm_reference(ur5), scenario=sc, T=1.0)
+    ctrl = pa.make_controller("direct", ur5, dt=ARM_PERIOD)
+    told = []
+    own = ctrl.applied
+    ctrl.applied = lambda tau: (told.append(np.array(tau, copy=True)), own(tau))[1]
+    res = simulate(ctrl, arm_reference(ur5), scenario=sc, T=3.0)
+    assert res.ok and len(told) == res.t.size
+    g = np.array([ur5.G(q) for q in res.q])
+    sent = np.array(told) - g  # the commands, as a Franka's FCI receives them
+    applied = res.tau - g
+    step = np.abs(np.diff(np.vstack([np.zeros(ur5.nv), sent]), axis=0)).max()
+    assert step <= ARM_TORQUE_RATE * ARM_PERIOD * (1 + 1e-9)
+    held = np.flatnonzero(np.abs(applied - sent).max(axis=1) > 1e-9)
+    assert res.metrics["lost_cycles"] == held.size  # every difference is a lost command
+    assert abs(held.size / res.t.size - ARM_LOST_SHARE) < 0.01, held.size
+    after = held[held > 0]
+    np.testing.assert_allclose(applied[after], applied[after - 1], atol=1e-9)
+    assert res.metrics["rate_limited_share"] > 0  # the first samples' jump at least
+    assert res.metrics["rms_error"] < 0.05, res.metrics["rms_error"]
+
+
+def test_the_bench_runs_the_arm_loop_at_its_period(tmp_path):
+    from pinadapt.study.bench import DEFAULT_SCENARIOS, bench
+
+    assert "pickup+arm" in DEFAULT_SCENARIOS
+    b = bench("ur5", laws=["pd", "indirect"], scenarios=["pickup+arm"], seeds=1, T=2.0,
+              out=tmp_path / "b", jobs=1, progress=False)  # fmt: skip
+    assert all(r["status"] == "ok" for r in b.rows), [r["message"] for r in b.rows]
+    assert {json.loads(r["options"])["dt"] for r in b.rows} == {0.001}  # the arm's period
+    assert "## pickup+arm" in b.report_path.read_text()

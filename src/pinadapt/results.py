@@ -65,7 +65,10 @@ METRICS: dict[str, str] = {
     "param_error": ("‖Θ̂ − Θ‖ / ‖Θ‖ at the last sample (laws with Θ̂, when the true Θ is known)"),
     # a run on an arm (pinadapt.arm.run): ARM_METRICS
     "cycles": "arm runs: the cycles the runner answered",
-    "lost_cycles": "arm runs: the arm's cycles the runner did not answer (its clock skipped them)",
+    "lost_cycles": (
+        "arm runs: the arm's cycles the runner did not answer (its clock skipped them); in a "
+        "simulation with an arm's loop (the arm effect), the commands the arm did not get"
+    ),
     "command_success_rate": (
         "arm runs: the mean, after the start-up ramp, of the share of commands the arm reports "
         "it received in time (libfranka's control_command_success_rate)"
@@ -78,7 +81,8 @@ METRICS: dict[str, str] = {
     "overruns": "arm runs: the cycles whose compute took longer than the runner's budget",
     "clipped_share": "arm runs: the share of cycles whose command was clipped at the effort limits",
     "rate_limited_share": (
-        "arm runs: the share of cycles whose command's change was cut at the torque-rate limit"
+        "arm runs (and simulations with an arm's loop): the share of cycles whose command's "
+        "change was cut at the torque-rate limit"
     ),
 }
 

@@ -117,7 +117,7 @@ LAWS: dict[str, LawEntry] = {
     "vsa1": LawEntry(
         VSA,
         {"algorithm": 1},
-        ("P_s", *_SWITCH, *_ROBUST, "feedforward"),
+        ("P_s", *_SWITCH, *_ROBUST, "theta_s_max", "feedforward"),
         "§4.2, Alg. 1",
         "VSA Algorithm 1: theta_s' = -P_s F1 F, theta_v = F1 theta_s (55)-(57); "
         "robust=True adds (62)-(63)",
@@ -125,14 +125,14 @@ LAWS: dict[str, LawEntry] = {
     "vsa2": LawEntry(
         VSA,
         {"algorithm": 2},
-        ("P_s", "Gamma_1", "theta_bar", *_SWITCH, *_ROBUST, "feedforward"),
+        ("P_s", "Gamma_1", "theta_bar", *_SWITCH, *_ROBUST, "theta_s_max", "feedforward"),
         "§4.2, Alg. 2",
         "VSA Algorithm 2: theta_s' = -Gamma_1 (theta_s + theta_bar) - P_s F1 F, needs bounds",
     ),
     "vsa3": LawEntry(
         VSA,
         {"algorithm": 3},
-        ("P_s", "Gamma_1", *_SWITCH, *_ROBUST, "feedforward"),
+        ("P_s", "Gamma_1", *_SWITCH, *_ROBUST, "theta_s_max", "feedforward"),
         "§4.2, Alg. 3",
         "VSA Algorithm 3: theta_s' = -Gamma_1 theta_s - P_s F1 F (leakage)",
     ),
@@ -187,6 +187,10 @@ OPTION_DOCS: dict[str, str] = {
     "alpha": 'α of the ``"exp"`` switching function',
     "P_s": "P_s, the adaptation gain of the switching bounds Θ_s (Algorithms 1–3)",
     "Gamma_1": "Γ1, the leakage of Algorithms 2 and 3",
+    "theta_s_max": (
+        "beyond the paper: the largest |Θ_s|, a cap on the switching gains (default Θ̄ for "
+        "Algorithm 1 off the paper's setup, else none)"
+    ),
     "algorithm": "the VSA algorithm (1, 2 or 3) of the combined law's Θ_s",
     "theta_d_law": '``"direct"`` (17) or ``"composite"`` (45) for the combined law\'s Θ_d',
     "robust": "adds τ_c s + τ_0 sgn(s) with adaptive τ_c, τ_0 (62)–(63), (80)–(81)",

@@ -24,6 +24,12 @@
                    within ±20 %); see :func:`perturbed_robot`
 ``push``           a 20 N push along world x with 2 N·m about z on the end body for 0.2 s from
                    t = T/2
+``arm``            an arm's command loop, as a Franka's FCI runs it (beyond the paper): the
+                   controller at the arm's period (1 ms), the change of its command (the
+                   torque less the arm's own weight) limited to 1000 N·m/s, 3 % of the
+                   commands lost (the arm holds the one before; seeded), and the joint
+                   friction of ``friction``; the controller is told what was sent
+                   (:mod:`pinadapt.sim.arm_loop`)
 =================  ===========================================================================
 
 ``arm_reference(robot)`` is the reference a user would run: a joint-space multi-sine from rest
@@ -57,6 +63,7 @@ REALISM = (
     "friction",
     "model-error",
     "push",
+    "arm",
 )
 ENCODER_COUNTS = 2**17
 VELOCITY_CUTOFF = 200.0  # rad/s, the velocity estimator's first-order filter
@@ -64,6 +71,12 @@ DRIVE_ETA = 0.005  # s
 SEVERE_ETA = 0.1  # s, the paper's
 NOISE_Q = 1e-3  # rad
 MODEL_ERROR = 0.2
+#: the ``arm`` effect: a Franka's FCI loop — its period [s], its torque-rate limit [N·m/s], and
+#: a share of lost commands: what franka-sim lost with a trivial PD client on a 2-core machine
+#: (2.2–3.4 %), pessimistic for an arm's own real-time computer
+ARM_PERIOD = 1e-3
+ARM_TORQUE_RATE = 1000.0
+ARM_LOST_SHARE = 0.03
 
 
 def rated_payload(robot: Robot) -> float:
@@ -125,7 +138,9 @@ def realistic_scenario(
         kw["velocity_cutoff"] = VELOCITY_CUTOFF
     if "delay" in names:
         kw["delay"] = 1
-    if "friction" in names:
+    if "arm" in names:
+        kw.update(period=ARM_PERIOD, torque_rate=ARM_TORQUE_RATE, lost_share=ARM_LOST_SHARE)
+    if "friction" in names or "arm" in names:
         kw["friction_viscous"] = 0.01 * limit
         kw["friction_coulomb"] = 0.02 * limit
     if "push" in names:

@@ -130,6 +130,13 @@ class Scenario:
     #: an external wrench on a body: (start [s], duration [s], (f_x, f_y, f_z, m_x, m_y, m_z)
     #: [N, N·m] in world axes at the body's origin, body name or None for the end body)
     push: tuple | None = None
+    #: an arm's command loop (:class:`~pinadapt.sim.arm_loop.ArmLoop`): the largest change of
+    #: the command per second [N·m/s] (0: none) and the share of lost commands (seeded)
+    torque_rate: float = 0.0
+    lost_share: float = 0.0
+    #: the sample time [s] the scenario's arm runs at (0: any): a controller for another dt is
+    #: refused, and a sweep or bench makes its controllers for it
+    period: float = 0.0
 
     def to_dict(self) -> dict:
         return {
@@ -146,6 +153,9 @@ class Scenario:
             "delay": int(self.delay),
             "friction_viscous": np.asarray(self.friction_viscous, dtype=float).tolist(),
             "friction_coulomb": np.asarray(self.friction_coulomb, dtype=float).tolist(),
+            "torque_rate": float(self.torque_rate),
+            "lost_share": float(self.lost_share),
+            "period": float(self.period),
             "push": None
             if self.push is None
             else [

@@ -47,6 +47,7 @@ from pinadapt.errors import (
 from pinadapt.model.robot import Robot
 from pinadapt.results import Result, compute_metrics
 from pinadapt.sim.engines import Engine, make_engine
+from pinadapt.sim.arm_loop import ArmLoop
 from pinadapt.sim.scenarios import Scenario
 from pinadapt.validation import as_finite_scalar, as_vector
 
@@ -172,6 +173,12 @@ def simulate(
             "reference must be a pinadapt.sim.reference reference (with sample(robot, times)), got "
             f"{type(reference).__name__}"
         )
+    period = float(scenario.period)
+    if period and abs(dt - period) > 1e-9 * period:
+        raise ParameterError(
+            f"scenario {scenario.name!r} runs at the arm's period {period:g} s; the controller "
+            f"was made for dt = {dt:g} s (make it with dt={period:g})"
+        )
     T = as_finite_scalar(T, "T")
     n = round(T / dt)
     if n <= 0:
@@ -213,6 +220,8 @@ def simulate(
     wall0 = time.perf_counter()
     k_done = 0
     sensor = _Sensor(robot, scenario, dt, rng)
+    loop = ArmLoop(robot, scenario, dt)  # an arm's command loop, when the scenario has one
+    tell = loop.active and callable(getattr(controller, "applied", None))
     delayed = [np.zeros(nv)] * int(scenario.delay)  # torques on their way to the plant
     limit = eng.limit  # the effort limits when the scenario saturates, else None
     demand, clipped = 0.0, 0  # the commanded torque's peak / limit; samples clipped
@@ -232,6 +241,10 @@ def simulate(
             demand = max(demand, over)
             clipped += over > 1.0
         U = eng.saturate(np.asarray(U, dtype=float))
+        if loop.active:  # what the runner sends, and what the arm then applies
+            sent, U = loop.apply(qm, U)
+            if tell:
+                controller.applied(sent)
         rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
         if delayed:  # the plant gets the torque computed ``delay`` samples ago
             delayed.append(U)
@@ -312,6 +325,9 @@ def simulate(
         # what the law asked of the drives, before they clipped it
         result.metrics["effort_demand_ratio"] = demand
         result.metrics["saturated_share"] = clipped / m
+    if loop.active and m:  # counted, as the runner counts them on an arm
+        result.metrics["rate_limited_share"] = loop.limited / m
+        result.metrics["lost_cycles"] = float(loop.lost_cycles)
     result.estimate = final_estimate(controller)
     diag = getattr(controller, "diagnostics", None)
     result.diagnostics = diag() if callable(diag) else None

@@ -332,6 +332,10 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
             )
             if model_error:
                 robot = perturbed_robot(robot, model_error, int(opts["seed"]))
+        dt = opts["dt"]
+        if scenario is not None and scenario.period:  # an arm's loop runs at its own period
+            dt = scenario.period
+            row["options"] = json.dumps({**opts, "dt": dt}, sort_keys=True)
         extra = {}
         adaptation = opts.get("adaptation", OPTIONAL["adaptation"])
         from pinadapt.control.factory import LAWS
@@ -344,7 +348,7 @@ def run_one(run: Mapping) -> tuple[dict, Any]:
             robot,
             unknown=opts["unknown"],
             friction=opts["friction"],
-            dt=opts["dt"],
+            dt=dt,
             **opts["gains"],
             **extra,
         )

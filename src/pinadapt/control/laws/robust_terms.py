@@ -16,13 +16,16 @@ def diag_gain(value: object, n: int, name: str, *, allow_zero: bool = False) -> 
     return np.diag(gain_matrix(value, n, name, diagonal=True, allow_zero=allow_zero)).copy()
 
 
-def bounds(theta_bar: object, p: int) -> np.ndarray:
-    tb = np.asarray(theta_bar, dtype=float)
+def bounds(theta_bar: object, p: int, name: str = "theta_bar") -> np.ndarray:
+    """``theta_bar`` as p finite bounds ≥ 0 (a scalar: the same for every unknown), or a
+    GainError naming ``name``."""
+    try:
+        tb = np.asarray(theta_bar, dtype=float)
+    except (TypeError, ValueError):
+        raise GainError(f"{name} must be {p} finite bounds >= 0, got {theta_bar!r}") from None
     tb = np.full(p, float(tb)) if tb.ndim == 0 else tb
     if tb.shape != (p,) or not np.all(np.isfinite(tb)) or np.any(tb < 0):
-        raise GainError(
-            f"theta_bar must be {p} finite bounds >= 0, got {np.asarray(theta_bar).tolist()}"
-        )
+        raise GainError(f"{name} must be {p} finite bounds >= 0, got {tb.tolist()}")
     return tb
 
 

@@ -9,6 +9,13 @@ switching function (sgn or a §4.4 approximation; F1 F becomes φ(f) ⊙ f). The
 
 Θ_s starts at 0 and stays ≤ 0 under Algorithm 1, so Θ_v = −|Θ_s| φ(f), a switching gain that
 grows with the tracking error. With ``robust=True`` τ gains τ_c s + τ_0 sgn(s) of (62)–(63).
+
+Beyond the paper, ``theta_s_max`` keeps |Θ_s| within a bound (each update clipped to it).
+Algorithm 1 has no leakage: on an arm, where friction and the sampled loop keep s from
+reaching 0, its switching gains grow for as long as it runs, and with them the chattering the
+smoothed switch makes, until the arm moves faster than it allows. Its default off the paper's
+setup is Θ̄ (:func:`~pinadapt.control.defaults.switching_bounds`), the bounds Algorithm 2
+pulls towards; on the paper's setup, and for Algorithms 2 and 3, none.
 """
 
 from __future__ import annotations
@@ -49,6 +56,7 @@ class VSA(Controller):
         c_0: float | None = None,
         delta_s: float = 0.01,
         robust_limit: bool | None = None,
+        theta_s_max: object = None,
         feedforward: str = "passive",
         dt: float = 0.002,
         theta0: np.ndarray | None = None,
@@ -68,6 +76,8 @@ class VSA(Controller):
             np.zeros(p) if algorithm == 1 else diag_gain(Gamma_1, p, "Gamma_1", allow_zero=True)
         )
         self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
+        cap = law.fill("theta_s_max", theta_s_max) if algorithm == 1 else theta_s_max
+        self.theta_s_max = None if cap is None else bounds(cap, p, "theta_s_max")
         self.switching = law.switching() if switching is None else switching
         self.feedforward = check_feedforward(feedforward)
         self.robust = RobustTerms.make(c, c_0, self.switching, delta_s, gains) if robust else None
@@ -108,6 +118,9 @@ class VSA(Controller):
             inc += self._dG1 * ts + self._dG1_bar  # −Γ1 (Θ_s + Θ̄)
         elif self.algorithm == 3:
             inc += self._dG1 * ts  # −Γ1 Θ_s
+        cap = self.theta_s_max
+        if cap is not None:  # beyond the paper: |Θ_s + ΔΘ_s| ≤ theta_s_max
+            np.clip(inc, -cap - ts, cap - ts, out=inc)
         increments = AdaptiveState(theta_s=inc)
         if self.robust is not None:
             tau_r, increments.robust = self.robust.torque(s, self.dt)  # (62)-(63)
@@ -129,6 +142,7 @@ class VSA(Controller):
             out["Gamma_1"] = self.Gamma_1.tolist()
         if self.algorithm == 2:  # only Algorithm 2 uses the bounds
             out["theta_bar"] = None if self.theta_bar is None else self.theta_bar.tolist()
+        out["theta_s_max"] = None if self.theta_s_max is None else self.theta_s_max.tolist()
         if self.robust is not None:
             out.update(self.robust.options())
         return out

@@ -1,6 +1,6 @@
 """A step's deadline (``make_controller(..., deadline=...)``): checked at the boundary, kept in
 ``options()``, a projection it cuts short keeps the last estimate and is counted, a body whose
-conic solve no step has time for is handed to the background thread and finished there, and
+conic solve no step has time for is handed to the worker process and finished there, and
 without a deadline nothing changes."""
 
 from __future__ import annotations
@@ -51,8 +51,8 @@ def _outside(ctrl):
 
 def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkeypatch):
     """With faces that fail and no time for a conic solve, the step keeps its point of the
-    set (a miss) and hands the body to the background thread; the step after takes the
-    thread's answer and makes it exact: the projection the unlimited solve gives."""
+    set (a miss) and hands the body to the worker process; the step after takes the
+    process's answer and makes it exact: the projection the unlimited solve gives."""
     ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
     rule, cset = ctrl.rule, ctrl.rule.set
     theta, y = _outside(ctrl)
@@ -76,6 +76,36 @@ def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkey
     assert cset.stats.conic == 1 and cset.stats.polished == 1 and cset.contains(x2)
     np.testing.assert_allclose(x2, exact, rtol=1e-9, atol=1e-12)
     assert "job" not in cset._memo[0][0]
+
+
+def test_an_answer_with_no_time_left_for_its_face_solve_is_taken_as_it_is(monkeypatch):
+    """When the time left is shorter than a face solve takes (PolishClock), the worker's answer
+    is moved into the set as it is, without a face solve, and the body handed over again."""
+    from pinadapt.control.projection import work as work_module
+
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta, y = _outside(ctrl)
+    monkeypatch.setattr(convex, "face_at", lambda *a, **k: None)
+    monkeypatch.setattr(convex, "face_project", lambda *a, **k: None)
+    monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)
+    polished = []
+    monkeypatch.setattr(convex, "_polish", lambda *a, **k: polished.append(1))
+    w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+    cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    job = cset._memo[0][0]["job"]
+    for _ in range(1000):
+        ConicWorker._drain()
+        if job[2] in ConicWorker._results:
+            break
+        time.sleep(0.01)
+    monkeypatch.setattr(work_module.PolishClock, "seconds", 1e3)  # no step has time for one
+    w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+    x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    assert not polished and cset.stats.conic == 1 and cset.stats.polished == 0
+    assert cset.contains(x) and not np.array_equal(x, theta)  # the answer, not the last point
+    assert cset._memo[0][0]["job"][2] != job[2]  # this point handed over in its turn
+    assert work_module.PolishClock.seconds < 1e3  # it decays with each answer taken so
 
 
 def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():

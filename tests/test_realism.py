@@ -650,7 +650,7 @@ def test_the_arm_loop_limits_the_commands_rate_and_loses_its_share(ur5):
     sc, _ = realistic_scenario(ur5, ["pickup", "arm"], T=3.0)
     assert (sc.period, sc.torque_rate, sc.lost_share) == (1e-3, 1000.0, 0.03)
     assert np.any(np.asarray(sc.friction_coulomb) > 0)
-    with pytest.raises(pa.ParameterError, match="make it with dt=0.001"):
+    with pytest.raises(pa.ParameterError, match=r"make it with dt=0\.001"):
         simulate(pa.make_controller("direct", ur5), arm_reference(ur5), scenario=sc, T=1.0)
     ctrl = pa.make_controller("direct", ur5, dt=ARM_PERIOD)
     told = []

@@ -314,9 +314,7 @@ def law_options(
     out.update(K_p=lam**2, K_v=2 * lam, lambda_f=FILTER_RATE, R=1.0)
     # beyond the paper: Algorithm 1's switching gains kept within Θ̄ off the paper's setup
     # (see pinadapt.control.laws.vsa); the paper's arm keeps the paper's unbounded law
-    out["theta_s_max"] = (
-        out["theta_bar"] if law == "vsa1" and not PAPER.applies(params) else None
-    )
+    out["theta_s_max"] = out["theta_bar"] if law == "vsa1" and not PAPER.applies(params) else None
     if law == "composite" and not PAPER.applies(params):
         # the prediction term −K_d W_fᵀ R e_f keeps the slow rate it had before the masses
         # adapted fast: R = ADAPT_RATE / ADAPT_RATE_GRAVITY

@@ -46,8 +46,8 @@ from pinadapt.errors import (
 )
 from pinadapt.model.robot import Robot
 from pinadapt.results import Result, compute_metrics
-from pinadapt.sim.engines import Engine, make_engine
 from pinadapt.sim.arm_loop import ArmLoop
+from pinadapt.sim.engines import Engine, make_engine
 from pinadapt.sim.scenarios import Scenario
 from pinadapt.validation import as_finite_scalar, as_vector
 

@@ -161,12 +161,13 @@ class Conic:
         ConicClock.record(time.perf_counter() - t0)
         return self.answer(y, sol)
 
-    def answer(self, y, sol):
-        """What :meth:`solve` returns, from Clarabel's solution ``sol`` for ``y``."""
+    def answer(self, y, sol, identify: bool | None = None):
+        """What :meth:`solve` returns, from Clarabel's solution ``sol`` for ``y`` (``identify``:
+        this once, other than the solver's own setting)."""
         x = y + self.Ri.dot(np.asarray(sol.x))
         if not np.isfinite(x).all():
             return None
-        if not self.identify:
+        if not (self.identify if identify is None else identify):
             return x
         # the face: bounds whose multiplier exceeds their slack, and the eigenvalues of the
         # cone's multiplier that exceed those of its slack (complementary at the solution)

@@ -14,6 +14,7 @@ measured costs. :mod:`pinadapt.control.adaptation` holds the rules that call it.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import scipy.linalg
@@ -33,6 +34,7 @@ from pinadapt.control.projection.work import (
     FACE_SHARE,
     POLISH_SHARE,
     ConicClock,
+    PolishClock,
     ProjectionStats,
     Work,
 )
@@ -328,21 +330,31 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     x = None
     timed = work.deadline is not None
     if timed and "job" in memo:  # a conic solve handed to the worker process
-        done = ConicWorker.take(memo["job"])
+        polish = work.seconds_left() >= PolishClock.seconds  # time for one face solve
+        done = ConicWorker.take(memo["job"], identify=polish)
         if done is not False:
             del memo["job"]
             if done is not None:
                 stats.conic += 1
-                x = _polish(y, S, lo, hi, off, memo, work, *done)
-                if x is not None:
-                    stats.polished += 1
-                    return x
-                # the face of an earlier point is not this one's: the earlier point's
-                # projection (in C) is taken, and this point handed over in its turn
+                if polish:
+                    t0 = time.perf_counter()
+                    x = _polish(y, S, lo, hi, off, memo, work, *done)
+                    if x is not None or work.seconds_left() <= 0.0:
+                        PolishClock.record(time.perf_counter() - t0)
+                    if x is not None:
+                        stats.polished += 1
+                        return x
+                    done = done[0]
+                else:  # the answer as it is: no face solve would finish in the time left
+                    PolishClock.record(0.0)
+                    memo.pop("face", None)
+                # the face of an earlier point is not this one's (or there is no time to
+                # find out): the earlier point's projection (in C) is taken, and this point
+                # handed over in its turn
                 job = ConicWorker.submit(y, S, lo, hi, off)
                 if job is not None:
                     memo["job"] = job
-                return _into_body(done[0], lo, hi, off, inside)
+                return _into_body(done, lo, hi, off, inside)
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
         if timed and work.seconds_left() < ConicClock.seconds:

@@ -118,3 +118,13 @@ class ConicClock:
     @classmethod
     def record(cls, seconds: float) -> None:
         cls.seconds = max(cls.DECAY * cls.seconds, seconds)
+
+
+class PolishClock(ConicClock):
+    """What the face solve that makes a conic answer exact takes on this machine, at least:
+    the slowest recent one that finished, or the time one had when the deadline stopped it
+    (decaying as :class:`ConicClock`'s, and also at each answer taken without one), so that a
+    step whose time left is shorter takes the answer as it is rather than start a face solve
+    it cannot finish."""
+
+    seconds = 0.0

@@ -179,8 +179,9 @@ class ConicWorker:
         return conic, y.copy(), token
 
     @classmethod
-    def take(cls, job):
-        """The answer of a finished hand-over ((x, face) or None), or False while it runs."""
+    def take(cls, job, identify: bool = True):
+        """The answer of a finished hand-over ((x, face), x alone without ``identify``, or
+        None), or False while it runs."""
         conic, y, token = job
         cls._drain()
         out = cls._results.pop(token, None)
@@ -188,7 +189,7 @@ class ConicWorker:
             return None if cls._in is None else False
         if out[0] != _SOLVED:
             return None
-        return conic.answer(y, _Solution(*out[1:]))
+        return conic.answer(y, _Solution(*out[1:]), identify)
 
     @classmethod
     def _drain(cls) -> None:

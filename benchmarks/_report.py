@@ -28,8 +28,8 @@ CHOICE = "src/pinadapt/control/arm_choice.json"
 
 
 def commit() -> str:
-    """The commit measured (with ``+dirty`` when the work tree had changes outside docs/ and
-    :data:`CHOICE`, which the benchmarks themselves write)."""
+    """The commit measured (with ``+dirty`` when the code it measured had changes: src/ and
+    benchmarks/ beside :data:`CHOICE`, which a benchmark writes, and pyproject.toml)."""
     top = Path(__file__).resolve().parents[1]
     try:
         rev = subprocess.run(
@@ -42,8 +42,9 @@ def commit() -> str:
                 "--porcelain",
                 "--untracked-files=no",
                 "--",
-                ".",
-                ":!docs",
+                "src",
+                "benchmarks",
+                "pyproject.toml",
                 f":!{CHOICE}",
             ],
             cwd=top,

@@ -5,7 +5,7 @@ does not compensate. A PD run in the same session is the machine's own baseline 
 (franka-sim does not keep 1 kHz on a small machine), and computed torque on the nominal model
 the baseline of tracking. Writes docs/benchmarks/arm.md.
 
-    python benchmarks/bench_arm.py [--T 20] [--rules] [--laws direct combined-robust ...]
+    python benchmarks/bench_arm.py [--T 20] [--repeat 2] [--rules] [--laws direct combined-robust ...]
 
 Needs pylibfranka (pip install ".[franka]") and franka-sim in a virtual environment of its own
 (python -m venv .ci/franka-sim && .ci/franka-sim/bin/pip install franka-sim==1.1.7).
@@ -81,6 +81,7 @@ def main() -> None:
     ap.add_argument("--T", type=float, default=20.0, help="seconds per run (default 20)")
     ap.add_argument("--rules", action="store_true", help="every rule of the adapting laws")
     ap.add_argument("--laws", nargs="*", default=None, help="laws (default all)")
+    ap.add_argument("--repeat", type=int, default=2, help="runs of each law, in rounds (default 2)")
     args = ap.parse_args()
     warnings.simplefilter("ignore", pa.AssumptionWarning)
     laws = args.laws or [x for x in pa.LAWS if x not in ("pd", "computed-torque")]
@@ -91,40 +92,46 @@ def main() -> None:
             cases += [(law, r) for r in ("gradient", "projection", "bregman")]
     rows, out = [], {}
     with FrankaSim(payload=LOAD) as sim:
-        # PD first and last: the machine's own lost cycles, which drift over a session
-        for law, rule in [("pd", None), ("computed-torque", None), *cases, ("pd", "again")]:
-            result, stopped = one(sim, law, None if rule == "again" else rule, args.T)
-            s = out[(law, rule)] = summary(result, stopped, args.T)
-            print(f"{law} [{rule or 'default'}]: {s}", file=sys.stderr, flush=True)
-    pd, ct = dict(out[("pd", None)]), out[("computed-torque", None)]
-    pd["lost"] = 0.5 * (out[("pd", None)]["lost"] + out[("pd", "again")]["lost"])
+        # rounds of every law, PD in each: the machine's own lost cycles, which drift over a
+        # session (a stall of the machine then meets every law of a round, not one law twice)
+        for r in range(max(1, args.repeat)):
+            for law, rule in [("pd", None), ("computed-torque", None), *cases]:
+                result, stopped = one(sim, law, rule, args.T)
+                s = summary(result, stopped, args.T)
+                out.setdefault((law, rule), []).append(s)
+                print(f"{law} [{rule or 'default'}] run {r + 1}: {s}", file=sys.stderr, flush=True)
+    pd_lost = float(np.mean([s["lost"] for s in out[("pd", None)]]))
+    ct_rms = float(np.mean([s["rms"] for s in out[("computed-torque", None)]]))
     meets = []
 
     def num(x, fmt):
         return format(x, fmt) if math.isfinite(x) else "–"
 
-    for (law, rule), s in out.items():
+    for (law, rule), runs in out.items():
         base = law in ("pd", "computed-torque")
-        rule = None if rule == "again" else rule
-        ok = s["status"] == "ok" and s["ran"] >= args.T - 0.01
-        lost_ok = s["lost"] <= pd["lost"] + LOST_MARGIN
-        track_ok = s["rms"] * TRACKING <= ct["rms"]
-        load_ok = abs(s["mass"] - LOAD.mass) <= LOAD_SHARE * LOAD.mass
-        first_ok = s["first"] <= s["p999"]
-        if not base and ok and lost_ok and track_ok and load_ok:
-            meets.append((s["rms"], law, rule))
-        mark = (lambda good: "") if base else (lambda good: "" if good else " ✗")
-        rows.append([
-            f"`{law}`" + (f" [{rule}]" if rule else ""), s["status"], f"{s['ran']:.1f}",
-            num(s["lost"], ".2f") + mark(lost_ok), num(s["p999"], ".3f"),
-            num(s["max"], ".3f"), num(s["first"], ".3f") + mark(first_ok),
-            num(s["rms"], ".4f") + mark(track_ok),
-            num(s["mass"], ".3f") + ("" if load_ok or not math.isfinite(s["mass"]) else " ✗"),
-        ])  # fmt: skip
+        good_runs = 0
+        for i, s in enumerate(runs):
+            ok = s["status"] == "ok" and s["ran"] >= args.T - 0.01
+            lost_ok = s["lost"] <= pd_lost + LOST_MARGIN
+            track_ok = s["rms"] * TRACKING <= ct_rms
+            load_ok = abs(s["mass"] - LOAD.mass) <= LOAD_SHARE * LOAD.mass
+            first_ok = s["first"] <= s["p999"]
+            good_runs += ok and lost_ok and track_ok and load_ok
+            mark = (lambda good: "") if base else (lambda good: "" if good else " ✗")
+            rows.append([
+                f"`{law}`" + (f" [{rule}]" if rule else ""), str(i + 1), s["status"],
+                f"{s['ran']:.1f}", num(s["lost"], ".2f") + mark(lost_ok), num(s["p999"], ".3f"),
+                num(s["max"], ".3f"), num(s["first"], ".3f") + mark(first_ok),
+                num(s["rms"], ".4f") + mark(track_ok),
+                num(s["mass"], ".3f") + ("" if load_ok or not math.isfinite(s["mass"]) else " ✗"),
+            ])  # fmt: skip
+        if not base and good_runs == len(runs):  # every run of the law met every criterion
+            meets.append((max(s["rms"] for s in runs), law, rule))
     meets.sort()
     command = (
         "python benchmarks/bench_arm.py" + (" --rules" if args.rules else "")
         + ("" if args.T == 20.0 else f" --T {args.T:g}")
+        + ("" if args.repeat == 2 else f" --repeat {args.repeat}")
     )  # fmt: skip
     if meets and args.laws is None:  # every law ran: the arm's default is the best of them
         _, law, rule = meets[0]
@@ -138,16 +145,17 @@ def main() -> None:
             "met none)" if not meets else "ran some laws only)"
         )
     after = [
-        f"The PD runs, first and last, lost {pd['lost']:.2f} % of their command cycles on "
-        "average in this session; a law meets "
-        f"the page's criteria when it ran its {args.T:g} s without a stop, lost at most "
-        f"{LOST_MARGIN} percentage points more, tracked at least {TRACKING:g} times better than "
-        f"computed torque on the nominal model ({ct['rms']:.4f} rad RMS over the last 10 s) and "
-        f"read the load out within {LOAD_SHARE:.0%}. ✗ marks a criterion a law missed (the first "
-        "step: above the run's p99.9); PD and computed torque are the baselines. A load of – : "
-        "the law estimates no inertial parameters, or did not finish.",
+        f"Every law ran {max(1, args.repeat)} times, in rounds of every law with PD in each. "
+        f"The PD runs lost {pd_lost:.2f} % of their command cycles on average in this session; "
+        f"a run meets the page's criteria when it ran its {args.T:g} s without a stop, lost at "
+        f"most {LOST_MARGIN} percentage points more, tracked at least {TRACKING:g} times better "
+        f"than computed torque on the nominal model ({ct_rms:.4f} rad RMS over the last 10 s, "
+        f"the mean of its runs) and read the load out within {LOAD_SHARE:.0%}; a law meets them "
+        "when every run of it does. ✗ marks a criterion a run missed (the first step: above "
+        "the run's p99.9); PD and computed torque are the baselines. A load of – : the law "
+        "estimates no inertial parameters, or did not finish.",
         "",
-        "Meeting every criterion, best tracking first: "
+        "Meeting every criterion in every run, best tracking (of its worse run) first: "
         + (", ".join(f"`{law}`" + (f" [{r}]" if r else "") for _, law, r in meets) or "none")
         + f". `pinadapt run` uses {chosen} when no law is named "
         "(`pinadapt.control.defaults.ARM_LAW`, which this benchmark writes).",

@@ -115,3 +115,42 @@ def test_the_readmes_headlines_are_the_ones_the_benchmark_pages_give():
     spec.loader.exec_module(headlines)
     assert len(headlines.headlines()) == 6  # every page it quotes was found and read
     assert headlines.current() == headlines.block()
+
+
+def _cli_lines():
+    """Every ``pinadapt …`` command in a shell block of the README and the docs' pages (a
+    trailing comment and line continuations taken off), with where it is."""
+    import shlex
+
+    root = Path(__file__).resolve().parents[1]
+    pages = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+    out = []
+    for page in pages:
+        if "_build" in page.parts:
+            continue
+        text = page.read_text()
+        for block in re.finditer(r"^```(?:bash|console|sh)\n(.*?)^```", text, re.S | re.M):
+            body = block.group(1).replace("\\\n", " ")
+            for line in body.splitlines():
+                line = line.strip().removeprefix("$ ")
+                if not line.startswith("pinadapt "):
+                    continue
+                argv = shlex.split(line, comments=True)
+                out.append(pytest.param(argv[1:], id=f"{page.name}:{' '.join(argv[1:3])}"))
+    return out
+
+
+@pytest.mark.parametrize("argv", _cli_lines())
+def test_every_command_line_in_the_docs_is_one_the_cli_takes(argv):
+    """The CLI's own parser takes every command the docs show (a renamed option or a value it
+    refuses fails here, not in a reader's shell)."""
+    from pinadapt.cli import build_parser
+
+    try:
+        build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse refuses with exit status 2
+        pytest.fail(f"the CLI refuses `pinadapt {' '.join(argv)}` (exit {exc.code})")
+
+
+def test_the_command_lines_are_found():
+    assert len(_cli_lines()) >= 20

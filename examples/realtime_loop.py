@@ -9,7 +9,8 @@ the place of the hardware. The loop is what you would run on the arm:
   work is the controller's step and nothing else;
 - ``warm_up()`` before the loop (the solvers set up, a few steps, then reset), so that the first
   real sample pays no first-call cost;
-- the torque is clipped at the URDF's effort limits, as the drives would;
+- the torque is clipped at the URDF's effort limits, as the drives would, and the controller told
+  what the arm got (``applied``);
 - a step that raises (a NaN from the driver, a non-finite torque) advances nothing, so the loop
   holds the last torque for that sample and goes on (``--fault T`` makes the stand-in driver
   return a NaN position at t = T to show it);
@@ -118,11 +119,12 @@ def main() -> None:
         t0 = clock()
         try:
             tau = ctrl.step(times[k], q, dq, Q_d[k], dQ_d[k], ddQ_d[k])
+            np.clip(tau, -limit, limit, out=tau)
+            ctrl.applied(tau)  # what the arm gets: a law that predicts the torque reads this one
         except pa.PinadaptError as err:  # nothing advanced: hold the last torque
             tau = last.copy()
             held += 1
             print(f"t = {times[k]:.3f} s: {type(err).__name__}: {err}; last torque held")
-        np.clip(tau, -limit, limit, out=tau)
         compute[k] = clock() - t0
         arm.write(tau)
         last = tau

@@ -66,6 +66,9 @@ def provenance(command: str) -> str:
 
 
 def table(header: list[str], rows: list[list[str]]) -> str:
+    bad = [r for r in rows if len(r) != len(header)]
+    if bad:  # a page whose rows do not fit its header reads wrong: refuse to write it
+        raise ValueError(f"a row has {len(bad[0])} cells, the header {len(header)}: {bad[0]}")
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
     return "\n".join(lines)

@@ -181,6 +181,7 @@ def main() -> None:
         intro,
         [
             "law",
+            "run",
             "status",
             "ran [s]",
             "lost [%]",

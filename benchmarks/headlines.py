@@ -111,20 +111,21 @@ def headlines() -> list[str]:
         )
     arm = ROOT / "docs" / "benchmarks" / "arm.md"
     m = (
-        re.search(r"Meeting every criterion, best tracking first: ([^.]*)\.", arm.read_text())
+        re.search(r"Meeting every criterion in every run, [^:]*: ([^.]*)\.", arm.read_text())
         if (arm.is_file())
         else None
     )
     rows = _table("arm.md") if m else []
     if rows:
-        pd = next((r for r in rows if r["law"] == "`pd`"), None)
-        reflexes = [
-            r["law"] for r in rows if r["status"] not in ("ok", "overruns", "velocity_guard")
-        ]
+        pd = [float(r["lost [%]"]) for r in rows if r["law"] == "`pd`"]
+        reflexes = sorted(
+            {r["law"] for r in rows if r["status"] not in ("ok", "overruns", "velocity_guard")}
+        )
         out.append(
             "- **On the arm** (every law on franka-sim through pylibfranka, the FCI's reflexes "
-            f"enforced, an unknown 2 kg load): meeting every criterion {m.group(1)}; "
-            + (f"a PD run lost {pd['lost [%]']} % of the cycles; " if pd else "")
+            f"enforced, an unknown 2 kg load, {len(pd)} runs of each): meeting every criterion "
+            f"in every run {m.group(1)}; "
+            + (f"the PD runs lost {min(pd):.2f}–{max(pd):.2f} % of the cycles; " if pd else "")
             + ("no run met a reflex " if not reflexes else f"reflexes: {', '.join(reflexes)} ")
             + _source("arm.md")
             + "."

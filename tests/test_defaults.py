@@ -184,6 +184,9 @@ def test_the_arms_default_law_is_the_one_its_benchmark_chose():
     page = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "arm.md"
     line = next(x for x in page.read_text().splitlines() if x.startswith("Meeting every"))
     chosen = f"`{D.ARM_LAW}`" + (f" [{D.ARM_ADAPTATION}]" if D.ARM_ADAPTATION else "")
-    assert f"uses {chosen}, the best of them," in line, line
-    first = line.split(": ", 1)[1].split(".", 1)[0].split(", ")[0]
-    assert first == chosen, (first, chosen)
+    assert f"uses {chosen}" in line, line
+    if f"uses {chosen}, the best of them," in line:  # this run chose it: the first it lists
+        first = line.split(": ", 1)[1].split(".", 1)[0].split(", ")[0]
+        assert first == chosen, (first, chosen)
+    else:  # a run in which no law met every criterion keeps the choice it had
+        assert "from an earlier run" in line, line

@@ -48,15 +48,17 @@ from pinadapt.validation import as_finite_scalar
 
 __all__ = ["RUN_DEFAULTS", "run"]
 
-#: The runner's defaults (each a keyword of :func:`run`): the start-up ramp [s]; the ramp-out
-#: [s]; ``overruns``: a run stops when that many of the last twice as many cycles computed
-#: longer than the period (the loop falls behind the arm: the FCI stops after 20 lost cycles,
-#: the runner first); the share of a joint's velocity limit that stops a run; how far [rad] the reference
-#: may start from the measured posture; the compute budget as a share of the period (a cycle
-#: over it is an overrun, counted); the age [s] past which a live reference is stale; the
-#: warm-up steps.
+#: The runner's defaults (each a keyword of :func:`run`): the start-up ramp [s] (short: while
+#: it scales the law's torque, the arm sags under a load the law is still learning and an
+#: adaptive estimate winds up, then overshoots; the torque-rate limit keeps the start bumpless
+#: on its own); the ramp-out [s]; ``overruns``: a run stops when that many of the last twice
+#: as many cycles computed longer than the period (the loop falls behind the arm: the FCI
+#: stops after 20 lost cycles, the runner first); the share of a joint's velocity limit that
+#: stops a run; how far [rad] the reference may start from the measured posture; the compute
+#: budget as a share of the period (a cycle over it is an overrun, counted); the age [s] past
+#: which a live reference is stale; the warm-up steps.
 RUN_DEFAULTS = {
-    "ramp": 0.1,
+    "ramp": 0.02,
     "ramp_out": 0.1,
     "overruns": 10,
     "velocity_guard": 0.9,

@@ -43,13 +43,15 @@ REFLEXES = (
 )
 
 
+#: the laws each adaptation rule runs with: one of each family that adapts Θ̂ (the gradient
+#: of (17), the prediction error of (45), the combined law's Θ_d with its VS term); every law
+#: runs its default controller
+RULE_LAWS = ("direct", "composite", "combined-robust")
+
+
 def _pairs():
-    out = []
-    for law in pa.LAWS:
-        if law in ("pd", "computed-torque", "vsc", "vsa1", "vsa2", "vsa3"):
-            out.append((law, None))
-            continue
-        out += [(law, None), (law, "gradient"), (law, "projection"), (law, "bregman")]
+    out = [(law, None) for law in pa.LAWS]
+    out += [(law, rule) for law in RULE_LAWS for rule in ("gradient", "projection", "bregman")]
     return out
 
 

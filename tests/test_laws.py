@@ -487,3 +487,24 @@ def test_friction_unknowns_are_adapted(arm):
     out = simulate(Friction(c), arm, multisine(arm, amplitude=0.5, seed=3), arm.q_reference, T=15.0)
     np.testing.assert_allclose(out["theta_hat"][-1][-2:], fv, rtol=0.1)
     np.testing.assert_allclose(c.params.theta(damped)[-2:], fv)
+
+
+def test_algorithm_1s_switching_gains_stay_within_their_cap():
+    """theta_s_max (beyond the paper): |Θ_s| never passes it, and without it Algorithm 1's
+    gains pass it in the same run; its default off the paper's arm is Θ̄, on it none."""
+    from pinadapt.sim import simulate as run_sim
+    from pinadapt.sim.realism import arm_reference
+
+    ur5 = pa.load_robot("ur5")
+    assert pa.make_controller("vsa1", "two-link").theta_s_max is None
+    c = pa.make_controller("vsa1", ur5)
+    from pinadapt.control.defaults import switching_bounds
+
+    np.testing.assert_array_equal(c.theta_s_max, switching_bounds(c.params, c.params.theta()))
+    tops = []
+    for cap in (0.01, 1e9):
+        ctrl = pa.make_controller("vsa1", ur5, theta_s_max=cap)
+        res = run_sim(ctrl, arm_reference(ur5), T=1.0)
+        tops.append(float(np.abs(res.signals["theta_s"]).max()))
+    assert tops[0] <= 0.01 * (1 + 1e-12) and tops[0] > 0.009, tops
+    assert tops[1] > 0.02, tops

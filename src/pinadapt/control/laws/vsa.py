@@ -78,6 +78,9 @@ class VSA(Controller):
         self.theta_bar = None if theta_bar is None else bounds(theta_bar, p)
         cap = law.fill("theta_s_max", theta_s_max) if algorithm == 1 else theta_s_max
         self.theta_s_max = None if cap is None else bounds(cap, p, "theta_s_max")
+        if self.theta_s_max is not None:  # the cap's bounds on ΔΘ_s, written in place each step
+            self._neg_cap = -self.theta_s_max
+            self._inc_lo, self._inc_hi = np.empty(p), np.empty(p)
         self.switching = law.switching() if switching is None else switching
         self.feedforward = check_feedforward(feedforward)
         self.robust = RobustTerms.make(c, c_0, self.switching, delta_s, gains) if robust else None
@@ -120,7 +123,10 @@ class VSA(Controller):
             inc += self._dG1 * ts  # −Γ1 Θ_s
         cap = self.theta_s_max
         if cap is not None:  # beyond the paper: |Θ_s + ΔΘ_s| ≤ theta_s_max
-            np.clip(inc, -cap - ts, cap - ts, out=inc)
+            lo, hi = self._inc_lo, self._inc_hi
+            np.subtract(self._neg_cap, ts, out=lo)
+            np.subtract(cap, ts, out=hi)
+            np.clip(inc, lo, hi, out=inc)
         increments = AdaptiveState(theta_s=inc)
         if self.robust is not None:
             tau_r, increments.robust = self.robust.torque(s, self.dt)  # (62)-(63)

@@ -557,6 +557,28 @@ def test_the_bench_takes_the_users_effort_limits_and_says_what_the_urdf_lacks(tm
     assert "clipped [% of samples]" in report
 
 
+def test_the_bench_runs_a_scenario_without_a_seeded_effect_once(tmp_path):
+    from pinadapt.sim.realism import SEEDED, is_seeded
+    from pinadapt.study.bench import bench
+
+    assert is_seeded("pickup+noise") and is_seeded(["pickup", "model-error"])
+    assert not is_seeded("pickup+lag+friction") and not is_seeded("ideal")
+    assert set(SEEDED) == {"noise", "model-error", "arm"}
+    res = bench("ur5", laws=["pd"], scenarios=["pickup+noise", "pickup"], seeds=2, T=1.5,
+                jobs=1, out=tmp_path / "b", progress=False)  # fmt: skip
+    runs = [(r["realism"], r["seed"]) for r in res.rows]
+    assert sorted(runs) == sorted(
+        [('["pickup", "noise"]', 0), ('["pickup", "noise"]', 1), ('["pickup"]', 0)]
+    ), runs
+    assert res.rows[0]["realism"] == '["pickup", "noise"]'  # the order given
+    noisy = [r["rms_after_payload"] for r in res.rows if "noise" in r["realism"]]
+    assert noisy[0] != noisy[1]  # what the seeds vary does vary
+    report = (tmp_path / "b" / "report.md").read_text()
+    assert "3 runs of 1.5 s" in report
+    assert "2 seeds of each scenario with a seeded effect" in report
+    assert "a seed changes nothing there: pickup)" in report
+
+
 def test_the_cli_bench_takes_effort_limits(tmp_path, capsys):
     from pinadapt.cli import main
 

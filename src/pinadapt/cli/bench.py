@@ -46,7 +46,8 @@ def add(sub) -> None:
         "--seeds",
         type=options.positive_int,
         default=3,
-        help="runs per law and scenario (each seed draws the noise and the model error); "
+        help="runs per law and scenario with a seeded effect (a seed draws the noise, the model "
+        "error and the arm loop's lost commands; the other scenarios run once); "
         "default %(default)s",
     )
     p.add_argument(

@@ -50,7 +50,15 @@ from pinadapt.model.robot import Payload, Robot
 from pinadapt.sim.reference import ArmReference
 from pinadapt.validation import as_vector
 
-__all__ = ["REALISM", "ArmReference", "arm_reference", "perturbed_robot", "realistic_scenario"]
+__all__ = [
+    "REALISM",
+    "SEEDED",
+    "ArmReference",
+    "arm_reference",
+    "is_seeded",
+    "perturbed_robot",
+    "realistic_scenario",
+]
 
 REALISM = (
     "pickup",
@@ -65,6 +73,9 @@ REALISM = (
     "push",
     "arm",
 )
+#: the effects a seed varies (the noise drawn, the model error's factors, the lost commands);
+#: a scenario without one of them runs the same for every seed
+SEEDED = ("noise", "model-error", "arm")
 ENCODER_COUNTS = 2**17
 VELOCITY_CUTOFF = 200.0  # rad/s, the velocity estimator's first-order filter
 DRIVE_ETA = 0.005  # s
@@ -77,6 +88,14 @@ MODEL_ERROR = 0.2
 ARM_PERIOD = 1e-3
 ARM_TORQUE_RATE = 1000.0
 ARM_LOST_SHARE = 0.03
+
+
+def is_seeded(names: str | list[str] | tuple[str, ...]) -> bool:
+    """Whether a seed changes the scenario ``names`` (a name, ``"a+b"`` or a list of names):
+    True when it has an effect of :data:`SEEDED`."""
+    if isinstance(names, str):
+        names = names.split("+")
+    return any(n in SEEDED for n in names)
 
 
 def rated_payload(robot: Robot) -> float:

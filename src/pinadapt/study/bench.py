@@ -2,7 +2,7 @@
 
 ```python
 from pinadapt.study.bench import bench
-b = bench("ur5", out="bench_ur5")          # every law × every scenario × 3 seeds × 10 s
+b = bench("ur5", out="bench_ur5")  # every law × scenario, 10 s; 3 seeds where a seed matters
 b.report_path, b.ranking[:3]
 ```
 
@@ -91,9 +91,11 @@ def bench(
     :func:`pinadapt.control.factory.default_options`), or several (a list, or names joined by commas):
     then each such law runs with each rule and is ranked as ``law [rule]`` beside the others
     (the laws without physical parameters run once); ``engine``: likewise one engine or several
-    (``law @engine``); ``seeds``: runs per law and scenario (the seed drives the noise and the
-    model error); ``payload_max`` [kg]: the payload every scenario picks up and every law's
-    defaults are built for (default the arm's rated payload, else 20 % of its moving mass);
+    (``law @engine``); ``seeds``: runs per law and scenario whose effects are seeded (the
+    seed draws the noise, the model error and the arm loop's lost commands,
+    :data:`pinadapt.sim.realism.SEEDED`; a scenario without them runs once);
+    ``payload_max`` [kg]: the payload every scenario picks up and every law's defaults are built
+    for (default the arm's rated payload, else 20 % of its moving mass);
     ``armature`` [kg m²]: the drives' rotor inertia, one number or one per joint (see
     :func:`pinadapt.load_robot`; a URDF has none, and on a light wrist it decides the verdicts).
     ``robot``: a name, a URDF path or a loaded :class:`~pinadapt.Robot` (its file, locked
@@ -107,6 +109,7 @@ def bench(
     from pinadapt.model.loading import load_robot
     from pinadapt.model.robot import Robot
     from pinadapt.results import jsonable
+    from pinadapt.sim.realism import is_seeded
     from pinadapt.study.sweep import sweep
 
     if isinstance(robot, Robot):  # the runs load it again in their workers: by file
@@ -165,15 +168,23 @@ def bench(
             variant = {**base, "engine": eng}
             if rule is not None:
                 variant["adaptation"] = rule
-            s = sweep(
-                variant,
-                grid={"law": group, "realism": realism, "seed": list(range(int(seeds)))},
-                out=out,
-                executor=executor,
-                workers=jobs,
-                progress=progress,
-            )
-            for row in s.rows():
+            # a seed varies only the seeded effects: a scenario without one runs once
+            found = []
+            for seeded, seed_list in ((False, [0]), (True, list(range(int(seeds))))):
+                part = [r for r in realism if is_seeded(r) == seeded]
+                if part:
+                    s = sweep(
+                        variant,
+                        grid={"law": group, "realism": part, "seed": seed_list},
+                        out=out,
+                        executor=executor,
+                        workers=jobs,
+                        progress=progress,
+                    )
+                    found += s.rows()
+            order = {"+".join(r) or "ideal": i for i, r in enumerate(realism)}
+            found.sort(key=lambda row: (group.index(row["law"]), order[_scenario_of(row)]))
+            for row in found:
                 label = row["law"]
                 if len(rules) > 1 and row["law"] in adapting:
                     label += f" [{rule}]"
@@ -471,6 +482,23 @@ def _rules_text(adaptation) -> str:
     )
 
 
+def _seeds_text(scenarios: list[str], seeds: int) -> str:
+    """What the seeds of the report's runs vary, and which scenarios ran once."""
+    from pinadapt.sim.realism import SEEDED, is_seeded
+
+    once = [sc for sc in scenarios if not is_seeded(sc)]
+    what = "the noise, the model error's factors and the arm loop's lost commands"
+    if seeds == 1:
+        return f"one seed each (a seed draws {what})"
+    if not once:
+        return f"{seeds} seeds each (a seed draws {what})"
+    return (
+        f"{seeds} seeds of each scenario with a seeded effect ({', '.join(SEEDED)}: a seed "
+        f"draws {what}), one run of each without (a seed changes nothing there: "
+        f"{', '.join(once)})"
+    )
+
+
 def write_report(
     result: BenchResult,
     robot: str,
@@ -495,8 +523,8 @@ def write_report(
     lines = [
         f"# Which law on {robot}? — pinadapt bench",
         "",
-        f"{len(rows)} runs: {len(laws)} {kind} × {len(scenarios)} scenarios × {seeds} seed(s) of "
-        f"{T:g} s on the {engines}"
+        f"{len(rows)} runs of {T:g} s: {len(laws)} {kind} × {len(scenarios)} scenarios on the "
+        f"{engines}, {_seeds_text(scenarios, seeds)}"
         + _rules_text(adaptation)
         + ". Reference: the arm's own multi-sine from rest (velocities within 30 % of the URDF "
         "limits); every scenario picks up "

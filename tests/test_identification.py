@@ -153,8 +153,10 @@ def test_logs_that_cannot_be_used_say_why(tmp_path):
     with pytest.raises(pa.LogError, match=r"time is not increasing at sample 300"):
         prepare(JointLog(t, log.q, log.dq, log.tau, names, "x"), ur5)
     t = log.t.copy()
-    t[300:] += 1.0
-    with pytest.raises(pa.LogError, match=r"gap of 1\.002 s after t = 0\.598 s"):
+    t[300:] += 1.0  # two pieces of 0.6 s: neither is long enough for the 2 Hz filter
+    with pytest.raises(pa.LogError, match=r"no piece long enough.*1 gap\(s\) longer than the "
+                       r"0\.025 s.*\(the longest 1\.002 s after t = 0\.598 s.*2 pieces, the "
+                       r"longest 0\.598 s.*more than 2 s of a piece"):  # fmt: skip
         prepare(JointLog(t, log.q, log.dq, log.tau, names, "x"), ur5)
     with pytest.raises(pa.LogError, match=r"cutoff must lie in \(0, 250\) Hz"):
         prepare(log, ur5, cutoff=300.0)
@@ -189,6 +191,52 @@ def test_logs_that_cannot_be_used_say_why(tmp_path):
         read_log(two)
     with pytest.raises(pa.ParameterError, match="holdout must lie in"):
         identify(log, ur5, holdout=1.5)
+
+
+def _without(log, gone):
+    """``log`` without the samples ``gone`` (a boolean mask)."""
+    k = ~gone
+    return JointLog(log.t[k], log.q[k], log.dq[k], log.tau[k], log.joint_names, "gappy log")
+
+
+def test_a_log_with_short_gaps_is_bridged_and_one_with_a_long_gap_is_cut(case, tmp_path):
+    if case["robot"].name != "ur5":
+        pytest.skip("one arm is enough")
+    log, robot, ref = case["log"], case["robot"], case["idn"]
+    h = float(np.median(np.diff(log.t)))  # 500 Hz
+    # a real arm's logger: a few samples lost every 5 s (here 5, a 12 ms step)
+    gone = np.zeros(log.t.size, bool)
+    for t0 in (5.0, 10.0, 15.0, 20.0, 25.0):
+        k = round(t0 / h)
+        gone[k : k + 5] = True
+    idn = identify(_without(log, gone), robot)
+    assert idn.samples["bridged"] == pytest.approx([6 * h] * 5, rel=1e-6)
+    assert len(idn.samples["segments"]) == 1 and idn.samples["dropped"] == []
+    # bridged, the log identifies as the whole one does
+    v, v0 = idn.validation, ref.validation
+    assert v["all_identified"] == pytest.approx(v0["all_identified"], rel=0.02)
+    nb = ref.base_T.shape[0]
+    ok = ref.identified[:nb]  # what the data tell (the rest stays near the URDF's, loosely)
+    np.testing.assert_allclose(idn.theta_wls[:nb][ok], ref.theta_wls[:nb][ok], rtol=1e-2)
+    report = idn.report()
+    assert "5 gap(s) of the log, 12–12 ms long, were bridged by interpolation" in report
+    assert "(up to 25 ms is bridged at this cut-off)" in report
+    # a second lost at 12 s, and 1.5 s of log at its end cut off by a 0.5 s gap: three pieces
+    gone[int(12.0 / h) : int(13.0 / h)] = True
+    gone[int(28.0 / h) : int(28.5 / h)] = True
+    idn = identify(_without(log, gone), robot)
+    segs, dropped = idn.samples["segments"], idn.samples["dropped"]
+    assert len(segs) == 2 and len(dropped) == 1, (segs, dropped)
+    assert segs[0][1] < 12.0 < 13.0 <= segs[1][0] and dropped[0][0] >= 28.5
+    assert idn.validation["all_identified"] <= idn.validation["all_urdf"] / 4
+    report = idn.report()
+    assert "cut it into 2 segments, identified together" in report
+    assert "Too short for the filter and left out: 28.5" in report
+    # the filter never sees across a cut: every kept sample is 1 / cutoff inside its segment
+    s = prepare(_without(log, gone), robot)
+    inside = [(a + 1 / s.cutoff - h, b - 1 / s.cutoff + h) for a, b in s.segments]
+    assert all(any(a <= x <= b for a, b in inside) for x in s.t)
+    assert np.all(np.diff(s.t) > 0)
 
 
 def test_the_excitation_starts_at_rest_within_its_limits_and_round_trips(tmp_path):

@@ -71,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
         f"  held-out torque RMS error: URDF {v['all_urdf']:.4g} N·m, identified "
         f"{v['all_identified']:.4g} N·m ({v['all_identified'] / v['all_urdf']:.3g} of the URDF's)"
     )
+    from pinadapt.identify.identification import gaps_text
+
+    for line in gaps_text(idn.samples)[:-1]:
+        print(f"  {line}")
     for key in ("report", "urdf", "toml", "figure"):
         print(f"  {paths[key]}")
     return 0

@@ -4,7 +4,8 @@
 is the prior, and gives an :class:`Identification`:
 
 1. The log is prepared (:func:`pinadapt.identify.logs.prepare`: resampled, zero-phase filtered, q̈ from
-   the filtered q̇) and split: the first ``1 − holdout`` identifies, the rest validates.
+   the filtered q̇; short gaps bridged, segments cut at long ones) and split: the first
+   ``1 − holdout`` identifies, the rest validates.
 2. **Least squares on the base parameters**: τ − A q̈ = [Y_b F] [θ_b; f], Y_b the base
    regressor (:class:`~pinadapt.model.parameters.Parameters` ``"base"``), F the viscous and Coulomb
    friction columns, A the URDF's armature. Ordinary least squares, then weighted least squares
@@ -39,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinadapt.errors import LogError, ParameterError
-from pinadapt.identify.logs import DEFAULT_CUTOFF, Samples, prepare, read_log
+from pinadapt.identify.logs import BRIDGE, DEFAULT_CUTOFF, Samples, prepare, read_log
 from pinadapt.model.loading import load_robot
 from pinadapt.model.parameters import Parameters
 from pinadapt.model.physical import min_eigenvalue
@@ -221,6 +222,7 @@ class Identification:
             f"{s['cutoff']:g} Hz. Condition number of the weighted base regressor: "
             f"{self.condition:.4g}.",
             "",
+            *gaps_text(s),
             "## Held-out torque, per joint",
             "",
             "| joint | RMS τ [N·m] | URDF's error | identified's error | ratio |",
@@ -277,6 +279,32 @@ class Identification:
         if paths:
             lines += ["", "Files: " + ", ".join(f"`{p.name}`" for p in paths.values() if p)]
         return "\n".join(lines) + "\n"
+
+
+def gaps_text(samples: dict) -> list[str]:
+    """The report's paragraph on the log's gaps (bridged, segments, pieces left out), as
+    lines ending with a blank one; none for a log without gaps."""
+    bridged = samples.get("bridged") or []
+    segments = samples.get("segments") or []
+    dropped = samples.get("dropped") or []
+    if not (bridged or dropped or len(segments) > 1):
+        return []
+    parts = []
+    if bridged:
+        parts.append(
+            f"{len(bridged)} gap(s) of the log, {1e3 * min(bridged):.3g}–{1e3 * max(bridged):.3g} "
+            f"ms long, were bridged by interpolation (up to {1e3 * BRIDGE / samples['cutoff']:.3g}"
+            " ms is bridged at this cut-off)."
+        )
+    if len(segments) > 1:
+        spans = ", ".join(f"{a:.4g}–{b:.4g} s" for a, b in segments)
+        parts.append(
+            f"Longer gaps cut it into {len(segments)} segments, identified together: {spans}."
+        )
+    if dropped:
+        spans = ", ".join(f"{a:.4g}–{b:.4g} s" for a, b in dropped)
+        parts.append(f"Too short for the filter and left out: {spans}.")
+    return [" ".join(parts), ""]
 
 
 def identify(
@@ -371,6 +399,9 @@ def identify(
             "rate": samples.rate,
             "cutoff": samples.cutoff,
             "nb": nb,
+            "bridged": list(samples.bridged),
+            "segments": [list(x) for x in samples.segments],
+            "dropped": [list(x) for x in samples.dropped],
         },
         settings={"friction": friction, "holdout": holdout, "regularization": regularization},
         solver=solver,

@@ -17,9 +17,19 @@ resamples it on a uniform grid, and filters it with a zero-phase Butterworth fil
 q̇ is the logged velocity filtered, q̈ the derivative of the filtered velocity filtered again,
 and the torque goes through the same filter so that the regressor and the torque keep the same
 phase and attenuation. The first and last ``1/cutoff`` seconds, where a zero-phase filter has
-no data on one side, are dropped. A log that lacks a joint, has non-monotonic time, or a gap
-longer than :data:`GAP_FACTOR` median sample periods is refused with a :class:`LogError`
-naming the joint or the time.
+no data on one side, are dropped.
+
+A step longer than :data:`GAP_FACTOR` median sample periods is a gap (a real arm's logger
+drops a few samples when it flushes). A gap no longer than :data:`BRIDGE` periods of the
+filter's cut-off (25 ms at 2 Hz) is bridged: the grid interpolates linearly across it, which
+errs by at most (π f L)² / 2 of a component at frequency f over a gap of L seconds, and only
+inside the gap: for the longest gap bridged, 1.2 % at the cut-off (where the filter itself takes
+29 % off) and 0.08 % at a quarter of it (the default excitation's band). A longer gap splits
+the log into segments, each resampled and filtered on its own (its ends dropped as above) and
+identified together; a segment too short for the filter is left out. :attr:`Samples.bridged`,
+:attr:`Samples.segments` and :attr:`Samples.dropped` say what was done, and the
+identification's report repeats it. A log that lacks a joint, has non-monotonic time, or no
+segment long enough is refused with a :class:`LogError` naming the joint or the time.
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ from pinadapt.errors import LogError
 from pinadapt.model.robot import Robot
 
 __all__ = [
+    "BRIDGE",
     "DEFAULT_CUTOFF",
     "GAP_FACTOR",
     "JointLog",
@@ -49,6 +60,9 @@ __all__ = [
 DEFAULT_CUTOFF = 2.0
 #: A step longer than this many median sample periods is a gap in the log.
 GAP_FACTOR = 5.0
+#: The longest gap bridged by interpolation, in periods of the filter's cut-off (1 / cutoff
+#: seconds); a longer one splits the log into segments.
+BRIDGE = 0.05
 
 
 @dataclass(frozen=True)
@@ -81,8 +95,13 @@ class JointLog:
 
 @dataclass(frozen=True)
 class Samples:
-    """A log ready for a regressor: uniform ``t`` (N,), configurations ``q`` (N, nq) of the
-    robot, ``dq``, ``ddq``, ``tau`` (N, nv) in the robot's joint order, filtered."""
+    """A log ready for a regressor: ``t`` (N,), configurations ``q`` (N, nq) of the robot,
+    ``dq``, ``ddq``, ``tau`` (N, nv) in the robot's joint order, filtered; ``t`` is uniform at
+    ``rate`` within each of ``segments``.
+
+    ``bridged``: the length [s] of each gap interpolated across; ``segments``: the (start, end)
+    [s] of each piece of the log kept, in order (one unless a gap was too long to bridge);
+    ``dropped``: the (start, end) [s] of each piece too short for the filter, left out."""
 
     t: np.ndarray
     q: np.ndarray
@@ -91,6 +110,9 @@ class Samples:
     tau: np.ndarray
     rate: float
     cutoff: float
+    bridged: tuple[float, ...] = ()
+    segments: tuple[tuple[float, float], ...] = ()
+    dropped: tuple[tuple[float, float], ...] = ()
 
     def split(self, holdout: float) -> tuple[Samples, Samples]:
         """The first ``1 − holdout`` of the samples and the rest (for validation)."""
@@ -98,8 +120,9 @@ class Samples:
         if not 0 < k < self.t.size:
             raise LogError(f"holdout {holdout!r} leaves no samples on one side of {self.t.size}")
         part = lambda s: Samples(  # noqa: E731
-            self.t[s], self.q[s], self.dq[s], self.ddq[s], self.tau[s], self.rate, self.cutoff
-        )
+            self.t[s], self.q[s], self.dq[s], self.ddq[s], self.tau[s], self.rate, self.cutoff,
+            self.bridged, self.segments, self.dropped,
+        )  # fmt: skip
         return part(slice(0, k)), part(slice(k, None))
 
 
@@ -333,12 +356,6 @@ def prepare(
             f"{t[k + 1]:.6g} s)"
         )
     h = float(np.median(steps))
-    if np.any(steps > GAP_FACTOR * h):
-        k = int(np.flatnonzero(steps > GAP_FACTOR * h)[0])
-        raise LogError(
-            f"{where} has a gap of {steps[k]:.4g} s after t = {t[k]:.6g} s (the median sample "
-            f"period is {h:.4g} s; more than {GAP_FACTOR:g} of them is a gap): cut the log there"
-        )
     missing = [n for n in robot.joint_names if n not in log.joint_names]
     if missing:
         raise LogError(
@@ -355,23 +372,48 @@ def prepare(
         raise LogError(f"rate must be a frequency > 0 [Hz], got {rate!r}")
     if not (np.isfinite(cutoff) and 0 < cutoff < 0.5 * rate):
         raise LogError(f"cutoff must lie in (0, {0.5 * rate:g}) Hz (half the rate), got {cutoff!r}")
-    grid = np.arange(t[0], t[-1], 1.0 / rate)
-    U = {k: np.column_stack([np.interp(grid, t, a[:, i]) for i in range(a.shape[1])])
-         for k, a in X.items()}  # fmt: skip
+    gaps = np.flatnonzero(steps > GAP_FACTOR * h)
+    longest = BRIDGE / cutoff
+    bridged = tuple(float(steps[k]) for k in gaps if steps[k] <= longest)
+    cuts = [int(k) + 1 for k in gaps if steps[k] > longest]  # the first sample after each cut
     b, a = scipy.signal.butter(4, cutoff / (0.5 * rate))
     filt = lambda x: scipy.signal.filtfilt(b, a, x, axis=0)  # noqa: E731
-    q, dq, tau = filt(U["q"]), filt(U["dq"]), filt(U["tau"])
-    ddq = filt(np.gradient(dq, 1.0 / rate, axis=0))
     trim = int(np.ceil(rate / cutoff))
-    if grid.size <= 4 * trim:
+    pieces, kept, dropped = [], [], []
+    for lo, hi in zip([0, *cuts], [*cuts, t.size], strict=True):
+        ts = t[lo:hi]
+        grid = np.arange(ts[0], ts[-1], 1.0 / rate)
+        if grid.size <= 4 * trim:
+            dropped.append((float(ts[0]), float(ts[-1])))
+            continue
+        U = {k: np.column_stack([np.interp(grid, ts, a[lo:hi, i]) for i in range(a.shape[1])])
+             for k, a in X.items()}  # fmt: skip
+        q, dq, tau = filt(U["q"]), filt(U["dq"]), filt(U["tau"])
+        ddq = filt(np.gradient(dq, 1.0 / rate, axis=0))
+        keep = slice(trim, grid.size - trim)
+        pieces.append((grid[keep], q[keep], dq[keep], ddq[keep], tau[keep]))
+        kept.append((float(ts[0]), float(ts[-1])))
+    if not pieces:
+        need = 4 * trim / rate
+        if not cuts:
+            raise LogError(
+                f"{where} lasts {t[-1] - t[0]:.3g} s: too short for a {cutoff:g} Hz filter "
+                f"(it drops {trim / rate:.3g} s at each end)"
+            )
+        k = int(gaps[np.argmax(steps[gaps])])
         raise LogError(
-            f"{where} lasts {t[-1] - t[0]:.3g} s: too short for a {cutoff:g} Hz filter "
-            f"(it drops {trim / rate:.3g} s at each end)"
+            f"{where} has no piece long enough to identify from: {len(cuts)} gap(s) longer than "
+            f"the {longest:.3g} s a {cutoff:g} Hz filter bridges (the longest {steps[k]:.4g} s "
+            f"after t = {t[k]:.6g} s; the median sample period is {h:.4g} s) cut it into "
+            f"{len(cuts) + 1} pieces, the longest {max(e - s for s, e in dropped):.3g} s, and the "
+            f"filter needs more than {need:.3g} s of a piece (it drops {trim / rate:.3g} s at "
+            "each end)"
         )
-    keep = slice(trim, grid.size - trim)
+    stack = lambda i: np.concatenate([p[i] for p in pieces])  # noqa: E731
     return Samples(
-        grid[keep], _configurations(robot, q[keep]), dq[keep], ddq[keep], tau[keep], rate, cutoff
-    )
+        stack(0), _configurations(robot, stack(1)), stack(2), stack(3), stack(4), rate, cutoff,
+        bridged, tuple(kept), tuple(dropped),
+    )  # fmt: skip
 
 
 def _configurations(robot: Robot, angles: np.ndarray) -> np.ndarray:

@@ -15,7 +15,9 @@ the place of the hardware. The loop is what you would run on the arm:
   holds the last torque for that sample and goes on (``--fault T`` makes the stand-in driver
   return a NaN position at t = T to show it);
 - each step's compute time is recorded and compared with the period, since a hard real-time
-  loop budgets for the slowest step and not the mean.
+  loop budgets for the slowest step and not the mean;
+- the loop runs inside ``pa.one_blas_thread()``: NumPy's BLAS would hand the step's small
+  solves to threads that a busy machine does not schedule, which costs milliseconds.
 
 - the step gets a deadline (``--deadline``, ``make_controller(..., deadline=...)``): a
   projection not found in the time it leaves keeps the last estimate for that sample, and the
@@ -114,30 +116,33 @@ def main() -> None:
     last = robot.G(robot.q_reference)  # what a failed first step would hold
     clock = time.perf_counter
     deadline = clock()
-    for k in range(n):
-        q, dq = arm.read()
-        t0 = clock()
-        try:
-            tau = ctrl.step(times[k], q, dq, Q_d[k], dQ_d[k], ddQ_d[k])
-            np.clip(tau, -limit, limit, out=tau)
-            ctrl.applied(tau)  # what the arm gets: a law that predicts the torque reads this one
-        except pa.PinadaptError as err:  # nothing advanced: hold the last torque
-            tau = last.copy()
-            held += 1
-            print(f"t = {times[k]:.3f} s: {type(err).__name__}: {err}; last torque held")
-        compute[k] = clock() - t0
-        arm.write(tau)
-        last = tau
-        errors[k] = np.nan if held and not np.isfinite(q).all() else robot.difference(Q_d[k], q)
-        if args.realtime:
-            deadline += args.dt
-            if args.realtime == "sleep":
-                pause = deadline - clock()
-                if pause > 0:
-                    time.sleep(pause)
-            else:
-                while clock() < deadline:
-                    pass
+    with pa.one_blas_thread():  # for the loop; the process has its own count after it
+        for k in range(n):
+            q, dq = arm.read()
+            t0 = clock()
+            try:
+                tau = ctrl.step(times[k], q, dq, Q_d[k], dQ_d[k], ddQ_d[k])
+                np.clip(tau, -limit, limit, out=tau)
+                ctrl.applied(
+                    tau
+                )  # what the arm gets: a law that predicts the torque reads this one
+            except pa.PinadaptError as err:  # nothing advanced: hold the last torque
+                tau = last.copy()
+                held += 1
+                print(f"t = {times[k]:.3f} s: {type(err).__name__}: {err}; last torque held")
+            compute[k] = clock() - t0
+            arm.write(tau)
+            last = tau
+            errors[k] = np.nan if held and not np.isfinite(q).all() else robot.difference(Q_d[k], q)
+            if args.realtime:
+                deadline += args.dt
+                if args.realtime == "sleep":
+                    pause = deadline - clock()
+                    if pause > 0:
+                        time.sleep(pause)
+                else:
+                    while clock() < deadline:
+                        pass
 
     us = 1e6 * compute
     med, p99 = np.percentile(us, [50, 99])

@@ -106,6 +106,32 @@ def test_the_step_gets_the_arms_budget_for_the_run_and_keeps_its_own(robot):
     assert r.options["run"]["step_deadline"] == 3e-4 and own.deadline == 3e-4
 
 
+def test_the_run_steps_on_one_blas_thread_and_restores_the_process(robot):
+    """BLAS is held to one thread while the run steps (a small solve handed to threads a busy
+    machine does not schedule took milliseconds), and the process has its own again after it,
+    also after a run that stopped."""
+    from pinadapt.control.threads import blas_threads
+
+    before = blas_threads()
+    ctrl = _ctrl(robot, adaptation="projection")
+    seen = []
+    own = ctrl.step
+
+    def step(*a):
+        if not seen:
+            seen.append(blas_threads())
+        return own(*a)
+
+    ctrl.step = step
+    r = run(_arm(robot, realtime=False), ctrl, _reference(robot), T=0.1)
+    assert seen == [1] and r.options["run"]["blas_threads"] == 1
+    assert blas_threads() == before
+    ctrl.step = lambda *a: (_ for _ in ()).throw(RuntimeError("boom"))
+    with pytest.raises(pa.ArmError):
+        run(_arm(robot, realtime=False), ctrl, _reference(robot), T=0.1)
+    assert blas_threads() == before
+
+
 def test_the_controller_is_told_what_the_arm_received(robot):
     """Each cycle the runner tells the controller the torque the arm got (``applied``): the
     command after the start-up ramp and the limits, with the weight the arm adds itself. A

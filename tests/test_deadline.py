@@ -193,3 +193,24 @@ def test_the_worker_process_ends_with_the_process_that_started_it(how):
     else:
         os.kill(pid, signal.SIGKILL)
         raise AssertionError(f"the worker {pid} outlived its parent ({how})")
+
+
+def test_one_blas_thread_holds_blas_to_one_thread_and_restores_it():
+    """The block runs on one BLAS thread; the process's own count is back after it (also when
+    the block raises), and ``simulate`` steps the controller inside such a block."""
+    from pinadapt.control.threads import blas_threads
+
+    before = blas_threads()
+    with pa.one_blas_thread():
+        assert blas_threads() == 1
+    assert blas_threads() == before
+    with pytest.raises(KeyError), pa.one_blas_thread():
+        raise KeyError("x")
+    assert blas_threads() == before
+    robot = pa.load_robot("two-link")
+    ctrl = pa.make_controller("direct", robot)
+    seen = []
+    own = ctrl.step
+    ctrl.step = lambda *a: (seen.append(blas_threads()) if not seen else None, own(*a))[1]
+    assert simulate(ctrl, T=0.05).ok
+    assert seen == [1] and blas_threads() == before

@@ -6,6 +6,7 @@ from pinadapt.control.gains import LinearGains
 from pinadapt.control.laws import Controller
 from pinadapt.control.preset import PAPER, PaperPreset
 from pinadapt.control.smoothing import Switching
+from pinadapt.control.threads import one_blas_thread
 from pinadapt.errors import (
     ArmError,
     AssumptionWarning,
@@ -59,6 +60,7 @@ __all__ = [
     "list_laws",
     "load_robot",
     "make_controller",
+    "one_blas_thread",
     "physical",
     "reference_payload",
     "results",

@@ -23,12 +23,15 @@ reference that went stale, SIGINT or SIGTERM. A cycle whose compute took longer 
 deadline for the run (its own is restored after it).
 
 The garbage collector is paused for the loop, the process's memory locked (``mlockall``, where
-the system allows it: the Result's options say whether it did), and the cycle writes into
-arrays made before it.
+the system allows it: the Result's options say whether it did), BLAS held to one thread for the
+run (:func:`~pinadapt.control.threads.one_blas_thread`: a small solve handed to threads that a
+busy machine does not schedule took milliseconds), and the cycle writes into arrays made before
+it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import time
@@ -41,6 +44,7 @@ from pinadapt.arm.interface import Arm
 from pinadapt.arm.live import LiveReference
 from pinadapt.control.laws.base import Controller
 from pinadapt.control.record import SignalRecorder, final_estimate, result_names
+from pinadapt.control.threads import blas_threads, one_blas_thread
 from pinadapt.errors import ArmError, ParameterError, PinadaptError
 from pinadapt.interrupts import Interrupts
 from pinadapt.results import Result, compute_metrics
@@ -156,6 +160,8 @@ def run(
     own_deadline = controller.deadline
     if own_deadline is None:  # the step's budget is the arm's: restored after the run
         controller.deadline = float(budget) * period
+    threads = contextlib.ExitStack()  # one BLAS thread for the run, restored after it
+    threads.enter_context(one_blas_thread())
     try:
         state = arm.connect()
         if state.q.size != robot.nq or state.dq.size != robot.nv:
@@ -198,6 +204,7 @@ def run(
                 "step_deadline": controller.deadline,
                 "warm_up": int(warm_up),
                 "dry_run": bool(dry_run),
+                "blas_threads": blas_threads(),
             },
             "q0": q0.tolist(),
             "reference": "live" if live is not None else _describe(reference),
@@ -245,6 +252,7 @@ def run(
             gc.enable()
             if locked:
                 _unlock_memory()
+            threads.close()
     if stop is not None:
         _quiet_stop(arm)
         result = record.finish(stop.arm_error or stop.cause, str(stop), arm, out)

@@ -37,6 +37,7 @@ import pinocchio as pin
 
 from pinadapt.control.laws.base import Controller
 from pinadapt.control.record import SignalRecorder, final_estimate, result_names
+from pinadapt.control.threads import one_blas_thread
 from pinadapt.errors import (
     BoundWarning,
     ControllerError,
@@ -225,50 +226,51 @@ def simulate(
     delayed = [np.zeros(nv)] * int(scenario.delay)  # torques on their way to the plant
     limit = eng.limit  # the effort limits when the scenario saturates, else None
     demand, clipped = 0.0, 0  # the commanded torque's peak / limit; samples clipped
-    for k in range(n):
-        t = times[k]
-        qm, dqm = sensor.measure(q, dq)  # what the controller sees
-        try:
-            U = controller.step(t, qm, dqm, Qd[k], dQd[k], ddQd[k])
-        except ControllerError as exc:
-            status, message = "failed", f"controller error at t = {t:.4f} s: {exc}"
-            break
-        except PinadaptError as exc:
-            status, message = "failed", f"at t = {t:.4f} s: {exc}"
-            break
-        if limit is not None:
-            over = float(np.max(np.abs(U) / limit))
-            demand = max(demand, over)
-            clipped += over > 1.0
-        U = eng.saturate(np.asarray(U, dtype=float))
-        if loop.active:  # what the runner sends, and what the arm then applies
-            sent, U = loop.apply(qm, U)
-            if tell:
-                controller.applied(sent)
-        rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
-        if delayed:  # the plant gets the torque computed ``delay`` samples ago
-            delayed.append(U)
-            U = delayed.pop(0)
-        rec["tau_joint"][k] = eng.joint_torque(U)
-        if not quiet:
-            rec["tau_dist"][k] = eng.disturbance_at(t, dq, q)
-        if record_signals:
-            recorder.take(k)
-            if lyapunov:
-                # V of (5) with the plant's true inertia: ½ sᵀ D(q) s + ½ q̃ᵀ P_cc q̃
-                s_k, e_k = controller.s, controller.e
-                D = eng.mass_matrix(t, q)
-                V[k, 0] = 0.5 * s_k.dot(D).dot(s_k) + 0.5 * e_k.dot(P_cc).dot(e_k)
-        k_done = k + 1
-        q, dq = eng.advance(t, q, dq, U)  # the plant over [t, t + dt] with U held
-        # one dot product carries a NaN or inf of q; |q̇| beyond the limit (or NaN) fails too
-        if not (math.isfinite(q.dot(q)) and np.abs(dq).max() <= max_velocity):
-            status = "diverged"
-            message = (
-                f"the plant diverged between t = {t:.4f} and {t + dt:.4f} s "
-                f"(|dq| > {max_velocity:g} rad/s or non-finite)"
-            )
-            break
+    with one_blas_thread():  # small BLAS calls handed to threads stall on a busy machine
+        for k in range(n):
+            t = times[k]
+            qm, dqm = sensor.measure(q, dq)  # what the controller sees
+            try:
+                U = controller.step(t, qm, dqm, Qd[k], dQd[k], ddQd[k])
+            except ControllerError as exc:
+                status, message = "failed", f"controller error at t = {t:.4f} s: {exc}"
+                break
+            except PinadaptError as exc:
+                status, message = "failed", f"at t = {t:.4f} s: {exc}"
+                break
+            if limit is not None:
+                over = float(np.max(np.abs(U) / limit))
+                demand = max(demand, over)
+                clipped += over > 1.0
+            U = eng.saturate(np.asarray(U, dtype=float))
+            if loop.active:  # what the runner sends, and what the arm then applies
+                sent, U = loop.apply(qm, U)
+                if tell:
+                    controller.applied(sent)
+            rec["q"][k], rec["dq"][k], rec["tau"][k] = q, dq, U
+            if delayed:  # the plant gets the torque computed ``delay`` samples ago
+                delayed.append(U)
+                U = delayed.pop(0)
+            rec["tau_joint"][k] = eng.joint_torque(U)
+            if not quiet:
+                rec["tau_dist"][k] = eng.disturbance_at(t, dq, q)
+            if record_signals:
+                recorder.take(k)
+                if lyapunov:
+                    # V of (5) with the plant's true inertia: ½ sᵀ D(q) s + ½ q̃ᵀ P_cc q̃
+                    s_k, e_k = controller.s, controller.e
+                    D = eng.mass_matrix(t, q)
+                    V[k, 0] = 0.5 * s_k.dot(D).dot(s_k) + 0.5 * e_k.dot(P_cc).dot(e_k)
+            k_done = k + 1
+            q, dq = eng.advance(t, q, dq, U)  # the plant over [t, t + dt] with U held
+            # one dot product carries a NaN or inf of q; |q̇| beyond the limit (or NaN) fails too
+            if not (math.isfinite(q.dot(q)) and np.abs(dq).max() <= max_velocity):
+                status = "diverged"
+                message = (
+                    f"the plant diverged between t = {t:.4f} and {t + dt:.4f} s "
+                    f"(|dq| > {max_velocity:g} rad/s or non-finite)"
+                )
+                break
     wall = time.perf_counter() - wall0
     m = k_done
     truth = None

@@ -17,12 +17,10 @@ import math
 import time
 
 import numpy as np
-import scipy.linalg
-from scipy.linalg.lapack import dpotrf, dsyevd
+from scipy.linalg.lapack import dpotrf, dsyevd, dtrtri
 
 from pinadapt.control.projection.conic import Conic, body_conic, warm_conic
 from pinadapt.control.projection.faces import (
-    I4,
     box_project,
     cone_ok,
     face_at,
@@ -190,7 +188,7 @@ class ConvexSet:
             if info != 0:
                 t = 0.0  # x on the cone's face (to rounding): no room along d
             else:
-                Li = scipy.linalg.solve_triangular(L, I4, lower=True)
+                Li = dtrtri(L, lower=1)[0]  # L⁻¹ (lower: the clean factor's zeros stay)
                 B = Li.dot(PSEUDO_MAP.dot(db).reshape(4, 4)).dot(Li.T)
                 mu = float(dsyevd(B, compute_v=0, lower=1)[0][0])
                 if mu < 0.0:

@@ -225,6 +225,9 @@ def serve(read_fd: int, write_fd: int) -> None:
         os.nice(19)
     except OSError:  # (lowering one's own priority is always allowed; never fatal)
         pass
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)  # its own BLAS threads would compete with the loop for the cores
     inp = Connection(read_fd, writable=False)
     out = Connection(write_fd, readable=False)
     solvers: dict[int, Conic] = {}

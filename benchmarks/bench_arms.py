@@ -52,7 +52,7 @@ def main() -> None:
             title, _, body = text.partition("\n")
             (DOCS / "bench" / f"{key}_report.md").write_text(f"{title}\n\n{stamp}{body}")
             shutil.copy(Path(tmp) / "heatmap.png", DOCS / "bench" / f"{key}_heatmap.png")
-        best = res.recommendation.split("`")[1] if "`" in res.recommendation else "none"
+        best = res.recommended or "none (every law went wrong somewhere: see the report)"
         rows.append([key, best, f"[report]({Path('..') / 'bench' / (key + '_report.md')})"])
         print(f"{key}: {res.recommendation}", flush=True)
     if not args:
@@ -60,7 +60,8 @@ def main() -> None:
             DOCS / "benchmarks" / "recommendations.md",
             "Which law the bench recommends, arm by arm",
             "The default bench (every law × every scenario, the torque clipped at the drives' "
-            f"limits, {seeds} seed(s) of {T:g} s) on each arm; a law its drives clip in more "
+            f"limits, {T:g} s runs, {seeds} seed(s) of each scenario a seed changes) on each "
+            "arm; a law its drives clip in more "
             "than 5 % of a scenario's samples is not recommended. Each report gives the "
             "tables behind its verdict.",
             ["arm", "recommended", "report"],

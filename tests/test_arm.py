@@ -236,6 +236,33 @@ def test_lost_cycles_are_counted_and_twenty_in_a_row_fault_the_arm(robot, tmp_pa
     assert err.result.metrics["lost_cycles"] >= 20 or err.result.signals["success_rate"].min() < 1
 
 
+def test_a_stall_of_the_loop_stops_the_run_before_the_arm_faults(robot, tmp_path):
+    """Two stalls of 9 ms in a row leave the arm without an answer for 16 cycles: the runner
+    stops (``lost_in_a_row`` 15) before the arm's 20; one such stall is counted, not stopped."""
+    ctrl = _ctrl(robot)
+    step = ctrl.step
+    calls = {"n": 0, "t": []}
+
+    def stalls(t, *args):
+        calls["t"].append(t)
+        if 0.2 <= t < 0.21 and not calls.get("one"):
+            calls["one"] = True
+            time.sleep(0.009)  # one stall: 8 states missed, counted
+        if t >= 0.4:
+            time.sleep(0.009)  # a stall on every step: 8 + 8 in a row
+        return step(t, *args)
+
+    ctrl.step = stalls
+    err = _stopped(robot, ctrl, tmp_path, realtime=True, overruns=10**6)
+    assert err.cause == "lost_cycles" and err.reflex == "", err
+    assert "lost in a row" in str(err) and "the limit is 15" in str(err)
+    assert 0.4 <= err.result.t[-1] <= 0.45
+    assert err.result.metrics["lost_cycles"] >= 8 + 15
+    assert err.result.options["run"]["lost_in_a_row"] == 15
+    with pytest.raises(pa.ParameterError, match="lost_in_a_row must be at least 1, got 0"):
+        run(_arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.1, lost_in_a_row=0)
+
+
 def test_the_simulated_arm_faults_a_torque_jump_as_the_fci_does(robot):
     arm = _arm(robot, realtime=False)
     arm.connect()

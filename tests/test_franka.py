@@ -67,13 +67,13 @@ STALL = 10
 
 def _stalled(stopped) -> bool:
     """A stop that a stall of this loaded machine makes, whatever the law: the runner's
-    watchdog of a loop falling behind, the FCI's 20 lost cycles in a row (a single stall of
+    watchdogs of a loop falling behind or stalled (cycles lost in a row), the FCI's 20 lost cycles in a row (a single stall of
     the process or of franka-sim longer than 20 ms), or the velocity guard in a run that had
     lost ``STALL`` cycles by then (the start with the unknown load is the laws' fastest motion,
     and a stall in it leaves the arm on its own for tens of milliseconds)."""
     lost = stopped.result.metrics.get("lost_cycles", 0) if stopped.result is not None else 0
     return (
-        stopped.cause == "overruns"
+        stopped.cause in ("overruns", "lost_cycles")
         or stopped.reflex == "communication_constraints_violation"
         or (stopped.cause == "velocity_guard" and lost >= STALL)
     )
@@ -110,6 +110,7 @@ def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
     if stopped is not None:
         assert stopped.reflex == "" and stopped.cause in (
             "overruns",
+            "lost_cycles",
             "step_error",
             "velocity_guard",
         )

@@ -537,7 +537,8 @@ def test_a_law_the_drives_cannot_follow_is_not_recommended():
 
     rows = [row("indirect", "pickup", 1e-4, 0.0, 0.9), row("indirect", "pickup+push", 1e-3, 0.08, 12.8),
             row("direct", "pickup", 1e-3, 0.0, 0.5), row("direct", "pickup+push", 2e-3, 0.0, 0.8)]  # fmt: skip
-    ranking, text = _rank(rows, ["indirect", "direct"], ["pickup", "pickup+push"])
+    ranking, text, best = _rank(rows, ["indirect", "direct"], ["pickup", "pickup+push"])
+    assert best == "direct"
     assert ranking[0][0] == "indirect"  # still ranked by its error
     assert text.startswith("Run `direct`")
     assert (
@@ -652,7 +653,8 @@ def test_the_recommendation_calls_a_failed_or_runaway_run_what_it_is():
         row("indirect", "pickup+push", 2e-3),
         row("indirect", SEVERE, math.nan, status="failed"),
     ]
-    ranking, text = _rank(rows, ["direct", "composite", "indirect"], scs)
+    ranking, text, best = _rank(rows, ["direct", "composite", "indirect"], scs)
+    assert best == "direct"
     assert [law for law, _ in ranking] == ["direct", "composite", "indirect"]
     assert text.startswith("Run `direct`: no run of it diverged, failed or ran away")
     assert "Next: `indirect`" in text
@@ -661,6 +663,12 @@ def test_the_recommendation_calls_a_failed_or_runaway_run_what_it_is():
         "Under the severe lag (η = 0.1 s) only composite survives (no run diverged, failed or "
         "ran away past 3.14 rad)."
     )
+    # every law went wrong somewhere: none is recommended, though the text names laws
+    rows[1] = row("direct", "pickup+push", math.nan, status="failed")
+    rows[7] = row("indirect", "pickup+push", 5.0, peak=2 * RUNAWAY)
+    ranking, text, best = _rank(rows, ["direct", "composite", "indirect"], scs)
+    assert best is None and text.startswith("Every law diverged")
+    assert "Run `" not in text
 
 
 def test_the_arm_loop_limits_the_commands_rate_and_loses_its_share(ur5):

@@ -16,11 +16,12 @@ so far kept (and saved when ``out`` is given), and an :class:`~pinadapt.errors.A
 the cause is raised. The causes: the arm's own error (a reflex, the connection lost), an
 exception in the controller's step, a non-finite torque, the loop falling behind the arm
 (``overruns`` of the last 2 × ``overruns`` cycles computed longer than the period: the runner
-stops before the arm would), a joint faster than ``velocity_guard`` of its limit, a live
-reference that went stale, SIGINT or SIGTERM. A cycle whose compute took longer than
-``budget`` (a share of the period) is an overrun, counted. A controller without a
-:attr:`~pinadapt.control.laws.Controller.deadline` gets ``budget`` × the period as its step's
-deadline for the run (its own is restored after it).
+stops before the arm would), a stall of the loop (``lost_in_a_row`` of the arm's cycles lost in
+a row, read from its clock: again before the arm's own limit), a joint faster than
+``velocity_guard`` of its limit, a live reference that went stale, SIGINT or SIGTERM. A cycle
+whose compute took longer than ``budget`` (a share of the period) is an overrun, counted. A
+controller without a :attr:`~pinadapt.control.laws.Controller.deadline` gets ``budget`` × the
+period as its step's deadline for the run (its own is restored after it).
 
 The garbage collector is paused for the loop, the process's memory locked (``mlockall``, where
 the system allows it: the Result's options say whether it did), BLAS held to one thread for the
@@ -57,7 +58,10 @@ __all__ = ["RUN_DEFAULTS", "run"]
 #: adaptive estimate winds up, then overshoots; the torque-rate limit keeps the start bumpless
 #: on its own); the ramp-out [s]; ``overruns``: a run stops when that many of the last twice
 #: as many cycles computed longer than the period (the loop falls behind the arm: the FCI
-#: stops after 20 lost cycles, the runner first); the share of a joint's velocity limit that
+#: stops after 20 lost cycles, the runner first); ``lost_in_a_row``: a run stops when the arm's
+#: clock has jumped past that many of its states in a row without an answer (a stall of the
+#: loop: the FCI stops at 20, the runner first, with the room one more late answer needs); the
+#: share of a joint's velocity limit that
 #: stops a run; how far [rad] the reference may start from the measured posture; the compute
 #: budget as a share of the period (a cycle over it is an overrun, counted); the age [s] past
 #: which a live reference is stale; the warm-up steps.
@@ -65,6 +69,7 @@ RUN_DEFAULTS = {
     "ramp": 0.02,
     "ramp_out": 0.1,
     "overruns": 10,
+    "lost_in_a_row": 15,
     "velocity_guard": 0.9,
     "start_tolerance": 1e-3,
     "budget": 0.5,
@@ -114,6 +119,7 @@ def run(
     ramp: float = RUN_DEFAULTS["ramp"],
     ramp_out: float = RUN_DEFAULTS["ramp_out"],
     overruns: int = RUN_DEFAULTS["overruns"],
+    lost_in_a_row: int = RUN_DEFAULTS["lost_in_a_row"],
     velocity_guard: float = RUN_DEFAULTS["velocity_guard"],
     start_tolerance: float = RUN_DEFAULTS["start_tolerance"],
     budget: float = RUN_DEFAULTS["budget"],
@@ -146,6 +152,8 @@ def run(
         raise ParameterError(f"velocity_guard must be in (0, 1], got {velocity_guard}")
     if int(overruns) < 1:
         raise ParameterError(f"overruns must be at least 1, got {overruns}")
+    if isinstance(lost_in_a_row, bool) or int(lost_in_a_row) < 1:
+        raise ParameterError(f"lost_in_a_row must be at least 1, got {lost_in_a_row!r}")
     period = float(arm.period)
     if abs(controller.dt - period) > 1e-9 * period:
         raise ParameterError(
@@ -199,6 +207,7 @@ def run(
                 "ramp": ramp,
                 "ramp_out": ramp_out,
                 "overruns": int(overruns),
+                "lost_in_a_row": int(lost_in_a_row),
                 "velocity_guard": velocity_guard,
                 "budget": budget,
                 "step_deadline": controller.deadline,
@@ -226,6 +235,7 @@ def run(
         limits = {
             "ramp": float(ramp),
             "overruns": int(overruns),
+            "lost_in_a_row": int(lost_in_a_row),
             "velocity_guard": float(velocity_guard),
             "budget": float(budget),
             "stale_after": float(stale_after),
@@ -297,6 +307,8 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
     ramp = opts["ramp"]
     budget = opts["budget"] * period
     max_late = opts["overruns"]
+    max_lost = opts["lost_in_a_row"]
+    lost_run = 0  # the arm's states missed in a row (its clock jumped past them)
     stale = opts["stale_after"]
     next_report = time.perf_counter() + 0.5
     recent = np.zeros(2 * max_late, dtype=np.int64)  # the last cycles: late or not, a ring
@@ -327,8 +339,19 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
         if k >= n:  # the end: this cycle's answer ends the motion with the last command
             arm.write(prev, last=True)
             return
-        record.lost += k - k_prev - 1
+        skipped = k - k_prev - 1
         k_prev = k
+        if skipped:
+            record.lost += skipped
+            lost_run += skipped
+            if lost_run >= max_lost:
+                raise _Stop(
+                    "lost_cycles",
+                    f"{lost_run} of the arm's cycles lost in a row (its clock jumped past states "
+                    f"the loop never answered; the limit is {max_lost}): the loop stalled",
+                )
+        else:
+            lost_run = 0
         if handlers.caught:
             raise _Stop(f"signal_{handlers.caught}", f"{handlers.caught} received")
         begin = perf()

@@ -54,6 +54,8 @@ class BenchResult:
     ranking: list[tuple[str, float]]  # (law, mean rank over the scenarios), best first
     recommendation: str
     report_path: Path | None = None
+    #: the law (variant) the bench recommends; None when every law went wrong somewhere
+    recommended: str | None = None
 
 
 def _scenario_list(text: str) -> list[str]:
@@ -194,14 +196,16 @@ def bench(
     labels = list(dict.fromkeys(r["variant"] for r in rows))
     out_path = Path(out) if out is not None else None
     names = ["+".join(r) for r in realism]
-    ranking, recommendation = _rank(rows, labels, names)
+    ranking, recommendation, best = _rank(rows, labels, names)
     if len(engines) > 1:
         # what to run on the arm does not depend on the simulator: the recommendation pools
         # each law's runs on every engine (a divergence on either counts)
         pooled = [{**r, "variant": r["variant"].rsplit(" @", 1)[0]} for r in rows]
-        _, recommendation = _rank(pooled, list(dict.fromkeys(_label(r) for r in pooled)), names)
+        _, recommendation, best = _rank(
+            pooled, list(dict.fromkeys(_label(r) for r in pooled)), names
+        )
         recommendation += " (Pooled over the engines " + ", ".join(engines) + ".)"
-    result = BenchResult(out_path, rows, ranking, recommendation)
+    result = BenchResult(out_path, rows, ranking, recommendation, recommended=best)
     if out_path is not None:
         result.report_path = write_report(
             result,
@@ -388,7 +392,7 @@ def _rank(rows, laws, scenarios):
             if survivors
             else f"no law survives (each diverged, failed or ran away past {RUNAWAY:.3g} rad)."
         )
-    return ranking, text
+    return ranking, text, (robust[0] if robust else None)
 
 
 def _why_not(cells, law, scenarios) -> str:
@@ -454,7 +458,7 @@ def summary_table(rows: list[dict]) -> str:
     laws = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(_scenario_of(r) for r in rows))
     cells = _cells(rows, laws, scenarios)
-    ranking, _ = _rank(rows, laws, scenarios)
+    ranking, _, _ = _rank(rows, laws, scenarios)
     short = [sc.replace("pickup+", "+") for sc in scenarios]
     lines = ["| law | " + " | ".join(short) + " |", "|---" * (len(scenarios) + 1) + "|"]
     for law, _ in ranking:

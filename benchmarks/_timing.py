@@ -1,9 +1,17 @@
-"""Shared timing helper for the benchmark scripts (plain perf_counter loops, best of repeats)."""
+"""Shared timing helper for the benchmark scripts (plain perf_counter loops, best of repeats).
+
+A script that imports it times on one BLAS thread, as the arm runner and ``simulate`` step
+(:func:`pinadapt.one_blas_thread`).
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+
+from threadpoolctl import threadpool_limits
+
+threadpool_limits(limits=1, user_api="blas")
 
 
 def per_call_us(fn: Callable[[], object], *, number: int = 2000, repeat: int = 7) -> float:

@@ -92,10 +92,9 @@ def _run(sim, law, rule, T, home=True, **kw):
         return exc.result, exc
 
 
-#: the default controllers that keep the FCI's 1 kHz loop on this machine (every law but
-#: indirect, whose step is too slow here beside franka-sim: the runner's watchdog stops it,
-#: see the arm's benchmark page)
-KEEP_UP = tuple(law for law in pa.LAWS if law not in ("indirect", "computed-torque"))
+#: the default controllers that must keep the FCI's 1 kHz loop on this machine: every law
+#: (computed torque on the nominal model aside, which only serves as the benchmark's yardstick)
+KEEP_UP = tuple(law for law in pa.LAWS if law != "computed-torque")
 
 
 @pytest.mark.parametrize(("law", "rule"), _pairs(), ids=lambda x: str(x))

@@ -50,6 +50,8 @@ def main() -> None:
             )
             text = (Path(tmp) / "report.md").read_text()
             title, _, body = text.partition("\n")
+            if "armature" in spec:  # the same arm as another page: the title says how it differs
+                title = title.replace("? —", f" with {spec['armature']:g} kg m² drive armature? —")
             (DOCS / "bench" / f"{key}_report.md").write_text(f"{title}\n\n{stamp}{body}")
             shutil.copy(Path(tmp) / "heatmap.png", DOCS / "bench" / f"{key}_heatmap.png")
         best = res.recommended or "none (every law went wrong somewhere: see the report)"

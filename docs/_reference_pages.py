@@ -133,3 +133,43 @@ def _write(path: Path, lines: list[str]) -> None:
     text = "\n".join(lines) + "\n"
     if not path.is_file() or path.read_text() != text:  # unchanged: no rebuild of the page
         path.write_text(text)
+
+
+#: the packages whose versions the install page gives (distribution names), with what each is for
+VERSIONED = (
+    ("pin", "Pinocchio: every model and regressor"),
+    ("example-robot-data", "the named arms' URDFs and meshes"),
+    ("numpy", "arrays"),
+    ("scipy", "linear algebra, filters, SLSQP"),
+    ("clarabel", "the conic solves (projection, identification)"),
+    ("meshcat", "3-D playback"),
+    ("matplotlib", "plots"),
+    ("rosbags", "ROS 2 bags"),
+    ("mujoco", "extra `mujoco`: the second plant engine"),
+    ("pylibfranka", "extra `franka`: a Franka's FCI"),
+    ("distributed", "extra `dask`: sweeps on a cluster"),
+)
+
+
+def versions_page(path: Path) -> None:
+    """The versions of the packages this build of the docs ran with (so: tested with)."""
+    import platform
+    from importlib import metadata
+
+    rows = []
+    for dist, what in VERSIONED:
+        try:
+            v = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            v = "not installed in this build"
+        rows.append(f"| `{dist}` | {v} | {what} |")
+    text = [
+        f"Python {platform.python_version()} on {platform.system()} {platform.machine()}.",
+        "",
+        "| package | version | for |",
+        "|---|---|---|",
+        *rows,
+        "",
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(text))

@@ -35,20 +35,53 @@ autodoc_typehints = "description"
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
 autosummary_generate = False
 napoleon_numpy_docstring = True
-exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "README.md"]
+exclude_patterns = [
+    "_build",
+    "jupyter_execute",
+    "**.ipynb_checkpoints",
+    "README.md",
+    "reference/versions.md",  # included by the install page
+]
 html_theme = "alabaster"
 html_title = f"pinadapt {release}"
 html_theme_options = {"description": "Adaptive control of robot manipulators, on Pinocchio"}
 suppress_warnings = ["myst.header"]
+# every cross-reference must resolve (a renamed function fails the build); the types of other
+# packages have no inventory offline, so they are the only ones let through
+nitpicky = True
+nitpick_ignore_regex = [
+    (
+        r"py:(class|obj|data)",
+        r"(numpy|np|pathlib|collections\.abc|os|abc|concurrent\.futures|typing)\..*",
+    ),
+    (r"py:(class|obj)", r"(pinocchio|pin)\..*"),
+    (r"py:(class|obj)", r"(Path|Any|Callable|Sequence|Mapping|Iterator|Executor)"),
+    (r"py:class", r"'.*"),
+    (r"py:class", r"pinadapt\..*\._\w+"),  # a private class in an annotation
+]
+
+
+def _prose_attributes() -> None:
+    """The project's ``#:`` comments are prose ("the law pinadapt run puts on an arm: …"), not
+    napoleon's ``type: description``: keep napoleon from reading the words before a colon as a
+    type."""
+    from sphinx.ext.napoleon.docstring import GoogleDocstring
+
+    GoogleDocstring._parse_attribute_docstring = lambda self: self._consume_to_end()
+
+
+_prose_attributes()
 
 
 def _generated_pages(app) -> None:
     """The reference pages written from the code at every build: the CLI from its own parser,
-    the laws with their options and defaults, a Result's fields and metric keys."""
+    the laws with their options and defaults, a Result's fields and metric keys, the versions
+    of the packages the build ran with (the install page includes them)."""
     from _cli_page import write
-    from _reference_pages import laws_page, result_page
+    from _reference_pages import laws_page, result_page, versions_page
 
     write(HERE / "reference" / "cli.md")
+    versions_page(HERE / "reference" / "versions.md")
     laws_page(HERE / "reference" / "laws.md")
     result_page(HERE / "reference" / "result.md")
 

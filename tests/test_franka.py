@@ -67,10 +67,11 @@ STALL = 10
 
 def _stalled(stopped) -> bool:
     """A stop that a stall of this loaded machine makes, whatever the law: the runner's
-    watchdogs of a loop falling behind or stalled (cycles lost in a row), the FCI's 20 lost cycles in a row (a single stall of
-    the process or of franka-sim longer than 20 ms), or the velocity guard in a run that had
-    lost ``STALL`` cycles by then (the start with the unknown load is the laws' fastest motion,
-    and a stall in it leaves the arm on its own for tens of milliseconds)."""
+    watchdogs of a loop falling behind or stalled (cycles lost in a row), the FCI's 20 lost
+    cycles in a row (a single stall of the process or of franka-sim longer than 20 ms), or the
+    velocity guard in a run that had lost ``STALL`` cycles by then (the start with the unknown
+    load is the laws' fastest motion, and a stall in it leaves the arm on its own for tens of
+    milliseconds)."""
     lost = stopped.result.metrics.get("lost_cycles", 0) if stopped.result is not None else 0
     return (
         stopped.cause in ("overruns", "lost_cycles")

@@ -77,7 +77,7 @@ RIDING_SHARE = 0.5
 
 def riding_message(diagnostics: dict, share: float = RIDING_SHARE) -> str | None:
     """One sentence naming every bound an estimate sat at for more than ``share`` of the steps
-    (from a controller's :meth:`~pinadapt.control.laws.Controller.diagnostics`), or None."""
+    (from a controller's :meth:`~pinadapt.Controller.diagnostics`), or None."""
     held = [h for h in (diagnostics or {}).get("held", []) if h["fraction"] > share]
     if not held:
         return None

@@ -90,7 +90,7 @@ METRICS: dict[str, str] = {
 class Metrics(dict):
     """A run's metrics: a dict of the keys of :data:`METRICS` that apply to the run.
 
-    ``metrics[key]`` with a key the run does not have raises :class:`UnknownNameError` naming
+    ``metrics[key]`` with a key the run does not have raises :class:`~pinadapt.errors.UnknownNameError` naming
     the keys it has (and, for a key no run has, every key of :data:`METRICS`); ``get`` returns
     None as for any dict.
     """
@@ -205,7 +205,7 @@ class Result:
     @classmethod
     def load(cls, folder: str | Path) -> Result:
         """Read a saved Result, checking it: a broken, truncated or inconsistent folder raises
-        :class:`ResultError` naming the file and what is wrong."""
+        :class:`~pinadapt.errors.ResultError` naming the file and what is wrong."""
         folder = Path(folder)
         meta_path, arr_path = folder / "result.json", folder / "arrays.npz"
         if not meta_path.is_file() or not arr_path.is_file():

@@ -1,5 +1,5 @@
-"""The layer between a controller and an arm: the arm interface (:mod:`.interface`), the loop
-runner (:func:`run`: bumpless start, limits, deadline accounting, watchdog, safe stop), a live
+"""The layer between a controller and an arm: the arm interface (:class:`~pinadapt.arm.Arm`), the loop
+runner (:func:`~pinadapt.arm.run`: bumpless start, limits, deadline accounting, watchdog, safe stop), a live
 reference another thread feeds (:class:`LiveReference`) and the Franka driver
 (:class:`FrankaArm`, on pylibfranka). The simulated arm, a driver backed by the project's own
 plant, is the simulation's: :class:`pinadapt.sim.arm.SimulatedArm`. This layer imports the

@@ -12,7 +12,7 @@ runner keeps inside the first three, and what the arm reports stops a run as an
 
 Collision thresholds: the FCI stops the arm when its estimate of the external torque on a joint
 (or force at the end effector) passes the upper threshold. The defaults,
-:data:`COLLISION_THRESHOLDS`, are libfranka's examples' (20 N·m on the shoulder down to 12 N·m
+:data:`~pinadapt.arm.franka.COLLISION_THRESHOLDS`, are libfranka's examples' (20 N·m on the shoulder down to 12 N·m
 on the wrist, 20–25 N / N·m); an unknown load shows in that estimate as an external torque, so
 raise them for a heavy load and lower them for a first run near people.
 """
@@ -78,7 +78,7 @@ class FrankaArm(Arm):
     control at 1 kHz. ``robot``: the arm's URDF as a :class:`~pinadapt.Robot` (the controller's
     robot), whose gravity the FCI adds. ``model``: ``"fr3"`` or ``"panda"`` for the FCI's
     limits, each overridable (``effort``, ``torque_rate``, ``velocity``: one value or one per
-    joint). ``collision``: thresholds as :data:`COLLISION_THRESHOLDS`. ``realtime``: ask
+    joint). ``collision``: thresholds as :data:`~pinadapt.arm.franka.COLLISION_THRESHOLDS`. ``realtime``: ask
     libfranka to enforce a real-time kernel (a real arm's PC should have one; franka-sim does
     not need it)."""
 

@@ -1,10 +1,10 @@
 """The loop that runs a controller on an arm: one cycle per arm period, and every way out safe.
 
-Each cycle, :func:`run` reads the arm (blocking until it sends its state), takes the
+Each cycle, :func:`~pinadapt.arm.run` reads the arm (blocking until it sends its state), takes the
 reference's sample for the arm's clock, has the controller step, takes off the weight the arm
 adds itself, scales the torque by the start-up ramp, clips it at the arm's effort limits and
 its change at the arm's torque-rate limit (both counted, never silent), writes it, tells the
-controller what the arm received (:meth:`~pinadapt.control.laws.Controller.applied`: a law that
+controller what the arm received (:meth:`~pinadapt.Controller.applied`: a law that
 predicts the torque must not read the ramp or a limit as a model error), and records the
 cycle. Before the first cycle the controller is warmed up (its solvers set up, its first
 projections and steps done, then reset), so that the first real cycle costs what a steady one
@@ -20,7 +20,7 @@ stops before the arm would), a stall of the loop (``lost_in_a_row`` of the arm's
 a row, read from its clock: again before the arm's own limit), a joint faster than
 ``velocity_guard`` of its limit, a live reference that went stale, SIGINT or SIGTERM. A cycle
 whose compute took longer than ``budget`` (a share of the period) is an overrun, counted. A
-controller without a :attr:`~pinadapt.control.laws.Controller.deadline` gets ``budget`` × the
+controller without a :attr:`~pinadapt.Controller.deadline` gets ``budget`` × the
 period as its step's deadline for the run (its own is restored after it).
 
 The garbage collector is paused for the loop, the process's memory locked (``mlockall``, where
@@ -53,7 +53,7 @@ from pinadapt.validation import as_finite_scalar
 
 __all__ = ["RUN_DEFAULTS", "run"]
 
-#: The runner's defaults (each a keyword of :func:`run`): the start-up ramp [s] (short: while
+#: The runner's defaults (each a keyword of :func:`~pinadapt.arm.run`): the start-up ramp [s] (short: while
 #: it scales the law's torque, the arm sags under a load the law is still learning and an
 #: adaptive estimate winds up, then overshoots; the torque-rate limit keeps the start bumpless
 #: on its own); the ramp-out [s]; ``overruns``: a run stops when that many of the last twice

@@ -7,8 +7,9 @@ term of the composite and indirect laws, K its adaptation gain), then hands it t
 ``"gradient"`` (:class:`Gradient`, the default)
     Θ̂(k+1) = Θ̂(k) + ΔΘ̂: the paper's updates, unchanged (the same array is returned).
 ``"projection"`` (:class:`Projection`; Ioannou & Sun, *Robust Adaptive Control*, 1996, §4.10)
-    Θ̂(k+1) = Π_C(Θ̂(k) + ΔΘ̂) onto the closed convex set C of :class:`ConvexSet`
-    (:mod:`pinadapt.control.projection`, with the solvers) — bounds
+    Θ̂(k+1) = Π_C(Θ̂(k) + ΔΘ̂) onto the closed convex set C of
+    :class:`~pinadapt.control.projection.convex.ConvexSet` (``pinadapt.control.projection``,
+    with the solvers) — bounds
     θ_min ≤ Θ ≤ θ_max and, for every body whose ten parameters are all unknown, the physically
     consistent set with a margin, P(π_b) ⪰ ε_b P(π_nom,b). The projection is exact in the metric of the law's
     Lyapunov function, ‖x‖²_{K⁻¹} (K = K_d; the information matrix P⁻¹ of the least-squares
@@ -74,7 +75,7 @@ _MAX_LOG_STEP = 8.0
 _BADJ = PSEUDO_INV.T  # vec B(g) = _BADJ @ g
 
 #: the work one step may spend on its projections by default, in the units of
-#: :data:`pinadapt.control.projection.COST`: the face solves' share, one conic solve and the face solve
+#: :data:`pinadapt.control.projection.work.COST`: the face solves' share, one conic solve and the face solve
 #: that makes its answer exact (``benchmarks/bench_realtime.py`` measures what it costs)
 DEFAULT_WORK = 50.0
 
@@ -416,11 +417,11 @@ class Adaptation:
     the rotational inertias of a light wrist just as fast).
 
     ``work``: what one step may spend on its projections, in the units of
-    :data:`pinadapt.control.projection.COST` (counted, so a simulation's numbers do not depend on the
+    :data:`pinadapt.control.projection.work.COST` (counted, so a simulation's numbers do not depend on the
     machine's speed); when the projection is not found within it, Θ̂ keeps its last value for
     that step (a point of the set) and the miss is counted. A controller made with a
     ``deadline`` gives its projections the time left to it instead (a run then depends on the
-    machine; see :attr:`pinadapt.control.laws.Controller.deadline`).
+    machine; see :attr:`pinadapt.Controller.deadline`).
     """
 
     kind: str = "gradient"

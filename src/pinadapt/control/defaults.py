@@ -1,7 +1,7 @@
 """Every default pinadapt derives from the arm: one public function per decision, each with its
 reason in its docstring. :func:`pinadapt.make_controller` calls them; a law class built
 directly fills the options it is not given from them too (:class:`LawDefaults`), so the two
-agree. On the paper's setup (:data:`pinadapt.control.preset.PAPER`) every default is the paper's own
+agree. On the paper's setup (:data:`pinadapt.PAPER`) every default is the paper's own
 number; elsewhere the paper's ratios are kept and the scales come from the robot. The docs'
 page "How the defaults are derived" explains each rule and its reason.
 """
@@ -73,6 +73,7 @@ ARM_CHOICE: dict[str, Any] = json.loads(Path(__file__).with_name("arm_choice.jso
 #: the law and adaptation rule ``pinadapt run`` puts on an arm when the user names none (the
 #: rule None: the law's own)
 ARM_LAW: str = ARM_CHOICE["law"]
+#: its adaptation rule (None: the law's own)
 ARM_ADAPTATION: str | None = ARM_CHOICE["adaptation"]
 
 #: Rated payload [kg] of the arms known by name (manufacturers' data sheets).
@@ -104,6 +105,7 @@ PAYLOAD_GYRATION = 0.05
 #: weight acts through) and of every other unknown (rotational inertias, friction) and of the
 #: VSA laws' P_s
 ADAPT_RATE_GRAVITY = 70.0
+#: the slow rate γ [1/s] (see ADAPT_RATE_GRAVITY)
 ADAPT_RATE = 2.0
 #: γ_s [1/s] of the combined laws' VS gains P_s: a robustness margin on top of a Θ_d that learns
 #: the payload within a second (a fast smoothed switch rings at the sample rate on a very
@@ -281,8 +283,8 @@ def law_options(
     payload_max: object = None,
 ) -> dict[str, Any]:
     """The default options of law ``law`` (or of every law) for ``params`` at sample time
-    ``dt`` (see the module docstring). ``params``: a :class:`Parameters`, or a robot (a
-    :class:`Robot`, an example-robot-data name or a URDF path) with its default unknowns.
+    ``dt`` (see the module docstring). ``params``: a :class:`~pinadapt.Parameters`, or a robot (a
+    :class:`~pinadapt.Robot`, an example-robot-data name or a URDF path) with its default unknowns.
     The law's name is checked by :func:`pinadapt.default_options`, which the users call."""
     params = _as_parameters(params)
     dt = as_finite_scalar(dt, "dt")
@@ -457,8 +459,8 @@ def switching_bounds(params: Parameters, theta: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------- bounded adaptation
 def payload_allowance(robot: Robot, payload_max: object = None) -> float:
     """The payload [kg] the defaults are built for: ``payload_max`` when given (≥ 0), else the
-    rated payload of a known arm (:data:`RATED_PAYLOAD`, by :attr:`Robot.arm`: what the URDF
-    holds, not its name), else 20 % of its moving mass — what an arm of that size can be
+    rated payload of a known arm (:data:`RATED_PAYLOAD`, by :attr:`~pinadapt.Robot.arm`: what
+    the URDF holds, not its name), else 20 % of its moving mass — what an arm of that size can be
     expected to carry, so its wrist's feedback allows for it. The last case is an assumption:
     :func:`allowance_assumption` words it, and :func:`pinadapt.make_controller` warns with it."""
     if payload_max is not None:

@@ -234,8 +234,8 @@ def default_options(
 ) -> dict[str, Any]:
     """The default options of law ``law`` (or of every law) for ``params`` at sample time
     ``dt``, as :func:`make_controller` would use them (how each is derived:
-    :mod:`pinadapt.control.defaults`). ``params``: a :class:`Parameters`, or a robot (a
-    :class:`Robot`, an example-robot-data name or a URDF path) with its default unknowns."""
+    :mod:`pinadapt.control.defaults`). ``params``: a :class:`~pinadapt.Parameters`, or a robot (a
+    :class:`~pinadapt.Robot`, an example-robot-data name or a URDF path) with its default unknowns."""
     if law is not None and law not in LAWS:
         raise UnknownNameError(known_names_message("law", law, tuple(LAWS)))
     return law_options(params, law, dt, payload_max=payload_max)
@@ -258,13 +258,13 @@ def make_controller(
     name
         A law of :func:`list_laws` (``pinadapt list``).
     urdf
-        A URDF path, an example-robot-data name, or a loaded :class:`Robot`; default the
+        A URDF path, an example-robot-data name, or a loaded :class:`~pinadapt.Robot`; default the
         reference two-link arm.
     unknown, friction
         The unknown parameters (see :class:`~pinadapt.model.parameters.Parameters`); default the
         paper's three on the reference arm, else the ten of the end body.
     params
-        A ready :class:`Parameters` instead of ``urdf``/``unknown``/``friction``; it must not be
+        A ready :class:`~pinadapt.Parameters` instead of ``urdf``/``unknown``/``friction``; it must not be
         shared with another controller.
     **options
         ``dt`` (default 0.002 s), ``theta0`` (Θ̂(0), default the nominal Θ), the gains by the

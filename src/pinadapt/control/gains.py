@@ -3,7 +3,7 @@
 A scalar means that multiple of the identity, a 1-D array a diagonal matrix, a 2-D array is
 taken as given. Matrices the paper requires symmetric positive definite (P_ll, P_cc, Γ, K_d) are
 checked; those it requires positive definite diagonal (P_s, Γ1) are checked to be diagonal.
-:class:`LinearGains` also checks Lemma 1: Q_μ of (12) positive definite.
+:class:`~pinadapt.LinearGains` also checks Lemma 1: Q_μ of (12) positive definite.
 """
 
 from __future__ import annotations

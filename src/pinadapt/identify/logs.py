@@ -29,7 +29,7 @@ the log into segments, each resampled and filtered on its own (its ends dropped 
 identified together; a segment too short for the filter is left out. :attr:`Samples.bridged`,
 :attr:`Samples.segments` and :attr:`Samples.dropped` say what was done, and the
 identification's report repeats it. A log that lacks a joint, has non-monotonic time, or no
-segment long enough is refused with a :class:`LogError` naming the joint or the time.
+segment long enough is refused with a :class:`~pinadapt.errors.LogError` naming the joint or the time.
 """
 
 from __future__ import annotations

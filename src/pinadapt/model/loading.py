@@ -223,14 +223,15 @@ def load_robot(
     check_inertia: bool = True,
     armature: object = None,
 ) -> Robot:
-    """Load an arm.
+    """Load an arm. A joint with a ``<mimic>`` element is refused unless it is locked
+    (Pinocchio would import it as an independent degree of freedom).
 
     Parameters
     ----------
     source
         A path to a ``.urdf`` file, the name of an example-robot-data arm (see
-        :data:`EXAMPLE_ROBOTS`), ``"two-link"`` for the paper's reference arm, or a Robot (returned
-        as it is).
+        :data:`~pinadapt.model.loading.EXAMPLE_ROBOTS`), ``"two-link"`` for the paper's reference
+        arm, or a Robot (returned as it is).
     lock_joints
         Joint names to lock at the robot's reference configuration (e.g. Panda's fingers).
     package_dirs
@@ -250,8 +251,6 @@ def load_robot(
         (MuJoCo Menagerie's UR10e and xArm7 models use 0.1 kg m² per joint, untuned by their
         own notes; not measured here).
 
-    A joint with a ``<mimic>`` element is refused unless it is locked (Pinocchio would import it
-    as an independent degree of freedom).
     """
     if isinstance(source, Robot):
         if lock_joints:

@@ -1,6 +1,6 @@
 """Which inertial parameters are unknown, and every regressor form the paper's laws need.
 
-A :class:`Parameters` object splits the robot's parameters into the unknown Θ (size p) and a
+A :class:`~pinadapt.Parameters` object splits the robot's parameters into the unknown Θ (size p) and a
 known remainder, and evaluates, for any state, a regressor W (nv × p) and the known torque w0
 (nv,) so that ``W @ Θ + w0`` equals one of:
 
@@ -80,13 +80,13 @@ class Parameters:
           columns of the end body, where a payload goes);
         - a link name: all ten of Pinocchio's columns of that body;
         - a list of link names;
-        - a mapping ``{link: columns}``, columns from :data:`PARAMETER_COLUMNS` or ``"all"``,
+        - a mapping ``{link: columns}``, columns from :data:`~pinadapt.model.robot.PARAMETER_COLUMNS` or ``"all"``,
           e.g. ``{"link2": ["m", "I_yy", "mc_x"]}`` for the paper's (θ1, θ2, θ3);
         - ``"base"``: every body, reduced to base (identifiable) parameters;
         - ``()`` / ``{}``: no inertial unknowns (e.g. friction only).
     friction
         ``False``, ``True`` (viscous and Coulomb on every joint), or a subset of
-        :data:`FRICTION_KINDS`. Friction columns come after the inertial ones.
+        :data:`~pinadapt.model.parameters.FRICTION_KINDS`. Friction columns come after the inertial ones.
     base_seed
         Seed of the random states used to find base parameters.
 

@@ -91,7 +91,7 @@ def is_consistent(pi: object, tol: float = 0.0) -> bool:
 
 
 def inertia_about_com(mass: float, h: np.ndarray, I_origin: np.ndarray) -> np.ndarray:
-    """Ī_c = Ī_o − m (|c|² I − c cᵀ) with c = h/m (the parallel-axis theorem)."""
+    """Ī_c = Ī_o − m (‖c‖² I − c cᵀ) with c = h/m (the parallel-axis theorem)."""
     if mass == 0.0:
         return np.array(I_origin, dtype=float)
     c = np.asarray(h, dtype=float) / mass

@@ -120,7 +120,7 @@ class Robot:
         )
         #: The unknowns a controller adapts when the user does not say (see Parameters).
         self.default_unknowns = default_unknowns
-        #: The known arm this model's URDF is (a key of :data:`EXAMPLE_ROBOTS`, or
+        #: The known arm this model's URDF is (a key of :data:`~pinadapt.model.loading.EXAMPLE_ROBOTS`, or
         #: ``"two-link"``), recognised by the file's joints and inertials, not by its name or
         #: path; None for an arm pinadapt does not know. The defaults follow it.
         self.arm = arm
@@ -375,7 +375,7 @@ class Robot:
     def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:
         """The URDF's visual (or collision) geometry for this robot, meshes resolved.
 
-        ``package://`` paths resolve against :attr:`package_dirs` (example-robot-data's share
+        ``package://`` paths resolve against ``package_dirs`` (example-robot-data's share
         folder for its arms). Locked joints are folded in as in the model.
         """
         kinds = {"visual": pin.GeometryType.VISUAL, "collision": pin.GeometryType.COLLISION}

@@ -6,7 +6,7 @@ Each sample, the command (the torque less the arm's own weight, at the measured 
 its change limited to ``torque_rate`` · dt, as the runner limits it before it writes; a seeded
 share ``lost_share`` of the commands never reaches the arm, which then holds the one before (a
 lost cycle). The controller is told what was sent (:meth:`Controller.applied
-<pinadapt.control.laws.Controller.applied>`), as the runner tells it; a lost cycle is not told,
+<pinadapt.Controller.applied>`), as the runner tells it; a lost cycle is not told,
 since the runner cannot know which cycles the arm missed.
 """
 

@@ -3,9 +3,9 @@
 An engine is the truth between two samples. ``simulate`` asks it for the state, hands it the
 controller's (saturated) torque U, and has it advance one sample with U held:
 
-- :class:`PinocchioEngine` (default): the robot's own Pinocchio model (with each payload event
+- ``PinocchioEngine`` (default): the robot's own Pinocchio model (with each payload event
   applied), accelerations by ABA;
-- :class:`MujocoEngine`: a MuJoCo model compiled from the same URDF (the mujoco extra,
+- ``MujocoEngine``: a MuJoCo model compiled from the same URDF (the mujoco extra,
   ``pip install ".[mujoco]"``), accelerations by ``mj_forward``; a simulator the controller does not
   share, to validate a law on dynamics computed by other code.
 
@@ -514,7 +514,7 @@ def mujoco_mjcf(
     payload_name: str = "payload",
 ) -> str:
     """The robot as an MJCF model for another MuJoCo program (a simulator that serves an arm's
-    protocol, such as franka-sim): the URDF converted as :class:`MujocoEngine` converts it,
+    protocol, such as franka-sim): the URDF converted as ``MujocoEngine`` converts it,
     with the Robot's armature, joint ``damping`` [N·m s/rad] and dry ``friction`` [N·m] (one
     value or one per joint; the URDF's ``<dynamics>`` replaced), and an optional ``payload``
     (a :class:`~pinadapt.Payload`) as a body named ``payload_name`` fixed to ``body`` (default

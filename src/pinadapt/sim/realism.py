@@ -60,6 +60,7 @@ __all__ = [
     "realistic_scenario",
 ]
 
+#: the effects a scenario can name (see the module doc)
 REALISM = (
     "pickup",
     "lag",
@@ -127,7 +128,7 @@ def realistic_scenario(
     payload_fraction: float = 1.0,
     payload_mass: float | None = None,
 ):
-    """One Scenario with every named effect of :data:`REALISM` (``"ideal"`` or ``[]``: none),
+    """One Scenario with every named effect of :data:`~pinadapt.sim.realism.REALISM` (``"ideal"`` or ``[]``: none),
     and the model-error fraction to apply to the controller's model (0 when not named).
     ``payload_mass`` [kg] replaces the pickup's rated payload × ``payload_fraction``."""
     from pinadapt.sim.scenarios import PayloadEvent, Scenario

@@ -129,7 +129,7 @@ def simulate(
     label: str = "",
     engine: str | Engine | None = None,
 ) -> Result:
-    """Run ``controller`` against ``plant`` for ``T`` seconds and return a :class:`Result`.
+    """Run ``controller`` against ``plant`` for ``T`` seconds and return a :class:`~pinadapt.results.Result`.
 
     Parameters
     ----------

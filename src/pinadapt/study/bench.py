@@ -90,7 +90,7 @@ def bench(
     ``scenarios``: names like ``"pickup+lag"`` (effects joined by ``+``; default
     :data:`DEFAULT_SCENARIOS`); ``adaptation``: the rule of the laws that adapt physical
     parameters (the others ignore it; default each law's own, see
-    :func:`pinadapt.control.factory.default_options`), or several (a list, or names joined by commas):
+    :func:`pinadapt.default_options`), or several (a list, or names joined by commas):
     then each such law runs with each rule and is ranked as ``law [rule]`` beside the others
     (the laws without physical parameters run once); ``engine``: likewise one engine or several
     (``law @engine``); ``seeds``: runs per law and scenario whose effects are seeded (the

@@ -2,11 +2,11 @@
 
 Each :class:`Claim` carries the paper's sentence (with its section), the metric(s) its wording
 implies and why, a verdict — **holds**, **holds in part** or **does not hold** — and the table
-of every window metric (:func:`pinadapt.study.paper.window_metrics`) of every run it used,
+of every window metric (``pinadapt.study.paper.window_metrics``) of every run it used,
 so a reader can judge by another metric. Ratios "with the effect / without it" divide a run by
-its ideal twin (:data:`pinadapt.study.paper.TWIN_OF`): the same law and options without
+its ideal twin (``pinadapt.study.paper.TWIN_OF``): the same law and options without
 the disturbances or the lag. Where a claim does not hold, the report gives the most likely
-reason, backed where one exists by a probe run (:data:`pinadapt.study.paper.PROBES`).
+reason, backed where one exists by a probe run (``pinadapt.study.paper.PROBES``).
 """
 
 from __future__ import annotations
@@ -232,7 +232,7 @@ def evaluate_claims(
 ) -> list[Claim]:
     """Judge every claim of §6 that the available runs allow (see :data:`QUOTES` for the
     metrics each uses). ``twin_of`` maps each disturbed or lagged run to its ideal twin
-    (default :data:`~pinadapt.study.paper.TWIN_OF`)."""
+    (default ``pinadapt.study.paper.TWIN_OF``)."""
     twin_of = TWIN_OF if twin_of is None else twin_of
     claims: list[Claim] = []
 

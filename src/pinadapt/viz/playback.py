@@ -29,7 +29,7 @@ from pinadapt.model.loading import load_robot
 from pinadapt.model.robot import Payload, Robot
 from pinadapt.results import Result
 
-__all__ = ["Playback", "PlaybackError", "export_html", "play"]
+__all__ = ["Frame", "Playback", "PlaybackError", "export_html", "play"]
 
 ARM_COLOR = None  # the URDF's own colours
 GHOST_COLOR = [0.2, 0.8, 0.3, 0.3]
@@ -68,6 +68,9 @@ def _end_frame(robot: Robot) -> int:
 
 @dataclass
 class Frame:
+    """One frame of a playback: the time [s], the arm's configuration, the reference's, and
+    whether the payload is on the flange."""
+
     t: float
     q: np.ndarray
     q_d: np.ndarray

@@ -1,4 +1,4 @@
-"""The paper's laws, one module per family, all on the :class:`Controller` base."""
+"""The paper's laws, one module per family, all on the :class:`~pinadapt.Controller` base."""
 
 from pinadapt.control.laws.base import Controller
 from pinadapt.control.laws.baselines import PD, ComputedTorque

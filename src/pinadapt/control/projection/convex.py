@@ -88,7 +88,7 @@ class ConvexSet:
         self.stats = ProjectionStats()
 
     def forget(self) -> None:
-        """Drop the faces kept from earlier projections and clear :attr:`stats` (a
+        """Drop the faces kept from earlier projections and clear ``stats`` (a
         controller's reset calls it, so that a reset run repeats the first one to the last
         bit)."""
         self._memo.clear()
@@ -216,14 +216,15 @@ class ConvexSet:
         this is (the combined law projects Θ_d and Θ̂_c each sample: each keeps its own
         faces); ``member``: :meth:`membership` of y when the caller has it; ``fallback``: a
         point of C returned (per body, in a diagonal metric) when ``work`` runs out before the
-        projection is found; ``work``: the :class:`Work` left to the step (default unlimited).
+        projection is found; ``work``: the :class:`~pinadapt.control.projection.work.Work` left
+        to the step (default unlimited).
 
         With a diagonal S the problem splits: coordinates outside any body are clipped (exact),
         each body is solved alone, first by the face solves (exact to rounding; see
-        :func:`face_project`), and what they do not solve within their share of the work by
-        the conic solver (:class:`Conic`), whose answer identifies the face that one more face
-        solve makes exact. A metric that is not diagonal couples the bodies: one conic solve.
-        What was used is counted in :attr:`stats`.
+        ``face_project``), and what they do not solve within their share of the work by
+        the conic solver (:class:`~pinadapt.control.projection.conic.Conic`), whose answer
+        identifies the face that one more face solve makes exact. A metric that is not diagonal
+        couples the bodies: one conic solve. What was used is counted in ``stats``.
         """
         y = np.asarray(y, dtype=float)
         work = Work() if work is None else work

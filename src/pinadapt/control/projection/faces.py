@@ -407,7 +407,7 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
     Starts from Y's k largest eigenpairs (its projection in the Frobenius metric). Stops
     after a step below 1e-8 (relative), quadratic convergence putting the result ~1e-16 from
     the solution; returns S (x − y), or None after ``iters`` steps. The caller checks Z ⪰ 0,
-    the rest of the KKT conditions are those of :func:`face_project` (tests/test_projection.py
+    the rest of the KKT conditions are those of ``face_project`` (tests/test_projection.py
     checks its points against the recorded exact ones).
 
     With bounds held (``held``, at their values in ``base``; w, V then Y's at ``base``) the

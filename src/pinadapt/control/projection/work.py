@@ -15,7 +15,7 @@ R10 = np.arange(10)
 
 class ProjectionStats:
     """What the projections of one rule did since its reset (see
-    :meth:`pinadapt.control.laws.Controller.diagnostics`): ``projections`` that bound (y outside C),
+    :meth:`pinadapt.Controller.diagnostics`): ``projections`` that bound (y outside C),
     how each body was solved — ``kept_face`` (one solve on the face of its last projection),
     ``face`` (the face search), ``conic`` (the conic solver, its face then made exact by one
     face solve: ``polished``; else its own answer moved into C) — and ``budget_misses``: a

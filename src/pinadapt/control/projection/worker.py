@@ -10,7 +10,7 @@ face solve on that step's own point makes exact. A hand-over costs the step one 
 taking an answer one read; nothing waits. The process is stopped at exit, and a worker that
 died makes every later hand-over a miss, never an error.
 
-:meth:`ConicWorker.start` runs :func:`serve` in a new interpreter; it is not for use by hand.
+:meth:`ConicWorker.start` runs ``serve`` in a new interpreter; it is not for use by hand.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""Every Python block of the documentation runs: each page's blocks in order, in one namespace,
-in a scratch folder, as a reader would paste them.
+"""Every Python block of the documentation and the README runs: each page's blocks in order,
+in one namespace, in a scratch folder, as a reader would paste them.
 
 A block may lean on what its page says around it (a ``driver``, the state ``q`` of the step it
 shows); the page's ``CONTEXT`` below defines exactly that, before the block, and nothing the
@@ -23,7 +23,7 @@ FENCE = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 
 
 def _pages() -> dict[str, list[str]]:
-    out = {}
+    out = {"README.md": FENCE.findall((ROOT / "README.md").read_text())}
     for path in sorted(DOCS.rglob("*.md")):
         rel = path.relative_to(DOCS).as_posix()
         if rel.startswith(("_build/", "jupyter_execute/")):
@@ -87,6 +87,7 @@ Path("path/to/my_arm.urdf").write_text(_urdf)
 
 #: page -> {block index: code run before that block}
 CONTEXT = {
+    "README.md": {0: _MY_ARM.format(two_link=str(ROOT / "robots" / "two_link.urdf"))},
     "guide/controllers.md": {
         0: _STATE.format(robot='__import__("pinadapt").load_robot("panda_arm")'),
         1: _DRIVER,

@@ -163,8 +163,9 @@ def main() -> None:
         "A status other than ok names what stopped the run: the arm's own reflex (none here "
         "unless the table names one), or the runner's watchdog (`overruns`: half of the last "
         "20 cycles computed longer than the period, the loop falling behind the arm, stopped "
-        "before the arm's own limit of 20 lost cycles; `velocity_guard`: a joint past 0.9 of "
-        "its velocity limit; `step_error`: the law raised).",
+        "before the arm's own limit of 20 lost cycles; `lost_cycles`: 15 of the arm's cycles "
+        "lost in a row, a stall of the loop, stopped before the same limit; `velocity_guard`: a "
+        "joint past 0.9 of its velocity limit; `step_error`: the law raised).",
     ]
     intro = (
         f"Each law's default controller (and with `--rules`, each adaptation rule) for {args.T:g} s "

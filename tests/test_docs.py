@@ -154,3 +154,26 @@ def test_every_command_line_in_the_docs_is_one_the_cli_takes(argv):
 
 def test_the_command_lines_are_found():
     assert len(_cli_lines()) >= 20
+
+
+def _title(path: Path) -> str:
+    """A page's title: its first level-one heading (after a notebook's front matter)."""
+    for line in path.read_text().splitlines():
+        if line.startswith("# "):
+            return line[2:].strip()
+    return ""
+
+
+def test_every_page_has_a_title_of_its_own():
+    pages = [
+        p
+        for p in DOCS.rglob("*.md")
+        if not p.relative_to(DOCS).as_posix().startswith(("_build/", "jupyter_execute/"))
+        and p.name != "versions.md"  # a table the install page includes
+    ]
+    titles: dict[str, list[str]] = {}
+    for p in pages:
+        titles.setdefault(_title(p), []).append(p.relative_to(DOCS).as_posix())
+    assert "" not in titles, titles.get("")
+    same = {t: ps for t, ps in titles.items() if len(ps) > 1}
+    assert not same, same

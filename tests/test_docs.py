@@ -177,3 +177,22 @@ def test_every_page_has_a_title_of_its_own():
     assert "" not in titles, titles.get("")
     same = {t: ps for t, ps in titles.items() if len(ps) > 1}
     assert not same, same
+
+
+#: the pages a benchmark script writes, each with a provenance line naming its commit
+BENCH_PAGES = sorted([*(DOCS / "benchmarks").glob("*.md"), *(DOCS / "bench").glob("*.md")])
+PROVENANCE = re.compile(r"commit ([0-9a-f]{7,40})(\+dirty)?")
+
+
+@pytest.mark.parametrize("page", BENCH_PAGES, ids=lambda p: str(p.relative_to(DOCS)))
+def test_every_benchmark_page_comes_from_a_clean_commit(page):
+    """A page measured on code that no commit holds (``+dirty``) cannot be reproduced: rerun
+    its script on a clean tree."""
+    found = PROVENANCE.findall(page.read_text())
+    assert found, f"{page.name} names no commit it was measured on"
+    assert not any(dirty for _, dirty in found), f"{page.name} was measured on a dirty tree"
+
+
+def test_the_clean_commit_check_catches_a_dirty_page():
+    assert PROVENANCE.findall("on 2026-12-17; commit c683e6a+dirty. Do not")[0][1] == "+dirty"
+    assert PROVENANCE.findall("commit 4054bc6. Do not")[0] == ("4054bc6", "")

@@ -6,6 +6,8 @@ payload and friction) runs in a separate process. In real time (the default) it 
 the wall clock, one period per tick: it takes the newest command that arrived since the last
 tick, holds the last one when none did and counts a lost cycle, and faults the motion after
 ``lost_limit`` lost cycles in a row (``communication_constraints_violation``), as the FCI does.
+A stall of its own process delays its clock, state and answer alike, as the FCI counts in
+cycles: only the client's late answers are lost cycles.
 A command beyond the effort limits (``tau_J_range_violation``) or whose change is beyond the
 torque-rate limit (``controller_torque_discontinuity``), or a joint past its velocity limit
 (``joint_velocity_violation``) faults it too. It adds the arm's own weight (that of the URDF
@@ -287,6 +289,11 @@ def _serve(conn, spec) -> None:
                 wait = t_start + k * period - time.perf_counter()
                 if wait > 0.0:
                     time.sleep(wait)
+                elif wait < -period:  # the arm itself fell behind (its process stalled): its
+                    # clock waits with it, so that its next state gives the client a whole
+                    # period, and its own stall delays state and answer alike (never a lost
+                    # cycle of the client's, as the FCI counts in cycles)
+                    t_start -= wait
         # a fault or the end of the motion: the arm holds itself; answer reads until closed
         while True:
             conn.recv_bytes_into(cmd)

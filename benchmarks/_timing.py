@@ -9,9 +9,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from threadpoolctl import threadpool_limits
+from pinadapt.control.threads import one_blas_thread_for_good
 
-threadpool_limits(limits=1, user_api="blas")
+one_blas_thread_for_good()
 
 
 def per_call_us(fn: Callable[[], object], *, number: int = 2000, repeat: int = 7) -> float:

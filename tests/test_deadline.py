@@ -214,3 +214,20 @@ def test_one_blas_thread_holds_blas_to_one_thread_and_restores_it():
     ctrl.step = lambda *a: (seen.append(blas_threads()) if not seen else None, own(*a))[1]
     assert simulate(ctrl, T=0.05).ok
     assert seen == [1] and blas_threads() == before
+
+
+def test_a_serving_process_keeps_one_blas_thread_for_good():
+    """The conic worker, a sweep's worker and the benchmarks hold BLAS to one thread for the
+    whole process (in a child process here, so this one keeps its own)."""
+    import subprocess
+    import sys
+
+    code = (
+        "from pinadapt.control.threads import blas_threads, one_blas_thread_for_good\n"
+        "import numpy\n"
+        "one_blas_thread_for_good()\n"
+        "print(blas_threads())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "1"

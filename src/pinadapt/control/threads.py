@@ -25,7 +25,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
-__all__ = ["blas_threads", "one_blas_thread"]
+__all__ = ["blas_threads", "one_blas_thread", "one_blas_thread_for_good"]
 
 
 @contextlib.contextmanager
@@ -35,6 +35,14 @@ def one_blas_thread() -> Iterator[None]:
 
     with threadpool_limits(limits=1, user_api="blas"):
         yield
+
+
+def one_blas_thread_for_good() -> None:
+    """Every BLAS library of this process on one thread from now on: for a process that only
+    serves (the conic worker, a sweep's worker, a benchmark), where a block has no end."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
 
 
 def blas_threads() -> int:

@@ -21,9 +21,9 @@ def _one_blas_thread() -> None:
     """Worker initializer: one BLAS thread per worker process. With a pool of processes on all
     cores, multi-threaded BLAS in each worker oversubscribes the cores. Dask's workers do the
     same."""
-    from threadpoolctl import threadpool_limits
+    from pinadapt.control.threads import one_blas_thread_for_good
 
-    threadpool_limits(1)
+    one_blas_thread_for_good()
 
 
 def default_workers() -> int:

@@ -225,9 +225,9 @@ def serve(read_fd: int, write_fd: int) -> None:
         os.nice(19)
     except OSError:  # (lowering one's own priority is always allowed; never fatal)
         pass
-    from threadpoolctl import threadpool_limits
+    from pinadapt.control.threads import one_blas_thread_for_good
 
-    threadpool_limits(1)  # its own BLAS threads would compete with the loop for the cores
+    one_blas_thread_for_good()  # its own BLAS threads would compete with the loop for the cores
     inp = Connection(read_fd, writable=False)
     out = Connection(write_fd, readable=False)
     solvers: dict[int, Conic] = {}

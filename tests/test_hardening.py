@@ -450,3 +450,50 @@ def test_a_warning_on_the_command_line_is_one_line_without_source(tmp_path):
     lines = [x for x in err.splitlines() if "AssumptionWarning" in x]
     assert lines and lines[0].startswith("pinadapt: AssumptionWarning: "), err
     assert not any(".py:" in x for x in err.splitlines()), err
+
+
+def test_info_reads_each_joint_with_its_unit(capsys):
+    """`pinadapt info` gives a continuous joint's angle, not its (cos, sin), and a prismatic
+    joint's position and effort in metres and newtons."""
+    from pinadapt.cli import main
+
+    assert main(["info", "--robot", "double_pendulum_continuous"]) == 0
+    out = capsys.readouterr().out
+    assert "at the reference configuration (joint1 0 rad, joint2 0 rad)" in out
+    assert main(["info", "--robot", "panda"]) == 0
+    out = capsys.readouterr().out
+    assert "panda_joint1 87 N·m" in out and "panda_finger_joint1 100 N" in out
+    assert "panda_finger_joint1 0.001 m" in out and "[" not in out.split("D(q)")[0]
+
+
+def test_a_report_value_reads_as_words_not_python():
+    """The study report writes no Python repr: nothing is "—", a yes/no is a word, a list its
+    items, a mapping its pairs, an infinity "diverged"."""
+    from pinadapt.study.claims import Claim
+    from pinadapt.study.runner import _claim_sections, _fmt
+
+    assert _fmt(None) == "—" and _fmt(True) == "yes" and _fmt(False) == "no"
+    assert _fmt([None, 10.476, math.inf]) == "—, 10.48, diverged"
+    assert _fmt({"Fig. 7": 0.05593, "0.1": [1.0, math.nan]}) == "Fig. 7: 0.05593; 0.1: 1, —"
+    c = Claim("x", "6.2", "a claim", (2,))
+    c.evidence = {"diverged at [s] direct": [None, 10.476], "best": {"Fig. 2": 0.1}}
+    text = "\n".join(_claim_sections([c]))
+    assert "None" not in text and "{" not in text and "[None" not in text
+    assert "- diverged at [s] direct: —, 10.48" in text
+
+
+def test_simulate_says_a_run_that_never_settles_in_words(tmp_path, capsys):
+    from pinadapt.cli import main
+
+    main(["simulate", "--law", "pd", "--T", "0.1", "--out", str(tmp_path / "r")])
+    out = capsys.readouterr().out
+    assert "settling time (0.02 rad) [s]" in out and " nan" not in out
+
+
+def test_the_study_summary_counts_every_verdict():
+    """`pinadapt reproduce` prints how many claims hold, hold in part, do not hold and could
+    not be checked: its words cover every verdict a claim can have."""
+    from pinadapt.cli.reproduce import COUNTED
+    from pinadapt.study.claims import VERDICTS
+
+    assert set(COUNTED) == set(VERDICTS.values())

@@ -100,7 +100,10 @@ def test_short_reproduction_writes_its_outputs(short_study):
     )
     # each claim quotes the paper and shows the metric table of the runs it used
     assert "> Figure 3 shows that the smaller the value of δ is chosen" in report
-    assert "| fig03_ii | " in report and "| run | whole rms | whole peak | pickup rms" in report
+    assert (
+        "| fig03_ii | " in report
+        and "| run | whole rms [rad] | whole peak [rad] | pickup rms [rad]" in report
+    )
     vsa1 = next(c for c in data["claims"] if c["id"] == "vsa1-delta")
     assert vsa1["runs"] == ["fig03_i", "fig03_ii", "fig03_iii"]
     assert set(vsa1["metrics"]["fig03_i"]) >= {"whole", "pickup", "step", "steady", "chattering"}

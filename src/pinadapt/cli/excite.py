@@ -34,7 +34,12 @@ def add(sub) -> None:
                        help=f"the share {what} the trajectory may use (default %(default)s)")  # fmt: skip
     p.add_argument("--maxiter", type=int, default=ex["maxiter"],
                    help="SLSQP iterations per start (default %(default)s)")  # fmt: skip
-    p.add_argument("--seed", type=int, default=ex["seed"], help="seed of the random starts")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=ex["seed"],
+        help="seed of the random starts (default %(default)s)",
+    )
     p.add_argument("--T", type=options.number("positive"), default=30.0,
                    help="seconds written to excitation.csv (default 30)")  # fmt: skip
     p.add_argument("--rate", type=options.number("positive"), default=500.0,

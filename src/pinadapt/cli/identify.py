@@ -15,7 +15,10 @@ def add(sub) -> None:
         description="Least squares on the base parameters (with standard errors) and a "
         "physically consistent identification (Clarabel) from a ROS 2 bag (JointState), a "
         "CSV, an NPZ or a saved Result; validated on the held-out end of the log against the "
-        "URDF. Writes report.md, parameters.toml, <robot>_identified.urdf and fit.png.",
+        "URDF. Writes report.md, parameters.toml, <robot>_identified.urdf and fit.png. A CSV "
+        "has a column t [s] and, per joint, q_<joint> [rad or m], dq_<joint> [rad/s or m/s] "
+        "and tau_<joint> [N·m or N]; an NPZ the arrays t, q, dq, tau and joint_names. Short "
+        "gaps in the log are bridged, longer ones split it into segments identified together.",
     )
     p.add_argument("log", help="the log: a ROS 2 bag folder (or .mcap/.db3), .csv, .npz or a "
                    "Result folder")  # fmt: skip

@@ -9,6 +9,7 @@ import numpy as np
 
 from pinadapt.cli import options
 from pinadapt.control.preset import PAPER
+from pinadapt.identify.logs import joint_angles
 from pinadapt.model.loading import load_robot
 from pinadapt.model.parameters import Parameters
 
@@ -41,10 +42,11 @@ def run(args: argparse.Namespace) -> int:
     print(f"  URDF        {robot.urdf_path}")
     print(f"  joints      {', '.join(robot.joint_names)}")
     print(f"  bodies      {', '.join(robot.body_names)} (end body: {robot.end_body})")
-    print(f"  effort lim  {options.fmt(robot.effort_limit)}")
+    print(f"  effort lim  {_per_joint(robot, robot.effort_limit, 'N·m', 'N')}")
     print(f"  known arm   {robot.arm or 'no (the generic defaults)'}")
     _print_assumptions(robot)
-    print(f"\nat the reference configuration q = {options.fmt(q)}:")
+    angles = joint_angles(q[None, :], [robot.model.joints[j].nq for j in _joints(robot)])[0]
+    print(f"\nat the reference configuration ({_per_joint(robot, angles, 'rad', 'm')}):")
     print(f"D(q) =\n{options.fmt(robot.D(q))}")
     print(f"G(q) = {options.fmt(robot.G(q))}")
     print(f"potential energy = {robot.potential_energy(q):.4f} J")
@@ -63,6 +65,21 @@ def run(args: argparse.Namespace) -> int:
             row += f" {truth[k]:14.6g}"
         print(row)
     return 0
+
+
+def _joints(robot) -> range:
+    return range(1, robot.model.njoints)
+
+
+def _per_joint(robot, values, rotary: str, linear: str) -> str:
+    """One value per joint with its unit: ``rotary`` for a revolute or continuous joint,
+    ``linear`` for a prismatic one."""
+    out = []
+    for j, v in zip(_joints(robot), values, strict=True):
+        prismatic = robot.model.joints[j].shortname().startswith("JointModelP")
+        unit = linear if prismatic and "Planar" not in robot.model.joints[j].shortname() else rotary
+        out.append(f"{robot.model.names[j]} {v:.4g} {unit}")
+    return ", ".join(out)
 
 
 def _print_assumptions(robot) -> None:

@@ -30,7 +30,12 @@ def add(sub) -> None:
         default=30.0,
         help="frames per simulated second; default %(default)s",
     )
-    p.add_argument("--port", type=int, default=None, help="ZMQ port of the meshcat server to start")
+    p.add_argument(
+        "--port",
+        type=int,
+        default=None,
+        help="ZMQ port of the meshcat server to start (default: a free one)",
+    )
     p.add_argument("--zmq-url", default=None, help="connect to a running meshcat server")
     p.add_argument("--no-wait", action="store_true", help="do not wait for a browser to connect")
     p.set_defaults(func=run)

@@ -43,6 +43,15 @@ def add(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: how the summary counts each verdict of pinadapt.study.claims.VERDICTS
+COUNTED = {
+    "holds": "hold",
+    "holds in part": "hold in part",
+    "does not hold": "do not",
+    "not checked": "could not be checked",
+}
+
+
 def run(args: argparse.Namespace) -> int:
     from pinadapt.study import reproduce
     from pinadapt.study.runner import OUTPUTS
@@ -57,11 +66,13 @@ def run(args: argparse.Namespace) -> int:
         extension=not args.no_extension,
         engine=args.engine,
     )
-    held = sum(c.verdict == "holds" for c in study.claims)
-    part = sum(c.verdict == "holds in part" for c in study.claims)
+    count = {v: sum(c.verdict == v for c in study.claims) for v in COUNTED}
+    said = ", ".join(
+        f"{n} {word}" for word, n in zip(COUNTED.values(), count.values(), strict=True) if n
+    )
     print(
         f"{len(study.results)} runs, {len(study.failures)} raised; of {len(study.claims)} claims "
-        f"{held} hold, {part} hold in part"
+        f"{said or 'none judged'}"
     )
     for c in study.claims:
         print(f"  [{c.verdict:13s}] {c.statement}")

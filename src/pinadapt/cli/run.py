@@ -90,7 +90,8 @@ def add(sub) -> None:
         "--payload",
         type=options.parse_payload,
         default=None,
-        help="--arm sim: MASS or MASS,X,Y,Z, a load on the end body the controller does not know",
+        help="--arm sim: MASS or MASS,X,Y,Z [kg, m in the link's frame], a load on the end body "
+        "the controller does not know (default none)",
     )
     options.engine_arg(p)
     p.add_argument(

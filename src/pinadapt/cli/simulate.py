@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import warnings
 from pathlib import Path
 
@@ -38,7 +39,9 @@ def add(sub) -> None:
         help="the actuators' time constant [s] of --scenario unmodelled; default %(default)s",
     )
     p.add_argument(
-        "--payload", type=options.parse_payload, help="MASS or MASS,X,Y,Z: a point payload"
+        "--payload",
+        type=options.parse_payload,
+        help="MASS or MASS,X,Y,Z: a point payload [kg, m in the link's frame] (default none)",
     )
     p.add_argument("--payload-body", default=None, help="link that picks it up (default end body)")
     p.add_argument(
@@ -154,18 +157,29 @@ def run(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _value(x: float, digits: int, missing: str = "—") -> str:
+    return missing if math.isnan(x) else f"{x:.{digits}g}"
+
+
 def _metrics_table(result) -> str:
-    m = result.metrics
+    m = {k: v for k, v in result.metrics.items() if isinstance(v, float | int)}
+    nan = math.nan
     rows = [
         ("status", result.status + (f" ({result.message})" if result.message else "")),
-        ("RMS error [rad]", f"{m.get('rms_error', float('nan')):.5g}"),
-        ("max error [rad]", f"{m.get('max_error', float('nan')):.5g}"),
-        ("RMS error after payload [rad]", f"{m.get('rms_after_payload', float('nan')):.5g}"),
-        ("RMS error, last 20 % [rad]", f"{m.get('rms_steady', float('nan')):.5g}"),
-        ("settling time (0.02 rad) [s]", f"{m.get('settling_time', float('nan')):.4g}"),
-        ("RMS torque [N·m]", f"{m.get('effort_rms', float('nan')):.5g}"),
-        ("peak torque [N·m]", f"{m.get('effort_peak', float('nan')):.5g}"),
-        ("chattering [N·m/s]", f"{m.get('chattering', float('nan')):.5g}"),
+        ("RMS error [rad]", _value(m.get("rms_error", nan), 5)),
+        ("max error [rad]", _value(m.get("max_error", nan), 5)),
+        (
+            "RMS error after payload [rad]",
+            _value(m.get("rms_after_payload", nan), 5, "no pickup within the run"),
+        ),
+        ("RMS error, last 20 % [rad]", _value(m.get("rms_steady", nan), 5)),
+        (
+            "settling time (0.02 rad) [s]",
+            _value(m.get("settling_time", nan), 4, "not settled within the run"),
+        ),
+        ("RMS torque [N·m]", _value(m.get("effort_rms", nan), 5)),
+        ("peak torque [N·m]", _value(m.get("effort_peak", nan), 5)),
+        ("chattering [N·m/s]", _value(m.get("chattering", nan), 5)),
     ]
     if "param_error" in m:
         rows.append(("parameter error (relative)", f"{m['param_error']:.4g}"))

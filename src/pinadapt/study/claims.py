@@ -218,6 +218,10 @@ def _f(x: float | None) -> float | str | None:
     return "diverged" if math.isinf(x) else round(float(x), 5)
 
 
+def _yes(b: bool) -> str:
+    return "yes" if b else "no"
+
+
 def _monotone(xs: list[float], increasing: bool) -> bool:
     return all((b > a) if increasing else (b < a) for a, b in itertools.pairwise(xs))
 
@@ -270,7 +274,8 @@ def evaluate_claims(
         }
         c.holds = all(best.values())
         c.partial = any(best.values()) and not c.holds
-        c.detail = "K_d = 4I best by: " + (", ".join(n for n, b in best.items() if b) or "none")
+        by = ", ".join(n for n, b in best.items() if b)
+        c.detail = f"K_d = 4I best by: {by}" if by else "K_d = 4I best by no measure"
 
     add(Claim("ideal-kd", "6.2-1", "Increasing K_d does not improve direct adaptive tracking; "
               "K_d = 4I tracks best", (2,)), [fig(2, v) for v in ROMAN], kd)  # fmt: skip
@@ -406,9 +411,9 @@ def evaluate_claims(
         s_ok = steady[11] <= GOOD_FACTOR * min(steady.values())
         _two(c, t_ok, s_ok)
         c.detail = (
-            f"combined within {GOOD_FACTOR:g}x of the best: transient {t_ok} "
-            f"({trans[11] / min(trans.values()):.2f}x), steady {s_ok} "
-            f"({steady[11] / min(steady.values()):.2f}x)"
+            f"combined within {GOOD_FACTOR:g}× of the best: transient {_yes(t_ok)} "
+            f"({trans[11] / min(trans.values()):.2f}× the best), steady {_yes(s_ok)} "
+            f"({steady[11] / min(steady.values()):.2f}× the best)"
         )
 
     add(Claim("dist-combined-best", "6.2 (disturbances)", "The combined law gives good "
@@ -428,7 +433,7 @@ def evaluate_claims(
             for v, eta in zip(ROMAN, ETAS, strict=False)
         }
         c.evidence = {
-            f"acceptable (finished, rms <= {ACCEPTABLE_RATIO:g}x its ideal twin) at η=0.1,0.15,0.21": [
+            f"acceptable (finished, rms ≤ {ACCEPTABLE_RATIO:g}× its ideal twin) at η=0.1,0.15,0.21": [
                 acc[e] for e in ETAS
             ],
             "rms(lagged)/rms(ideal twin) direct": [_f(M.ratio(fig(12, v))) for v in ROMAN[:3]],
@@ -446,7 +451,11 @@ def evaluate_claims(
         _two(c, threshold, larger)
         c.detail = (
             f"threshold {'as stated' if threshold else 'differs'}; larger inputs than combined: "
-            + (str(larger) if comparable else "not comparable (one of the two diverges at every η)")
+            + (
+                _yes(larger)
+                if comparable
+                else "not comparable (one of the two diverges at every η)"
+            )
         )
 
     add(Claim("unmod-direct", "6.3-1", "Direct adaptive control becomes unacceptable for "
@@ -480,9 +489,8 @@ def evaluate_claims(
             wins.append(min(vals, key=vals.get) == 16 and math.isfinite(vals[16]))
         c.holds = all(wins)
         c.partial = any(wins) and not c.holds
-        c.detail = "combined best at η = " + (
-            ", ".join(f"{e:g}" for e, w in zip(ETAS, wins, strict=False) if w) or "none"
-        )
+        best_at = ", ".join(f"{e:g}" for e, w in zip(ETAS, wins, strict=False) if w)
+        c.detail = f"combined best at η = {best_at}" if best_at else "combined best at no η"
 
     add(Claim("unmod-combined-best", "6.3-5", "The combined law performs best under unmodelled "
               "dynamics", tuple(lagged)), [fig(f, v) for f in lagged for v in ROMAN[:3]],

@@ -276,10 +276,20 @@ def write_outputs(
 
 
 def _fmt(x) -> str:
+    """A value as a reader reads it: a number to four digits, a diverged run's infinity as
+    "diverged", nothing as "—", a yes or no, a list as its items, a mapping as its pairs."""
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
     if isinstance(x, float):
         if math.isinf(x):
             return "diverged"
-        return f"{x:.4g}"
+        return "—" if math.isnan(x) else f"{x:.4g}"
+    if isinstance(x, list | tuple):
+        return ", ".join(_fmt(v) for v in x)
+    if isinstance(x, dict):
+        return "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in x.items())
     return str(x).replace("|", "\\|")  # a table cell: | inside text would end it
 
 
@@ -302,7 +312,8 @@ _WINDOW_COLS = (
 
 
 def _metric_header() -> list[str]:
-    cols = [f"{w} {m}" for w, m in _WINDOW_COLS] + ["chattering", "peak τ", "diverged at"]
+    cols = [f"{w} {m} [rad]" for w, m in _WINDOW_COLS]
+    cols += ["chattering [N·m/s]", "peak τ [N·m]", "diverged at [s]"]
     return ["| run | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
 
 
@@ -311,8 +322,8 @@ def _metric_row(key: str, win: dict | None) -> str:
     cells = [_fmt((win.get(w) or {}).get(m)) for w, m in _WINDOW_COLS]
     cells += [_fmt(win.get("chattering")), _fmt(win.get("peak_torque"))]
     div = win.get("diverged_at")
-    cells.append("" if div is None else f"{div:.2f} s")
-    return f"| {key} | " + " | ".join("—" if c == "None" else c for c in cells) + " |"
+    cells.append("—" if div is None else f"{div:.2f}")
+    return f"| {key} | " + " | ".join(cells) + " |"
 
 
 def claims_table(claims: list[Claim]) -> list[str]:
@@ -340,7 +351,7 @@ def _claim_sections(claims: list[Claim], level: str = "###") -> list[str]:
         if c.detail:
             lines += ["", f"Result: {c.detail}."]
         if c.evidence:
-            lines += ["", "; ".join(f"{_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items()) + "."]
+            lines += ["", *(f"- {_fmt(k)}: {_fmt(v)}" for k, v in c.evidence.items())]
         if c.reason and c.verdict != "holds":
             lines += ["", f"Most likely reason: {c.reason}"]
         if c.table:

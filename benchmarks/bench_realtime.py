@@ -180,7 +180,7 @@ def deadline_bench(a, robots, laws, T: float) -> None:
         f"Every `step` of a {T:g} s pickup at dt = {1e3 * dt:g} ms timed, each law with each "
         f"rule it accepts, the controller made with `deadline={dl:g}` and warmed up "
         "(`warm_up`), beside the same run without a deadline (`RMS free`). A projection the "
-        "deadline cuts short keeps the last estimate (`deadline misses`, steps); a conic solve "
+        "deadline cuts short takes a closed-form point of the set (`deadline misses`, steps); a conic solve "
         "no step has time for runs on the background thread and is finished by a later step "
         "(`conic solves` counts those taken). `> 1 ms (pd)`: the run's steps over 1 ms, and "
         "those of a `pd` run of the same arm in the same process, the machine's own outliers. "
@@ -303,7 +303,7 @@ def main(argv=None) -> None:
         "the default controller of each law with each rule it accepts, in the bench's "
         "scenarios (the arm's multi-sine, its rated payload picked up at 1 s). `conic solves` "
         "counts the projections the face solves left to the conic solver, `budget misses` the "
-        "steps whose projection ran out of its work budget and kept the last estimate. "
+        "steps whose projection ran out of its work budget and took a closed-form point of the set. "
         + f"Written by `benchmarks/bench_realtime.py` in {time.perf_counter() - t_start:.0f} s."
     )
     write_page(

@@ -1,5 +1,5 @@
 """A step's deadline (``make_controller(..., deadline=...)``): checked at the boundary, kept in
-``options()``, a projection it cuts short keeps the last estimate and is counted, a body whose
+``options()``, a projection it cuts short takes a closed-form point of the set and is counted, a body whose
 conic solve no step has time for is handed to the worker process and finished there, and
 without a deadline nothing changes."""
 
@@ -78,14 +78,18 @@ def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkey
     assert "job" not in cset._memo[0][0]
 
 
-def test_an_answer_with_no_time_left_for_its_face_solve_is_taken_as_it_is(monkeypatch):
+def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_now(monkeypatch):
     """When the time left is shorter than a face solve takes (PolishClock), the worker's answer
-    is moved into the set as it is, without a face solve, and the body handed over again."""
+    (the projection of a point handed over earlier) is moved along its face by what the
+    updates added since, cut into the set, and the body handed over again: the step's
+    estimate follows its own point, never an earlier one's projection."""
     from pinadapt.control.projection import work as work_module
 
     ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
     rule, cset = ctrl.rule, ctrl.rule.set
     theta, y = _outside(ctrl)
+    exact = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+    cset.forget()
     monkeypatch.setattr(convex, "face_at", lambda *a, **k: None)
     monkeypatch.setattr(convex, "face_project", lambda *a, **k: None)
     monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)
@@ -103,14 +107,41 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_taken_as_it_is(monkey
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     assert not polished and cset.stats.conic == 1 and cset.stats.polished == 0
-    assert cset.contains(x) and not np.array_equal(x, theta)  # the answer, not the last point
+    assert cset.contains(x) and not np.array_equal(x, theta)
+    np.testing.assert_allclose(x, exact, rtol=1e-3, atol=1e-5)  # to the conic tolerance
     assert cset._memo[0][0]["job"][2] != job[2]  # this point handed over in its turn
     assert work_module.PolishClock.seconds < 1e3  # it decays with each answer taken so
 
 
+def test_an_answer_moves_along_its_face_and_not_out_of_it():
+    """The move of an earlier projection by a later update keeps it on the face's tangent
+    plane (the outward part of the update taken out in the law's metric) and takes an inward
+    update whole."""
+    from pinadapt.model.physical import PSEUDO_MAP
+
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta, y = _outside(ctrl)
+    x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+    (_, idx, off), S = cset.bodies[0], rule.S[cset.bodies[0][1]]
+    xb = x[idx]
+    V = np.linalg.eigh((PSEUDO_MAP @ (xb - off)).reshape(4, 4))[1]
+    v = V[:, 0]
+    n = PSEUDO_MAP.T @ np.outer(v, v).ravel()
+    rng = np.random.default_rng(3)
+    shift = 1e-3 * rng.standard_normal(10) * (np.abs(xb) + 1e-3)
+    out = shift - (n @ shift) * n / (n @ n) - 1e-3 * n  # pointing out of the cone
+    moved = convex._moved(xb, out, S, off)
+    assert abs(n @ (moved - xb)) <= 1e-12 * np.abs(moved).max()
+    np.testing.assert_allclose(moved - xb - out, (moved - xb - out) @ n / (n @ (n / S)) * n / S)
+    inward = shift - (n @ shift) * n / (n @ n) + 1e-3 * n
+    np.testing.assert_array_equal(convex._moved(xb, inward, S, off), xb + inward)
+
+
 def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():
-    """A deadline no projection can meet (1 ns): every binding step keeps the last estimate;
-    deadline_misses counts those steps, each a point of the set."""
+    """A deadline no projection can meet (1 ns): every binding step takes the closed-form
+    point of the set; deadline_misses counts those steps, each a point of the set, and the
+    estimate still follows its updates (it is not frozen at the last estimate)."""
     robot = pa.load_robot("ur5")
     ctrl = pa.make_controller("direct", robot, adaptation="projection", deadline=1e-9)
     scen, _ = realistic_scenario(robot, ["pickup"], T=1.5)
@@ -122,9 +153,41 @@ def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():
     assert all(ctrl.rule.set.contains(t) for t in th)
     assert d["deadline_misses"] == d["missed_steps"] > 0
     assert d["deadline_overruns"] > 0  # every step is over 1 ns
-    # a missed step leaves Θ̂ where it was: as many repeated samples as missed steps at least
     same = int((np.abs(np.diff(th, axis=0)).max(axis=1) == 0.0).sum())
-    assert same >= d["deadline_misses"] - 1
+    assert same < d["deadline_misses"] // 2
+
+
+def test_a_miss_takes_the_update_clipped_and_cut_short_where_consistency_binds():
+    """The point a missed projection takes: with only bounds violated, the clip (the exact
+    projection in the diagonal metric); with a body's consistency violated too, the way from
+    the last estimate to the clipped update, cut where the body's pseudo-inertia reaches its
+    margin — in the set, on its boundary, and no nearer the last estimate than it must be."""
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta = ctrl.theta0.copy()
+    lo, hi = cset.lo, cset.hi
+    k = int(np.flatnonzero(np.isfinite(hi))[0])  # the last body's I_zz, bounded above
+    y = theta.copy()
+    y[[4, 6]] += 1.0  # I_xx, I_yy: room for I_zz in the triangle inequality
+    y[k] = hi[k] + 1.0  # past its bound: the clip is in the set
+    assert ctrl.params.names[k].endswith("I_zz") and not cset.contains(y)
+    assert cset.contains(np.minimum(np.maximum(y, lo), hi))
+    x = rule._toward(theta, y)
+    exact = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+    np.testing.assert_allclose(x, exact, rtol=1e-9, atol=1e-12)
+    assert x[k] == hi[k]
+    th, y = _outside(ctrl)  # far outside: bounds and consistency both violated
+    x = rule._toward(th, y)
+    assert cset.contains(x) and not np.array_equal(x, th)
+    clipped = np.minimum(np.maximum(y, lo), hi)
+    d = clipped - th
+    assert not cset.contains(th + 1.01 * (x - th)) or np.allclose(x, clipped)
+    # along the clipped update, per body: x − θ is a non-negative multiple of d
+    for _, idx, _ in cset.bodies:
+        dd, xx = d[idx], (x - th)[idx]
+        t = float(xx.dot(dd) / dd.dot(dd))
+        assert -1e-12 <= t <= 1.0 + 1e-12
+        np.testing.assert_allclose(xx, t * dd, atol=1e-12)
 
 
 def test_without_a_deadline_a_run_repeats_to_the_last_bit():
@@ -231,3 +294,17 @@ def test_a_serving_process_keeps_one_blas_thread_for_good():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "1"
+
+
+def test_warm_up_with_a_deadline_has_the_worker_solve_each_body_once():
+    """With a deadline, warm_up hands each body's problem to the worker process and waits for
+    its answer: the process's first solve of a problem (its set-up) is not a run's."""
+    ctrl = pa.make_controller(
+        "direct", "panda_arm", adaptation="projection", dt=1e-3, deadline=5e-4
+    )
+    ctrl.warm_up()
+    rule, cset = ctrl.rule, ctrl.rule.set
+    assert cset.bodies
+    for _, idx, off in cset.bodies:
+        pid, _ = ConicWorker.prepare(rule.S[idx], cset.lo[idx], cset.hi[idx], off)
+        assert pid in ConicWorker._sent and pid not in ConicWorker._busy

@@ -71,7 +71,7 @@ def test_realtime_loop_example(workdir):
     last = out.splitlines()[-1]
     assert last.startswith("deadline 0 us: ")
     misses = int(last.split(": ")[1].split()[0])
-    assert misses > 0  # a 1 ns deadline: every binding projection keeps the last estimate
+    assert misses > 0  # a 1 ns deadline: every binding projection is a miss
     proc = subprocess.run(
         [sys.executable, str(EXAMPLES / "realtime_loop.py"), "--T", "1"],
         capture_output=True,

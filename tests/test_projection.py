@@ -82,6 +82,7 @@ def test_the_stall_of_the_interior_point_method_is_a_conic_solve():
     x = cset.project(d["y"][k], S, inside, work=Work(DEFAULT_WORK))
     assert cset.stats.to_dict() == {
         "budget_misses": 0,
+        "clipped": 0,
         "conic": 1,
         "face": 0,
         "kept_face": 0,
@@ -119,7 +120,7 @@ def test_out_of_work_keeps_the_last_estimate_and_counts_it():
 @pytest.mark.parametrize("seconds", [None, 1e-9])
 def test_a_starved_run_stays_in_the_set(seconds):
     """A UR5 pickup with one unit of work a step (or a step deadline of 1 ns): projections
-    run out of work, each such step keeps the last estimate, every sample stays in the set,
+    run out of work, each such step takes the closed-form point, every sample stays in the set,
     and the diagnostics count the misses."""
     robot = pa.load_robot("ur5")
     opts = {"projection_work": 1.0} if seconds is None else {"deadline": seconds}
@@ -220,7 +221,7 @@ def test_fuzz_the_projection_rule(case):
     assert np.isfinite(x).all()
     assert rule.set.contains(x)
     s = rule.set.stats
-    assert s.conic >= s.polished and s.projections >= s.kept_face + s.face
+    assert s.conic >= s.polished and s.projections >= s.clipped + s.kept_face + s.face
 
 
 @settings(max_examples=100, deadline=None, derandomize=True)

@@ -238,7 +238,8 @@ def _diagnostics_line(d: dict | None) -> str:
     )
     if "projections" in d:
         text += (
-            f"; {d['projections']} projections bound (kept face {d['kept_face']}, face search "
+            f"; {d['projections']} projections bound (clipped {d.get('clipped', 0)}, kept face "
+            f"{d['kept_face']}, face search "
             f"{d['face']}, conic {d['conic']} of which {d['polished']} made exact), "
             f"{d['budget_misses']} budget misses"
         )

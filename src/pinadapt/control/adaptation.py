@@ -110,6 +110,14 @@ class Gradient:
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
         return inc
 
+    def _toward(self, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """What a step whose projection ran out takes: y clipped to the bounds (in the law's
+        diagonal metric the projection itself, when no body's consistency binds there), then
+        as far along the way from ``theta`` to it as each body's consistency allows
+        (:meth:`ConvexSet.retract`). A point of the set, found in closed form."""
+        s = self.set
+        return s.retract(theta, np.minimum(np.maximum(y, s.lo), s.hi) - theta)
+
     def retract(self, theta: np.ndarray, step: np.ndarray) -> np.ndarray:
         """``theta + step`` (a bounded rule keeps it in its set)."""
         return theta + step
@@ -265,13 +273,21 @@ class _SetRule(Gradient):
                 lambda: self._start(theta),
                 slot,
                 member,
-                fallback=theta,
+                fallback=lambda: self._toward(theta, y),
                 work=self._work,
             )
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
             if np.isfinite(y).all() and float(np.abs(y).max()) < 1e150:
                 raise  # a failure on sensible numbers is a bug: do not hide it
             return np.full_like(y, math.nan)  # y overflows the solvers: the step raises
+
+    def _toward(self, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """What a step whose projection ran out takes: y clipped to the bounds (in the law's
+        diagonal metric the projection itself, when no body's consistency binds there), then
+        as far along the way from ``theta`` to it as each body's consistency allows
+        (:meth:`ConvexSet.retract`). A point of the set, found in closed form."""
+        s = self.set
+        return s.retract(theta, np.minimum(np.maximum(y, s.lo), s.hi) - theta)
 
     def retract(self, theta: np.ndarray, step: np.ndarray) -> np.ndarray:
         """``theta + step`` with each body's (and each free coordinate's) share of ``step``
@@ -418,8 +434,10 @@ class Adaptation:
 
     ``work``: what one step may spend on its projections, in the units of
     :data:`pinadapt.control.projection.work.COST` (counted, so a simulation's numbers do not depend on the
-    machine's speed); when the projection is not found within it, Θ̂ keeps its last value for
-    that step (a point of the set) and the miss is counted. A controller made with a
+    machine's speed); when the projection is not found within it, Θ̂ takes for that step the
+    update clipped to the bounds and cut short where a body's consistency binds (a point of
+    the set, in closed form; the projection itself when only bounds bind) and the miss is
+    counted. A controller made with a
     ``deadline`` gives its projections the time left to it instead (a run then depends on the
     machine; see :attr:`pinadapt.Controller.deadline`).
     """

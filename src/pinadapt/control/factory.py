@@ -215,7 +215,7 @@ OPTION_DOCS: dict[str, str] = {
     "projection_work": "the projection's work budget per step, in solver iterations",
     "deadline": (
         "the wall-clock time a step may take [s] (None: the projection's work units); a "
-        "projection it cuts short keeps the last estimate, counted (beyond the paper)"
+        "projection it cuts short takes a closed-form point of the set, counted (beyond the paper)"
     ),
 }
 

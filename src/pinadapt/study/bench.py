@@ -626,7 +626,11 @@ def _riding_lines(rows) -> list[str]:
             for (law, sc, text), seeds in riding.items()
         ]
     if misses:
-        out += ["", "## Steps whose projection ran out of its work (kept the last estimate)", ""]
+        out += [
+            "",
+            "## Steps whose projection ran out of its work (took a closed-form point of the set)",
+            "",
+        ]
         out += [f"- {law}, {sc}: {int(n)} steps over the seeds" for (law, sc), n in misses.items()]
     return out
 

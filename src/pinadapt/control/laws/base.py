@@ -146,8 +146,9 @@ class Controller(abc.ABC):
 
         With a deadline, each step's projections get the time the step has left, less
         :data:`~pinadapt.control.projection.work.DEADLINE_RESERVE` of the deadline for what
-        follows them: a body not projected by then keeps its last estimate, a point of the
-        set (counted as ``deadline_misses`` in :meth:`diagnostics`), and its next projection
+        follows them: a body not projected by then takes its step clipped to the bounds and
+        cut short where its consistency binds, a point of the set found in closed form
+        (counted as ``deadline_misses`` in :meth:`diagnostics`), and its next projection
         starts with the conic solve the miss cut short, so a hard case is finished over
         several steps. A step that ends after its deadline anyway (the law's own work, or the
         machine) is counted as ``deadline_overruns``. The arm runner sets it from the arm's
@@ -171,7 +172,9 @@ class Controller(abc.ABC):
     def warm_up(self, q: object | None = None, steps: int = 50) -> float:
         """Do the controller's cold work now rather than in its first real steps: a bounded
         rule's solvers, run on points outside its set (each body's face solves and the conic
-        solver, whose first calls load code and fill caches), and ``steps`` steps at the
+        solver, whose first calls load code and fill caches; with a :attr:`deadline`, each
+        body's conic problem also set up and solved once by the process that takes the conic
+        solves a step has no time for), and ``steps`` steps at the
         posture ``q`` (default the robot's reference) with a small moving desired motion; then
         the controller is reset to where it was before the call (its initial estimate kept).
         Returns the slowest of the last ten warm-up steps [s], what a steady step costs here
@@ -181,13 +184,14 @@ class Controller(abc.ABC):
         theta = self._theta_reset.copy()
         rule = self.rule
         if rule is not None and rule.bounded:
-            if self._deadline is not None:  # the process for the conic solves: its imports done
-                ConicWorker.wait_ready()
             rng = np.random.default_rng(0)
             for scale in (0.5, 4.0, 0.5, 4.0):  # twice each: a deferred conic solve runs
                 y = theta + scale * (np.abs(theta) + 1.0) * rng.standard_normal(theta.size)
                 rule.start_step()
                 rule.project(y, theta)
+            cset = getattr(rule, "set", None)
+            if self._deadline is not None and cset is not None and ConicWorker.wait_ready():
+                cset.warm_worker(y, rule.S)  # the process's first solve of each body's problem
         z = np.zeros(robot.nv)
         dq_d = np.zeros(robot.nv)
         q_d = np.array(q, dtype=float)
@@ -386,8 +390,8 @@ class Controller(abc.ABC):
         step's wall time ``slowest_step_s`` and its time ``slowest_step_at``, and for a law
         that adapts Θ̂, its rule's report (``rule``; for a bounded rule the binding
         ``projections``, how each was solved — ``kept_face``, ``face``, ``conic``,
-        ``polished`` —, ``budget_misses``: steps whose projection ran out of its work and kept
-        the last estimate, ``missed_steps``: the steps with at least one such body, and
+        ``polished`` —, ``budget_misses``: steps whose projection ran out of its work and took
+        the closed-form point of the set instead, ``missed_steps``: the steps with at least one such body, and
         ``held``: each bound Θ̂ sat at with the share of the steps), and with a
         :attr:`deadline` (``deadline``, its value now), ``deadline_misses`` (the missed steps
         while one was set) and ``deadline_overruns`` (steps that took longer than it)."""

@@ -107,6 +107,27 @@ class ConvexSet:
             self._conic_full(S)
         warm_conic()
 
+    def warm_worker(self, y: np.ndarray, S: np.ndarray, timeout: float = 10.0) -> bool:
+        """Hand each body's projection of ``y`` to the worker process and wait for the answers:
+        the process sets each body's problem up and solves it once (its first solve of a
+        problem costs it far more than a steady one), so that a deadline run's first
+        hand-overs are answered as fast as its later ones. Only a diagonal metric hands
+        bodies over. False when an answer did not come within ``timeout`` [s]; the answers
+        are dropped, no body's kept faces change."""
+        if S.ndim != 1:
+            return True
+        jobs = []
+        for _, idx, off in self.bodies:
+            job = ConicWorker.submit(y[idx], S[idx], self.lo[idx], self.hi[idx], off)
+            if job is not None:
+                jobs.append(job)
+        end = time.monotonic() + timeout
+        while jobs and time.monotonic() < end:
+            jobs = [j for j in jobs if ConicWorker.take(j, identify=False) is False]
+            if jobs:
+                time.sleep(0.002)
+        return not jobs
+
     # ------------------------------------------------------------------ membership
     def contains(self, x: np.ndarray) -> bool:
         """x ∈ C (the box inclusive, the LMIs by a Cholesky factor of P(x_b − f_b))."""
@@ -177,23 +198,7 @@ class ConvexSet:
             return y
         out = np.minimum(np.maximum(y, self.lo), self.hi)  # the free coordinates: clipped
         for _, sl, off in self._lmi:
-            xb, db = x[sl], d[sl]
-            t = 1.0
-            lo, hi = self.lo[sl], self.hi[sl]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                up = np.where(db > 0.0, (hi - xb) / db, np.inf)
-                dn = np.where(db < 0.0, (lo - xb) / db, np.inf)
-            t = min(t, float(up.min()), float(dn.min()))
-            L, info = dpotrf(PSEUDO_MAP.dot(xb - off).reshape(4, 4), lower=1, clean=1)
-            if info != 0:
-                t = 0.0  # x on the cone's face (to rounding): no room along d
-            else:
-                Li = dtrtri(L, lower=1)[0]  # L⁻¹ (lower: the clean factor's zeros stay)
-                B = Li.dot(PSEUDO_MAP.dot(db).reshape(4, 4)).dot(Li.T)
-                mu = float(dsyevd(B, compute_v=0, lower=1)[0][0])
-                if mu < 0.0:
-                    t = min(t, -(1.0 - 1e-9) / mu)  # just inside the cone's face
-            out[sl] = xb + max(t, 0.0) * db
+            out[sl] = _body_step(x[sl], d[sl], self.lo[sl], self.hi[sl], off)
         return out
 
     # ------------------------------------------------------------------ projection
@@ -215,7 +220,8 @@ class ConvexSet:
         the conic solve's answer must be moved into C); ``slot``: which of a law's projections
         this is (the combined law projects Θ_d and Θ̂_c each sample: each keeps its own
         faces); ``member``: :meth:`membership` of y when the caller has it; ``fallback``: a
-        point of C returned (per body, in a diagonal metric) when ``work`` runs out before the
+        point of C, or a function that returns one (called at most once, on the first miss),
+        returned (per body, in a diagonal metric) when ``work`` runs out before the
         projection is found; ``work``: the :class:`~pinadapt.control.projection.work.Work` left
         to the step (default unlimited).
 
@@ -253,12 +259,14 @@ class ConvexSet:
                     stats,
                     lambda idx=idx: self._inside_point(inside)[idx],
                 )
-                if xb is None:  # out of work: this body keeps its point of C
+                if xb is None:  # out of work: this body takes its fallback, a point of C
                     stats.budget_misses += 1
                     if fallback is None:
                         raise ParameterError(
                             "projection: out of work and no fallback point given (internal error)"
                         )
+                    if callable(fallback):
+                        fallback = fallback()
                     xb = fallback[idx]
                 x[idx] = xb
             return x
@@ -275,7 +283,7 @@ class ConvexSet:
             stats.budget_misses += 1
             if fallback is None:
                 raise ParameterError("projection: out of work and no fallback point (internal)")
-            return np.array(fallback, dtype=float)
+            return np.array(fallback() if callable(fallback) else fallback, dtype=float)
         stats.conic += 1
         if not self.bodies:
             xp = box_project(y, S, self.lo, self.hi, x, work)
@@ -309,6 +317,41 @@ class ConvexSet:
 _MIX = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 0.5)
 
 
+def _moved(x, shift, S, off):
+    """x, the projection of an earlier point onto one body's set, moved by ``shift`` (what the
+    updates added since) along the cone's face at x: the part of ``shift`` that would leave
+    the face through its tightest eigenvalue is taken out, in the metric S (diagonal). The
+    linear part of the projection's change; the caller cuts what is left outside."""
+    V = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=1, lower=1)[1]
+    v = V[:, 0]
+    n = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())  # ∇ of vᵀ P(x) v: the face's normal
+    out = float(n.dot(shift))
+    if out >= 0.0:
+        return x + shift  # into the cone: nothing to take out
+    si_n = n / S
+    return x + shift - (out / float(n.dot(si_n))) * si_n
+
+
+def _body_step(xb, db, lo, hi, off):
+    """xb + t db with the largest t in [0, 1] that keeps one body in its set, xb in it: its
+    bounds, and P(xb + t db − f) ⪰ 0, t ≤ −1/λ_min(L⁻¹ P(db) L⁻ᵀ), L the Cholesky factor of
+    P(xb − f). Closed form, no iteration."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(db > 0.0, (hi - xb) / db, np.inf)
+        dn = np.where(db < 0.0, (lo - xb) / db, np.inf)
+    t = min(1.0, float(up.min()), float(dn.min()))
+    L, info = dpotrf(PSEUDO_MAP.dot(xb - off).reshape(4, 4), lower=1, clean=1)
+    if info != 0:
+        t = 0.0  # xb on the cone's face (to rounding): no room along db
+    else:
+        Li = dtrtri(L, lower=1)[0]  # L⁻¹ (lower: the clean factor's zeros stay)
+        B = Li.dot(PSEUDO_MAP.dot(db).reshape(4, 4)).dot(Li.T)
+        mu = float(dsyevd(B, compute_v=0, lower=1)[0][0])
+        if mu < 0.0:
+            t = min(t, -(1.0 - 1e-9) / mu)  # just inside the cone's face
+    return xb + max(t, 0.0) * db
+
+
 def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     """One body's projection in a diagonal metric: y itself when inside; else the kept face
     (and the ranks next to it), the face search, and the conic solve with its face made exact
@@ -326,11 +369,17 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     if in_box and not bad:
         return y.copy()
     stats.projections += 1
+    if not in_box:  # the clip is the box's projection in this metric: exact if consistent
+        x = np.minimum(np.maximum(y, lo), hi)
+        if cone_ok(x, off):
+            stats.clipped += 1
+            return x
     x = None
     timed = work.deadline is not None
     if timed and "job" in memo:  # a conic solve handed to the worker process
         polish = work.seconds_left() >= PolishClock.seconds  # time for one face solve
-        done = ConicWorker.take(memo["job"], identify=polish)
+        job = memo["job"]
+        done = ConicWorker.take(job, identify=polish)
         if done is not False:
             del memo["job"]
             if done is not None:
@@ -347,13 +396,18 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 else:  # the answer as it is: no face solve would finish in the time left
                     PolishClock.record(0.0)
                     memo.pop("face", None)
-                # the face of an earlier point is not this one's (or there is no time to
-                # find out): the earlier point's projection (in C) is taken, and this point
-                # handed over in its turn
-                job = ConicWorker.submit(y, S, lo, hi, off)
-                if job is not None:
-                    memo["job"] = job
-                return _into_body(done, lo, hi, off, inside)
+                # the answer is the projection of the point handed over some steps ago: moved
+                # along its face by what the updates added since (taken as it is, the estimate
+                # lags them: a delay in the adaptation's loop, which can destabilise a fast
+                # estimator such as the indirect law's), cut into C from the last estimate,
+                # and this point handed over in its turn
+                nxt = ConicWorker.submit(y, S, lo, hi, off)
+                if nxt is not None:
+                    memo["job"] = nxt
+                start = inside()  # (strictly inside, next to the body's last estimate)
+                goal = _moved(done, y - job[1], S, off)
+                goal = np.minimum(np.maximum(goal, lo), hi)
+                return _body_step(start, goal - start, lo, hi, off)
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
         if timed and work.seconds_left() < ConicClock.seconds:

@@ -16,18 +16,28 @@ R10 = np.arange(10)
 class ProjectionStats:
     """What the projections of one rule did since its reset (see
     :meth:`pinadapt.Controller.diagnostics`): ``projections`` that bound (y outside C),
-    how each body was solved — ``kept_face`` (one solve on the face of its last projection),
+    how each body was solved — ``clipped`` (only bounds bind: the clip to them, exact in a
+    diagonal metric), ``kept_face`` (one solve on the face of its last projection),
     ``face`` (the face search), ``conic`` (the conic solver, its face then made exact by one
     face solve: ``polished``; else its own answer moved into C) — and ``budget_misses``: a
-    body or a whole projection that ran out of work and kept its point of C."""
+    body or a whole projection that ran out of work and took its fallback point of C."""
 
-    __slots__ = ("budget_misses", "conic", "face", "kept_face", "polished", "projections")
+    __slots__ = (
+        "budget_misses",
+        "clipped",
+        "conic",
+        "face",
+        "kept_face",
+        "polished",
+        "projections",
+    )
 
     def __init__(self) -> None:
         self.clear()
 
     def clear(self) -> None:
         self.projections = 0
+        self.clipped = 0
         self.kept_face = 0
         self.face = 0
         self.conic = 0

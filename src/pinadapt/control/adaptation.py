@@ -110,14 +110,6 @@ class Gradient:
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
         return inc
 
-    def _toward(self, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """What a step whose projection ran out takes: y clipped to the bounds (in the law's
-        diagonal metric the projection itself, when no body's consistency binds there), then
-        as far along the way from ``theta`` to it as each body's consistency allows
-        (:meth:`ConvexSet.retract`). A point of the set, found in closed form."""
-        s = self.set
-        return s.retract(theta, np.minimum(np.maximum(y, s.lo), s.hi) - theta)
-
     def retract(self, theta: np.ndarray, step: np.ndarray) -> np.ndarray:
         """``theta + step`` (a bounded rule keeps it in its set)."""
         return theta + step

@@ -152,16 +152,27 @@ def test_a_libfranka_reflex_is_an_arm_error_that_names_it(fr3):
 
 
 def test_sigterm_mid_run_on_franka_sim_stops_and_saves(fr3, tmp_path):
-    fr3.home()
+    """SIGTERM in a running `pinadapt run` is a safe stop that saves the run. A start that a
+    stall of this loaded machine faulted before the loop ran (the FCI's 20 lost cycles in a
+    row, `communication_constraints_violation`) is not what is tested: it runs again, up to
+    three times."""
     urdf = str(fr3.robot.urdf_path)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "pinadapt.cli", "run", "--arm", "franka:127.0.0.1", "--robot",
-         urdf, "--armature", *map(str, fr3.drives["armature"]), "--law", "direct", "--T", "30",
-         "--out", str(tmp_path / "run")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-    )  # fmt: skip
-    live = LiveLine(proc)
-    live.wait()
+    for _ in range(3):
+        fr3.home()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "pinadapt.cli", "run", "--arm", "franka:127.0.0.1", "--robot",
+             urdf, "--armature", *map(str, fr3.drives["armature"]), "--law", "direct", "--T",
+             "30", "--out", str(tmp_path / "run"), "--force"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        )  # fmt: skip
+        live = LiveLine(proc)
+        try:
+            live.wait()
+            break
+        except AssertionError:
+            proc.wait(timeout=60)
+            if "communication_constraints_violation" not in live.join():
+                raise
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=60)
     assert proc.returncode == 1, live.join()

@@ -111,6 +111,20 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_no
     np.testing.assert_allclose(x, exact, rtol=1e-3, atol=1e-5)  # to the conic tolerance
     assert cset._memo[0][0]["job"][2] != job[2]  # this point handed over in its turn
     assert work_module.PolishClock.seconds < 1e3  # it decays with each answer taken so
+    # a later point: its estimate is no farther from it, in the law's metric, than the earlier
+    # point's projection is, and in the set
+    job = cset._memo[0][0]["job"]
+    for _ in range(1000):
+        ConicWorker._drain()
+        if job[2] in ConicWorker._results:
+            break
+        time.sleep(0.01)
+    y2 = y + 0.01 * (np.abs(y) + 1e-3)
+    w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+    x2 = cset.project(y2, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    S = rule.S
+    assert cset.contains(x2) and cset.stats.conic == 2
+    assert (y2 - x2) @ (S * (y2 - x2)) <= (y2 - exact) @ (S * (y2 - exact)) * (1 + 1e-6)
 
 
 def test_an_answer_moves_along_its_face_and_not_out_of_it():

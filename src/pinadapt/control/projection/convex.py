@@ -396,18 +396,26 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 else:  # the answer as it is: no face solve would finish in the time left
                     PolishClock.record(0.0)
                     memo.pop("face", None)
-                # the answer is the projection of the point handed over some steps ago: moved
-                # along its face by what the updates added since (taken as it is, the estimate
-                # lags them: a delay in the adaptation's loop, which can destabilise a fast
-                # estimator such as the indirect law's), cut into C from the last estimate,
-                # and this point handed over in its turn
+                # the answer is the projection of the point handed over some steps ago. Taken
+                # as it is, the estimate lags the updates since (a delay in the adaptation's
+                # loop, which can destabilise a fast estimator such as the indirect law's);
+                # moved along its face by them, it also follows what a switching term adds and
+                # takes back. Both are cut into C from the last estimate, and the one nearer y
+                # in the metric (the projection's own measure) is taken; this point is handed
+                # over in its turn
                 nxt = ConicWorker.submit(y, S, lo, hi, off)
                 if nxt is not None:
                     memo["job"] = nxt
                 start = inside()  # (strictly inside, next to the body's last estimate)
-                goal = _moved(done, y - job[1], S, off)
-                goal = np.minimum(np.maximum(goal, lo), hi)
-                return _body_step(start, goal - start, lo, hi, off)
+                best, dist = start, math.inf
+                for goal in (_moved(done, y - job[1], S, off), done):
+                    goal = np.minimum(np.maximum(goal, lo), hi)
+                    x = _body_step(start, goal - start, lo, hi, off)
+                    r = y - x
+                    d = float(r.dot(S * r))
+                    if d < dist:
+                        best, dist = x, d
+                return best
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
         if timed and work.seconds_left() < ConicClock.seconds:

@@ -49,6 +49,15 @@ def _outside(ctrl):
     return th0, th0 + 4.0 * (np.abs(th0) + 1.0) * rng.standard_normal(th0.size)
 
 
+def _answered(job) -> None:
+    """Wait until the worker process has answered ``job`` (its start takes a second or so)."""
+    for _ in range(1000):
+        ConicWorker._drain()
+        if job[2] in ConicWorker._results:
+            return
+        time.sleep(0.01)
+
+
 def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkeypatch):
     """With faces that fail and no time for a conic solve, the step keeps its point of the
     set (a miss) and hands the body to the worker process; the step after takes the
@@ -66,11 +75,7 @@ def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkey
     np.testing.assert_array_equal(x, theta)  # the miss: the last estimate, a point of C
     assert cset.stats.budget_misses == 1 and cset.contains(x)
     job = cset._memo[0][0]["job"]
-    for _ in range(1000):  # the worker process's solve (its start takes a second or so)
-        ConicWorker._drain()
-        if job[2] in ConicWorker._results:
-            break
-        time.sleep(0.01)
+    _answered(job)  # the worker process's solve (its start takes a second or so)
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x2 = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     assert cset.stats.conic == 1 and cset.stats.polished == 1 and cset.contains(x2)
@@ -98,11 +103,7 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_no
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     job = cset._memo[0][0]["job"]
-    for _ in range(1000):
-        ConicWorker._drain()
-        if job[2] in ConicWorker._results:
-            break
-        time.sleep(0.01)
+    _answered(job)
     monkeypatch.setattr(work_module.PolishClock, "seconds", 1e3)  # no step has time for one
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
@@ -114,11 +115,7 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_no
     # a later point: its estimate is no farther from it, in the law's metric, than the earlier
     # point's projection is, and in the set
     job = cset._memo[0][0]["job"]
-    for _ in range(1000):
-        ConicWorker._drain()
-        if job[2] in ConicWorker._results:
-            break
-        time.sleep(0.01)
+    _answered(job)
     y2 = y + 0.01 * (np.abs(y) + 1e-3)
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x2 = cset.project(y2, rule.S, lambda: rule._start(theta), fallback=theta, work=w)

@@ -124,6 +124,40 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_no
     assert (y2 - x2) @ (S * (y2 - x2)) <= (y2 - exact) @ (S * (y2 - exact)) * (1 + 1e-6)
 
 
+def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
+    """A worker answer taken with no time for its face solve leaves the face it lies on, read
+    off the answer, as the body's kept face: the same face the exact projection finds, so a
+    later projection with time for one face solve is exact on it (a kept-face solve)."""
+    from pinadapt.control.projection import work as work_module
+
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta, y = _outside(ctrl)
+    exact = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+    rank, h_lo, h_hi = cset._memo[0][0]["face"][:3]  # the face the exact projection is on
+    cset.forget()
+    monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)  # no step has time for one
+    with monkeypatch.context() as m:
+        m.setattr(convex, "face_at", lambda *a, **k: None)
+        m.setattr(convex, "face_project", lambda *a, **k: None)
+        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+        cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+        _answered(cset._memo[0][0]["job"])
+        m.setattr(work_module.PolishClock, "seconds", 1e3)  # no time for the face solve
+        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+        cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    memo = cset._memo[0][0]
+    assert cset.stats.conic == 1 and cset.stats.polished == 0
+    assert memo["face"][0] == rank
+    np.testing.assert_array_equal(memo["face"][1], h_lo)
+    np.testing.assert_array_equal(memo["face"][2], h_hi)
+    del memo["job"]  # (this point was handed over again; its answer is not waited for)
+    w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+    x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    assert cset.stats.kept_face == 1 and cset.stats.conic == 1
+    np.testing.assert_allclose(x, exact, rtol=1e-9, atol=1e-12)
+
+
 def test_an_answer_moves_along_its_face_and_not_out_of_it():
     """The move of an earlier projection by a later update keeps it on the face's tangent
     plane (the outward part of the update taken out in the law's metric) and takes an inward

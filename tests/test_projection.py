@@ -308,3 +308,31 @@ def test_box_projection_in_a_full_metric_is_its_active_set():
         assert np.all(np.abs(g[free]) <= 1e-9 * (1 + np.abs(S).max() * np.abs(y).max()))
         assert np.all(g[at_lo] >= -1e-9) and np.all(g[at_hi] <= 1e-9)
         assert np.all(x >= lo) and np.all(x <= hi)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(st.integers(0, 2**31 - 1), st.floats(-3.0, 1.0))
+def test_the_body_step_goes_as_far_as_the_set_allows(seed, log_step):
+    """The cut of one body's step (the closed form of a missed projection and of a late
+    worker answer): from xb in the set along db, in the set, and a millionth further is out
+    of it (a bound or the pseudo-inertia's margin) unless the whole step was taken."""
+    from pinadapt.control.projection.convex import _body_step
+
+    rng = np.random.default_rng(seed)
+    pi0 = _BODY.toDynamicParameters()
+    lo = pi0 - np.abs(pi0) - 0.05
+    hi = pi0 + np.abs(pi0) + 0.05
+    off = 0.1 * pi0
+    cset = ConvexSet(lo, hi, [("b", np.arange(10), off)])
+    xb = pi0 + rng.normal(0, 0.02, 10) * np.abs(pi0).clip(0.01)
+    if not cset.contains(xb):
+        xb = pi0.copy()
+    db = rng.standard_normal(10) * (10.0**log_step) * np.abs(pi0).clip(0.01)
+    out = _body_step(xb, db, lo, hi, off)
+    assert cset.contains(out)
+    k = int(np.argmax(np.abs(db)))
+    t = (out - xb)[k] / db[k]
+    assert -1e-12 <= t <= 1.0 + 1e-12
+    np.testing.assert_allclose(out, xb + t * db, rtol=0, atol=1e-12 * (1 + np.abs(xb).max()))
+    if t < 1.0 - 1e-6:
+        assert not cset.contains(xb + (t + 1e-6 * max(t, 1e-3)) * db)

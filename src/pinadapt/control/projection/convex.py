@@ -17,7 +17,9 @@ import math
 import time
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dsyevd, dtrtri
+from numpy import divide as _divide
+from scipy.linalg.lapack import dpotrf, dsyevd
+from scipy.linalg.lapack import dsygv as _dsygv
 
 from pinadapt.control.projection.conic import Conic, body_conic, warm_conic
 from pinadapt.control.projection.faces import (
@@ -332,23 +334,28 @@ def _moved(x, shift, S, off):
     return x + shift - (out / float(n.dot(si_n))) * si_n
 
 
+def _face_of(x, lo, hi, off, tol=1e-6):
+    """The face a conic answer x lies on, read off x itself: (its rank: the eigenvalues of
+    P(x − f) within ``tol`` of zero relative to the largest; the bounds held at lo, at hi:
+    within ``tol``, relative, of x), as a face solve records the face it found."""
+    w = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=0, lower=1)[0]
+    rank = min(int((w <= tol * max(float(w[3]), 1e-300)).sum()), 3)
+    near = tol * (1.0 + np.abs(x))
+    return rank, x <= lo + near, x >= hi - near
+
+
 def _body_step(xb, db, lo, hi, off):
     """xb + t db with the largest t in [0, 1] that keeps one body in its set, xb in it: its
-    bounds, and P(xb + t db − f) ⪰ 0, t ≤ −1/λ_min(L⁻¹ P(db) L⁻ᵀ), L the Cholesky factor of
-    P(xb − f). Closed form, no iteration."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(db > 0.0, (hi - xb) / db, np.inf)
-        dn = np.where(db < 0.0, (lo - xb) / db, np.inf)
-    t = min(1.0, float(up.min()), float(dn.min()))
-    L, info = dpotrf(PSEUDO_MAP.dot(xb - off).reshape(4, 4), lower=1, clean=1)
+    bounds, and P(xb + t db − f) ⪰ 0, t ≤ −1/μ with μ the smallest eigenvalue of the pencil
+    (P(db), P(xb − f)) when negative (one LAPACK call: the generalised eigenproblem). Closed
+    form, no iteration."""
+    r = _divide(np.where(db > 0.0, hi, lo) - xb, db, out=np.full(10, np.inf), where=db != 0.0)
+    t = min(1.0, float(r.min()))  # the first bound db runs into (±inf bounds give inf)
+    w, _, info = _dsygv(PSEUDO_MAP.dot(db).reshape(4, 4), PSEUDO_MAP.dot(xb - off).reshape(4, 4))
     if info != 0:
         t = 0.0  # xb on the cone's face (to rounding): no room along db
-    else:
-        Li = dtrtri(L, lower=1)[0]  # L⁻¹ (lower: the clean factor's zeros stay)
-        B = Li.dot(PSEUDO_MAP.dot(db).reshape(4, 4)).dot(Li.T)
-        mu = float(dsyevd(B, compute_v=0, lower=1)[0][0])
-        if mu < 0.0:
-            t = min(t, -(1.0 - 1e-9) / mu)  # just inside the cone's face
+    elif w[0] < 0.0:
+        t = min(t, -(1.0 - 1e-9) / float(w[0]))  # just inside the cone's face
     return xb + max(t, 0.0) * db
 
 
@@ -415,6 +422,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                     d = float(r.dot(S * r))
                     if d < dist:
                         best, dist = x, d
+                # the answer's face, read off it, is what a later step with time for one
+                # face solve tries first: the exact projection, where this one is not
+                memo["face"] = (*_face_of(done, lo, hi, off), done, None)
                 return best
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)

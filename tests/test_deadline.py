@@ -254,41 +254,15 @@ def test_without_a_deadline_a_run_repeats_to_the_last_bit():
     assert a.diagnostics["deadline"] is None and a.diagnostics["deadline_misses"] == 0
 
 
-def test_the_projection_gets_the_deadline_less_the_reserve_and_what_follows_it():
-    """Before any step, the projections get the deadline less the reserve and a quarter of it
-    (what follows them, not yet measured); after steps that projected, less what followed
-    their projections as measured: a law with little after its projections gives them more."""
+def test_the_projection_gets_the_deadline_less_the_reserve():
     ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", deadline=1e-3)
     w = ctrl.rule._work
-    assert ctrl._projection_time == pytest.approx((0.75 - DEADLINE_RESERVE) * 1e-3)
     t0 = time.perf_counter()
     ctrl.rule.start_step(t0 + ctrl._projection_time)
-    assert w.left == math.inf and w.deadline == pytest.approx(t0 + ctrl._projection_time)
+    assert ctrl._projection_time == pytest.approx((1.0 - DEADLINE_RESERVE) * 1e-3)
+    assert w.left == math.inf and w.deadline == pytest.approx(t0 + 6e-4)
     ctrl.rule.start_step(None)
     assert w.deadline is None and w.left == ctrl.rule.work
-    q = ctrl.robot.q_reference.copy()
-    z = np.zeros(ctrl.nv)
-    q_d = ctrl.robot.integrate(q, np.ones(ctrl.nv))  # a large error: the updates leave the set
-    for k in range(5):
-        ctrl.step(k * 1e-3, q, z, q_d, 5.0 * np.ones(ctrl.nv), z)
-    assert ctrl.rule.active_ > 0
-    after = ctrl._after.seconds
-    assert 0.0 < after < 0.25e-3  # the direct law does little after its projection
-    assert ctrl._projection_time == pytest.approx((1.0 - DEADLINE_RESERVE) * 1e-3 - after)
-    ctrl.deadline = None
-    assert ctrl._projection_time == math.inf
-
-
-def test_a_running_time_follows_the_times_and_cuts_an_outlier():
-    from pinadapt.control.projection.work import RunningTime
-
-    rt = RunningTime(initial=1.0)
-    assert rt.seconds == 1.0  # until the first time
-    for _ in range(200):
-        rt.record(1e-4)
-    assert rt.seconds == pytest.approx(1e-4, rel=0.05)
-    rt.record(1.0)  # one time stretched by the machine
-    assert rt.seconds < 2e-4
 
 
 @pytest.mark.parametrize("how", ["exit", "kill"])

@@ -151,7 +151,6 @@ class _SetRule(Gradient):
         self.steps_ = 0
         self.missed_steps_ = 0  # steps in which a projection ran out and kept a point of C
         self._misses_before = 0
-        self.projected_at = 0.0  # when the step's last projection ended (perf_counter), or 0
 
     def start_step(self, deadline_at: float | None = None) -> None:
         """Refill the step's budget: its work units, or, with a deadline, the time up to it
@@ -163,7 +162,6 @@ class _SetRule(Gradient):
             w.left, w.deadline = math.inf, deadline_at
             w.span = deadline_at - time.perf_counter()
         self._misses_before = self.set.stats.budget_misses
-        self.projected_at = 0.0
 
     def end_step(self, theta: np.ndarray) -> bool:
         """Count the step (and the bounds ``theta`` holds); True when a projection of it ran
@@ -261,7 +259,7 @@ class _SetRule(Gradient):
             return np.full_like(y, math.nan)
         self.active_ += 1
         try:
-            x = self.set.project(
+            return self.set.project(
                 y,
                 self.S if S is None else S,
                 lambda: self._start(theta),
@@ -270,8 +268,6 @@ class _SetRule(Gradient):
                 fallback=lambda: self._toward(theta, y),
                 work=self._work,
             )
-            self.projected_at = time.perf_counter()
-            return x
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
             if np.isfinite(y).all() and float(np.abs(y).max()) < 1e150:
                 raise  # a failure on sensible numbers is a bug: do not hide it

@@ -24,7 +24,7 @@ import pinocchio as pin
 from pinadapt.control.adaptation import Adaptation, Gradient
 from pinadapt.control.gains import LinearGains
 from pinadapt.control.laws.state import AdaptiveState, Signals
-from pinadapt.control.projection.work import DEADLINE_RESERVE, RunningTime
+from pinadapt.control.projection.work import DEADLINE_RESERVE
 from pinadapt.control.projection.worker import ConicWorker
 from pinadapt.errors import ControllerError, GainError, ParameterError, PinadaptError, ShapeError
 from pinadapt.model.parameters import Parameters
@@ -98,7 +98,6 @@ class Controller(abc.ABC):
         self._pcc = diag_or_none(gains.P_cc)
         self._deadline: float | None = None
         self._projection_time = math.inf
-        self._after = RunningTime()  # what the law does after its projections, measured
         self.t = math.nan
         self.e = np.zeros(self.nv)
         self.de = np.zeros(self.nv)
@@ -145,16 +144,13 @@ class Controller(abc.ABC):
         projections then spend :data:`~pinadapt.control.adaptation.Adaptation.work` units, so
         a run repeats bit for bit on any machine).
 
-        With a deadline, each step's projections must end by the deadline less
-        :data:`~pinadapt.control.projection.work.DEADLINE_RESERVE` of it (the machine's own
-        variation) and less what this law's steps do after their projections (measured from
-        step to step); a face solve stops in time for the closed-form point that follows one
-        that found nothing (:data:`~pinadapt.control.projection.work.CLOSE_TIME`). A body not
-        projected by then takes its step clipped to the bounds and cut short where its
-        consistency binds, a point of the set found in closed form (counted as
-        ``deadline_misses`` in :meth:`diagnostics`), and its conic solve goes to a process of
-        its own, whose answer a later step takes, so a hard case is finished over several
-        steps. A step that ends after its deadline anyway (the law's own work, or the
+        With a deadline, each step's projections get the time the step has left, less
+        :data:`~pinadapt.control.projection.work.DEADLINE_RESERVE` of the deadline for what
+        follows them: a body not projected by then takes its step clipped to the bounds and
+        cut short where its consistency binds, a point of the set found in closed form
+        (counted as ``deadline_misses`` in :meth:`diagnostics`), and its next projection
+        starts with the conic solve the miss cut short, so a hard case is finished over
+        several steps. A step that ends after its deadline anyway (the law's own work, or the
         machine) is counted as ``deadline_overruns``. The arm runner sets it from the arm's
         period when it is None. Settable at any time; laws without a projection only count
         their overruns."""
@@ -171,19 +167,7 @@ class Controller(abc.ABC):
         if seconds is not None and self.rule is not None and self.rule.bounded:
             ConicWorker.start()  # the process for the conic solves a step has no time for
         self._deadline = seconds
-        # until a step has measured what follows its projections, a quarter of the deadline
-        self._after = RunningTime(0.25 * seconds if seconds is not None else 0.0)
-        self._plan_projections()
-
-    def _plan_projections(self) -> None:
-        """The time from a step's start by which its projections must end: the deadline less
-        :data:`~pinadapt.control.projection.work.DEADLINE_RESERVE` of it and what this law's
-        steps do after their projections (measured while a deadline is set)."""
-        d = self._deadline
-        if d is None:
-            self._projection_time = math.inf
-        else:
-            self._projection_time = max((1.0 - DEADLINE_RESERVE) * d - self._after.seconds, 0.0)
+        self._projection_time = math.inf if seconds is None else (1.0 - DEADLINE_RESERVE) * seconds
 
     def warm_up(self, q: object | None = None, steps: int = 50) -> float:
         """Do the controller's cold work now rather than in its first real steps: a bounded
@@ -206,10 +190,8 @@ class Controller(abc.ABC):
                 rule.start_step()
                 rule.project(y, theta)
             cset = getattr(rule, "set", None)
-            if self._deadline is not None and cset is not None:
-                cset.warm_close(theta, y, rule._toward)  # a miss's closed form, timed
-                if ConicWorker.wait_ready():
-                    cset.warm_worker(y, rule.S)  # the process's first solve of each body's
+            if self._deadline is not None and cset is not None and ConicWorker.wait_ready():
+                cset.warm_worker(y, rule.S)  # the process's first solve of each body's problem
         z = np.zeros(robot.nv)
         dq_d = np.zeros(robot.nv)
         q_d = np.array(q, dtype=float)
@@ -368,11 +350,7 @@ class Controller(abc.ABC):
         self.tau = tau
         if rule is not None and rule.end_step(self._estimate_theta()) and self._deadline:
             self.deadline_misses_ += 1
-        end = _clock()
-        took = end - t_start
-        if rule is not None and rule.projected_at and self._deadline is not None:
-            self._after.record(end - rule.projected_at)
-            self._plan_projections()
+        took = _clock() - t_start
         if self._deadline is not None and took > self._deadline:
             self.overruns_ += 1
         if took > self.slowest_step_:

@@ -30,7 +30,6 @@ from pinadapt.control.projection.faces import (
     face_search,
 )
 from pinadapt.control.projection.work import (
-    CLOSE_TIME,
     CONIC_NEED,
     FACE_SHARE,
     POLISH_SHARE,
@@ -130,17 +129,6 @@ class ConvexSet:
             if jobs:
                 time.sleep(0.002)
         return not jobs
-
-    def warm_close(self, theta: np.ndarray, y: np.ndarray, fallback) -> None:
-        """Time a miss's closed-form point (``fallback(theta, y)``, a point of C) on this
-        machine, after a few calls that load its code, into
-        :data:`~pinadapt.control.projection.work.CLOSE_TIME`: the time a deadline step's face
-        solves leave it, known before a run's first miss."""
-        for k in range(16):
-            t0 = time.perf_counter()
-            fallback(theta, y)
-            if k >= 4:
-                CLOSE_TIME.record(time.perf_counter() - t0)
 
     # ------------------------------------------------------------------ membership
     def contains(self, x: np.ndarray) -> bool:
@@ -282,9 +270,6 @@ class ConvexSet:
                     if callable(fallback):
                         fallback = fallback()
                     xb = fallback[idx]
-                    if work.stopped:  # a deadline's miss: what its closed form took
-                        CLOSE_TIME.record(time.perf_counter() - work.stopped)
-                        work.stopped = 0.0
                 x[idx] = xb
             return x
         if self.contains(y):
@@ -335,11 +320,10 @@ _MIX = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 0.5)
 
 
 def _moved(x, shift, S, off):
-    """x, a point of one body's set on the cone's face (the projection of an earlier point,
-    or the last estimate), moved by ``shift`` (what the updates added since) along that face:
-    the part of ``shift`` that would leave it through its tightest eigenvalue is taken out, in
-    the metric S (diagonal). The linear part of the projection's change; the caller cuts what
-    is left outside."""
+    """x, the projection of an earlier point onto one body's set, moved by ``shift`` (what the
+    updates added since) along the cone's face at x: the part of ``shift`` that would leave
+    the face through its tightest eigenvalue is taken out, in the metric S (diagonal). The
+    linear part of the projection's change; the caller cuts what is left outside."""
     V = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=1, lower=1)[1]
     v = V[:, 0]
     n = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())  # ∇ of vᵀ P(x) v: the face's normal
@@ -348,21 +332,6 @@ def _moved(x, shift, S, off):
         return x + shift  # into the cone: nothing to take out
     si_n = n / S
     return x + shift - (out / float(n.dot(si_n))) * si_n
-
-
-def _nearer(start, goals, y, S, lo, hi, off):
-    """Of the ``goals``, each clipped to the bounds and cut into the body's set from
-    ``start`` (a point strictly inside it, next to the last estimate: :func:`_body_step`),
-    the point nearest y in the metric S (diagonal). Closed form."""
-    best, dist = start, math.inf
-    for goal in goals:
-        goal = np.minimum(np.maximum(goal, lo), hi)
-        x = _body_step(start, goal - start, lo, hi, off)
-        r = y - x
-        d = float(r.dot(S * r))
-        if d < dist:
-            best, dist = x, d
-    return best
 
 
 def _face_of(x, lo, hi, off, tol=1e-6):
@@ -415,8 +384,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     x = None
     timed = work.deadline is not None
     if timed and "job" in memo:  # a conic solve handed to the worker process
-        close = CLOSE_TIME.seconds  # what the closed-form end takes: kept from any solve
-        polish = work.seconds_left() - close >= PolishClock.seconds  # time for a face solve
+        polish = work.seconds_left() >= PolishClock.seconds  # time for one face solve
         job = memo["job"]
         done = ConicWorker.take(job, identify=polish)
         if done is not False:
@@ -425,8 +393,8 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 stats.conic += 1
                 if polish:
                     t0 = time.perf_counter()
-                    x = _polish(y, S, lo, hi, off, memo, work.before(math.inf, close), *done)
-                    if x is not None or work.seconds_left() <= close:
+                    x = _polish(y, S, lo, hi, off, memo, work, *done)
+                    if x is not None or work.seconds_left() <= 0.0:
                         PolishClock.record(time.perf_counter() - t0)
                     if x is not None:
                         stats.polished += 1
@@ -442,23 +410,27 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 # takes back. Both are cut into C from the last estimate, and the one nearer y
                 # in the metric (the projection's own measure) is taken; this point is handed
                 # over in its turn
-                t0 = time.perf_counter()
                 nxt = ConicWorker.submit(y, S, lo, hi, off)
                 if nxt is not None:
                     memo["job"] = nxt
-                goals = (_moved(done, y - job[1], S, off), done)
-                best = _nearer(inside(), goals, y, S, lo, hi, off)
+                start = inside()  # (strictly inside, next to the body's last estimate)
+                best, dist = start, math.inf
+                for goal in (_moved(done, y - job[1], S, off), done):
+                    goal = np.minimum(np.maximum(goal, lo), hi)
+                    x = _body_step(start, goal - start, lo, hi, off)
+                    r = y - x
+                    d = float(r.dot(S * r))
+                    if d < dist:
+                        best, dist = x, d
                 # the answer's face, read off it, is what a later step with time for one
                 # face solve tries first: the exact projection, where this one is not
                 memo["face"] = (*_face_of(done, lo, hi, off), done, None)
-                CLOSE_TIME.record(time.perf_counter() - t0)
                 return best
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
         if timed and work.seconds_left() < ConicClock.seconds:
             share = math.inf  # no conic solve fits: the face solves may use the time left
-        # a face solve that finds nothing leaves the closed-form point its time (CLOSE_TIME)
-        face = work.before(share, CLOSE_TIME.seconds) if timed else Work(share)
+        face = Work(share, work.deadline)
         if (
             "face" in memo
         ):  # the face of the body's last projection first, then the ranks next to it
@@ -479,7 +451,6 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         if x is not None:
             return x
         if timed and work.seconds_left() < ConicClock.seconds:  # the kept face stays
-            work.stopped = time.perf_counter()
             if work.span > ConicClock.seconds:
                 memo["conic"] = True  # a step's whole time fits one: the next one starts with it
             elif "job" not in memo:  # no step's time fits one: the worker process solves it
@@ -497,8 +468,6 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         if out is None:
             if xc is None:  # out of work or time: the next projection starts with it
                 memo.clear()
-                if timed:
-                    work.stopped = time.perf_counter()
                 if not timed or work.span > ConicClock.seconds:
                     memo["conic"] = True
                 else:

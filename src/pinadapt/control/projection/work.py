@@ -54,7 +54,7 @@ class Work:
     (``time.perf_counter()`` seconds; ``span``: the time from the step's start to it).
     :meth:`spend` is True once either is exhausted."""
 
-    __slots__ = ("deadline", "left", "span", "stopped")
+    __slots__ = ("deadline", "left", "span")
 
     def __init__(
         self, units: float = math.inf, deadline: float | None = None, span: float = math.inf
@@ -62,14 +62,6 @@ class Work:
         self.left = units
         self.deadline = deadline
         self.span = span
-        self.stopped = 0.0  # when a body's solvers gave up (``perf_counter``): CLOSE_TIME's
-
-    def before(self, units: float, reserve: float) -> Work:
-        """A share of this work: at most ``units``, and a deadline ``reserve`` [s] earlier than
-        this one's (none without one), so that what must follow a solver that runs to its
-        limit still ends by this work's deadline."""
-        d = self.deadline
-        return Work(min(units, self.left), None if d is None else d - reserve, self.span)
 
     def spend(self, units: float) -> bool:
         self.left -= units
@@ -120,10 +112,9 @@ FACE_SHARE = 8.0
 POLISH_SHARE = 12.0
 
 
-#: the share of a step's deadline kept for the machine (a step's own time varies from one
-#: sample to the next) beyond what the law does after its projections, which each controller
-#: measures (:attr:`pinadapt.Controller.deadline`)
-DEADLINE_RESERVE = 0.15
+#: the share of a step's deadline kept for what follows its projections (the rest of the
+#: step, and the overshoot of a solver iteration that started just before the limit)
+DEADLINE_RESERVE = 0.4
 
 
 class ConicClock:
@@ -137,39 +128,6 @@ class ConicClock:
     @classmethod
     def record(cls, seconds: float) -> None:
         cls.seconds = max(cls.DECAY * cls.seconds, seconds)
-
-
-class RunningTime:
-    """A time measured again and again on this machine, as a running mean plus ``spread``
-    running mean deviations (each moved by ``rate`` of a new time; a time beyond twice that
-    spread counts as the spread's edge), not a maximum: one time stretched by the machine (a
-    preempted step) would otherwise take the time of the steps after it. ``seconds`` is the
-    estimate, ``initial`` until the first time is recorded."""
-
-    __slots__ = ("dev", "mean", "rate", "seconds", "spread")
-
-    def __init__(self, initial: float = 0.0, rate: float = 0.05, spread: float = 3.0) -> None:
-        self.rate, self.spread = rate, spread
-        self.mean = self.dev = 0.0
-        self.seconds = initial
-
-    def record(self, seconds: float) -> None:
-        if self.mean == 0.0:
-            self.mean, self.dev = seconds, 0.5 * seconds
-        else:
-            seconds = min(seconds, self.mean + 2.0 * self.spread * self.dev)  # an outlier: cut
-            self.dev += self.rate * (abs(seconds - self.mean) - self.dev)
-            self.mean += self.rate * (seconds - self.mean)
-        self.seconds = self.mean + self.spread * self.dev
-
-
-#: what the closed-form end of a body's projection takes on this machine: a miss's hand-over
-#: to the worker process and its cut into the set, or a late worker answer's move and cut.
-#: The face solves of a step with a deadline stop this much before the projections' own
-#: limit, so that the closed-form point that follows a face solve that found nothing still
-#: comes in time (:meth:`~pinadapt.control.projection.convex.ConvexSet.warm_close` measures
-#: it before a run's first miss)
-CLOSE_TIME = RunningTime()
 
 
 class PolishClock(ConicClock):

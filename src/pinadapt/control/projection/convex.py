@@ -435,12 +435,12 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
             "face" in memo
         ):  # the face of the body's last projection first, then the ranks next to it
             rank, h_lo, h_hi, last, last_a = memo["face"]
-            x = face_at(y, S, lo, hi, off, rank, h_lo, h_hi, last, face, last_a)
+            x = face_at(y, S, lo, hi, off, rank, h_lo, h_hi, last, face, last_a, memo)
             for r in (rank - 1, rank + 1):
                 if x is not None or face.left <= 0.0:
                     break
                 if 0 <= r <= 3:
-                    x = face_at(y, S, lo, hi, off, r, h_lo, h_hi, last, face)
+                    x = face_at(y, S, lo, hi, off, r, h_lo, h_hi, last, face, None, memo)
             if x is not None:
                 stats.kept_face += 1
         if x is None and face.left > 0.0:

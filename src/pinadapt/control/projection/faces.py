@@ -220,7 +220,9 @@ def face_search(
     return None
 
 
-def face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi, last=None, work=None, last_a=None):
+def face_at(
+    y, S, lo, hi, off, rank, hold_lo, hold_hi, last=None, work=None, last_a=None, memo=None
+):
     """The projection if it lies on the given face — the bounds ``hold_lo``/``hold_hi`` held
     and ``rank`` eigenvalues of P(x − f) at 0 (0: the cone does not bind) — else None: one
     solve of :func:`face_search`, no active-set steps. A body that rides a face from sample
@@ -228,7 +230,8 @@ def face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi, last=None, work=None, las
     projected by one solve instead of a search over held sets and ranks; ``last``, the point
     that face gave last time, starts the Newton solves of a face of rank two or three (the
     estimate moves little from one sample to the next); ``last_a``, its multipliers, the
-    Newton solve of a face of rank one."""
+    Newton solve of a face of rank one; ``memo`` receives the face and the point found, so
+    that the next sample starts from this one."""
     return face_search(
         y,
         S,
@@ -238,6 +241,7 @@ def face_at(y, S, lo, hi, off, rank, hold_lo, hold_hi, last=None, work=None, las
         rank,
         hold_lo,
         hold_hi,
+        memo=memo,
         steps=3,
         fallback=False,
         work=work,

@@ -336,3 +336,56 @@ def test_the_body_step_goes_as_far_as_the_set_allows(seed, log_step):
     np.testing.assert_allclose(out, xb + t * db, rtol=0, atol=1e-12 * (1 + np.abs(xb).max()))
     if t < 1.0 - 1e-6:
         assert not cset.contains(xb + (t + 1e-6 * max(t, 1e-3)) * db)
+
+
+def test_a_kept_face_solve_leaves_its_own_point_for_the_next_one():
+    """A body projected on the face it was kept on records that projection (its point and
+    multipliers), so that the next sample's Newton solve starts one sample away, not at the
+    face search that first found the face."""
+    ctrl, rule = _ur5_rule()
+    cset = rule.set
+    theta = ctrl.theta0.copy()
+    (_, idx, _), *_ = cset.bodies
+    rng = np.random.default_rng(5)
+    for _ in range(200):  # a point on a face of rank one: its next sample is kept on it
+        y = theta.copy()
+        y[idx] = theta[idx] + rng.normal(0, 0.03, 10) * (1 + np.abs(theta[idx]))
+        cset.forget()
+        x1 = cset.project(y, rule.S, lambda: rule._start(theta), work=Work())
+        memo = cset._memo[0][0]
+        if cset.stats.face == 1 and memo["face"][0] == 1:
+            break
+    else:
+        pytest.fail("no point on a face of rank one")
+    np.testing.assert_array_equal(memo["face"][3], x1[idx])
+    y2 = y.copy()
+    y2[idx] += 1e-3 * (y[idx] - x1[idx])  # a little further out, along the same normal
+    x2 = cset.project(y2, rule.S, lambda: rule._start(theta), work=Work())
+    assert cset.stats.kept_face == 1 and cset.contains(x2)
+    rank, _, _, last, last_a = cset._memo[0][0]["face"]
+    assert rank == 1
+    np.testing.assert_array_equal(last, x2[idx])
+    np.testing.assert_allclose(last_a, rule.S[idx] * (x2[idx] - y2[idx]), rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("arm", "law"), [("xarm7", "direct"), ("ur10", "indirect"), ("ur10", "direct")]
+)
+def test_a_payload_that_keeps_a_body_on_its_face_needs_few_conic_solves(arm, law):
+    """During a pickup the carrying body's estimate rides a face of the consistency cone (a
+    face of rank two on UR10, with the direct law's wrist I_yy at its bound too, of rank
+    three, a point mass, on the xArm7) for hundreds of samples. One solve on the kept face,
+    started where the last sample ended, finds each projection within the default work: the
+    conic solver is for the changes of face (it was 29 % of the xArm7's projections and 18 % of
+    UR10's when each solve restarted from the face search's point and a face of rank two or
+    three, or one with a bound held, did not fit the face solves' share)."""
+    robot = pa.load_robot(arm)
+    ctrl = pa.make_controller(law, robot, adaptation="projection")
+    scen, _ = realistic_scenario(robot, ["pickup"], T=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundWarning)
+        res = simulate(ctrl, arm_reference(robot), scenario=scen, T=2.0, record_signals=False)
+    d = res.diagnostics
+    assert res.ok and d["projections"] >= 150 and d["budget_misses"] == 0
+    assert d["kept_face"] + d["clipped"] >= 0.85 * d["projections"], d  # a clip: only bounds
+    assert d["conic"] <= 0.1 * d["projections"], d

@@ -45,7 +45,7 @@ import numpy as np
 from scipy.linalg.lapack import dpotrf, dsyevd
 
 from pinadapt.control.projection.convex import ConvexSet
-from pinadapt.control.projection.work import Work
+from pinadapt.control.projection.work import CONIC_NEED, FACE_SHARE, POLISH_SHARE, Work
 from pinadapt.errors import (
     ControllerError,
     GainError,
@@ -77,7 +77,7 @@ _BADJ = PSEUDO_INV.T  # vec B(g) = _BADJ @ g
 #: the work one step may spend on its projections by default, in the units of
 #: :data:`pinadapt.control.projection.work.COST`: the face solves' share, one conic solve and the face solve
 #: that makes its answer exact (``benchmarks/bench_realtime.py`` measures what it costs)
-DEFAULT_WORK = 50.0
+DEFAULT_WORK = FACE_SHARE + CONIC_NEED + POLISH_SHARE
 
 
 # ---------------------------------------------------------------------------- rules

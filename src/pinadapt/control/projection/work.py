@@ -104,8 +104,10 @@ CONIC_MIN_ITER = 12
 CONIC_NEED = COST["conic_setup"] + CONIC_MIN_ITER * COST["conic_iteration"]
 
 
-#: the work the face solves of one projection may use before the conic solve takes over
-FACE_SHARE = 8.0
+#: the work the face solves of one projection may use before the conic solve takes over: a
+#: solve on the kept face with a bound held and the carrying body's consistency binding (UR10's
+#: wrist at 2 ms: 12–18 units) is cheaper than the conic solve and its polish
+FACE_SHARE = 18.0
 
 
 #: the work kept for the face solves that make a conic answer exact

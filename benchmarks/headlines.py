@@ -14,6 +14,7 @@ import re
 import textwrap
 from pathlib import Path
 
+from pinadapt.arm.runner import STOP_CAUSES
 from pinadapt.study import readme as readme_block
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -118,8 +119,14 @@ def headlines() -> list[str]:
     rows = _table("arm.md") if m else []
     if rows:
         pd = [float(r["lost [%]"]) for r in rows if r["law"] == "`pd`"]
-        reflexes = sorted(
-            {r["law"] for r in rows if r["status"] not in ("ok", "overruns", "velocity_guard")}
+        reflexes = sorted(  # the runner's own stops are not the arm's reflexes
+            {
+                r["law"]
+                for r in rows
+                if r["status"] != "ok"
+                and r["status"] not in STOP_CAUSES
+                and not r["status"].startswith("signal_")
+            }
         )
         out.append(
             "- **On the arm** (every law on franka-sim through pylibfranka, the FCI's reflexes "

@@ -7,6 +7,7 @@ the cause, nothing left running, and the run so far saved."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -231,9 +232,16 @@ def test_lost_cycles_are_counted_and_twenty_in_a_row_fault_the_arm(robot, tmp_pa
         return step(t, *args)
 
     ctrl.step = late
-    err = _stopped(robot, ctrl, tmp_path, realtime=True, overruns=10**6)
+    for attempt in range(3):  # a stall of this loaded machine of 20 cycles before the late
+        (tmp_path / str(attempt)).mkdir()  # steps faults the arm first: run it again
+        err = _stopped(robot, ctrl, tmp_path / str(attempt), realtime=True, overruns=10**6)
+        if err.result.t.size and err.result.t[-1] >= 0.3 - 2 * DT:
+            break
     assert err.reflex == "communication_constraints_violation"
-    assert err.result.metrics["lost_cycles"] >= 20 or err.result.signals["success_rate"].min() < 1
+    assert err.result.t[-1] >= 0.3 - 2 * DT, err.result.t[-1:]
+    # the states the loop never saw, those the fault state jumped past included: of the arm's
+    # 20 commands lost, the last is that of a state the loop read, too late
+    assert err.result.metrics["lost_cycles"] >= 19
 
 
 def test_a_stall_of_the_loop_stops_the_run_before_the_arm_faults(robot, tmp_path):
@@ -442,3 +450,18 @@ def test_an_arm_run_plays_back_like_a_simulated_one(robot, tmp_path):
     assert html.stat().st_size > 100_000
     plot_run(r, tmp_path / "run.png")
     assert (tmp_path / "run.png").stat().st_size > 10_000
+
+
+def test_every_cause_a_run_can_stop_for_is_named_apart_from_the_arms_reflexes():
+    """The bench and the README tell the arm's own reflexes from the runner's stops by
+    :data:`~pinadapt.arm.runner.STOP_CAUSES`: every cause the runner and the arm's interface
+    name is in it (a new one left out would be reported as a reflex of the arm)."""
+    from pinadapt.arm import franka, runner
+
+    named = set()
+    for mod in (runner, franka):
+        text = Path(mod.__file__).read_text()
+        named |= set(re.findall(r'_Stop\(\s*"([a-z_]+)"', text))
+        named |= set(re.findall(r'\bcause = "([a-z_]+)"', text))
+    assert {"overruns", "lost_cycles", "velocity_guard", "connection_lost"} <= named
+    assert named <= set(runner.STOP_CAUSES), named - set(runner.STOP_CAUSES)

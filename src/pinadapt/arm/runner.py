@@ -78,6 +78,21 @@ RUN_DEFAULTS = {
 }
 #: one epsilon inside the arm's torque-rate limit, as libfranka's own limiter keeps it
 RATE_MARGIN = 1.0 - 1e-6
+#: the causes a run can stop for other than the arm's own reflex (``signal_<NAME>`` too): the
+#: runner's guards and watchdog, the arm's interface, and errors of the loop itself
+STOP_CAUSES = (
+    "wrong_arm",
+    "arm_error",
+    "arm_refused",
+    "connection_lost",
+    "non_finite_torque",
+    "internal_error",
+    "lost_cycles",
+    "stale_reference",
+    "step_error",
+    "overruns",
+    "velocity_guard",
+)
 
 
 class _Stop(Exception):
@@ -328,14 +343,15 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
 
     while True:
         st = arm.read()
-        if st.error:
-            raise _Stop("arm_error", f"the arm reports {st.error}", st.error)
         if t0 is None:
             t0 = st.t
         t = st.t - t0
         k = int(t / period + 0.5)
         if k <= k_prev:  # the arm's clock did not advance: a repeated state
             k = k_prev + 1
+        if st.error:  # the cycles its clock jumped past before it stopped count as lost
+            record.lost += k - k_prev - 1
+            raise _Stop("arm_error", f"the arm reports {st.error}", st.error)
         if k >= n:  # the end: this cycle's answer ends the motion with the last command
             arm.write(prev, last=True)
             return

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from _running import LiveLine
+from _running import LiveLine, stalled
 
 import pinadapt as pa
 from pinadapt.results import Result
@@ -61,25 +61,6 @@ def fr3():
         yield sim
 
 
-#: a run that lost this many cycles before it stopped met a stall of the machine
-STALL = 10
-
-
-def _stalled(stopped) -> bool:
-    """A stop that a stall of this loaded machine makes, whatever the law: the runner's
-    watchdogs of a loop falling behind or stalled (cycles lost in a row), the FCI's 20 lost
-    cycles in a row (a single stall of the process or of franka-sim longer than 20 ms), or the
-    velocity guard in a run that had lost ``STALL`` cycles by then (the start with the unknown
-    load is the laws' fastest motion, and a stall in it leaves the arm on its own for tens of
-    milliseconds)."""
-    lost = stopped.result.metrics.get("lost_cycles", 0) if stopped.result is not None else 0
-    return (
-        stopped.cause in ("overruns", "lost_cycles")
-        or stopped.reflex == "communication_constraints_violation"
-        or (stopped.cause == "velocity_guard" and lost >= STALL)
-    )
-
-
 def _run(sim, law, rule, T, home=True, **kw):
     if home:
         sim.home()  # each run from the home posture, the arm recovered
@@ -105,7 +86,7 @@ def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
     for _attempt in range(3):  # a run a stall of the loaded machine ended is run again
         result, stopped = _run(fr3, law, rule, 10.0)
         assert result is not None
-        if stopped is None or not _stalled(stopped):
+        if stopped is None or not stalled(stopped):
             break
     if stopped is not None:
         assert stopped.reflex == "" and stopped.cause in (
@@ -120,7 +101,7 @@ def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
     if rule is None and law in KEEP_UP:
         # the arm never stops these itself, nor do they fail: only a machine that stalls in
         # three runs in a row ends them early
-        assert stopped is None or _stalled(stopped), stopped
+        assert stopped is None or stalled(stopped), stopped
         if stopped is None and law != "pd":  # PD holds no model of the load: it only runs
             assert result.metrics["rms_error"] < 0.1, result.metrics["rms_error"]
 
@@ -128,7 +109,7 @@ def test_no_law_meets_a_reflex_on_the_fr3(fr3, law, rule, recwarn):
 def test_the_load_is_read_out(fr3):
     for _attempt in range(3):  # a run a stall of the loaded machine ended is run once more
         result, stopped = _run(fr3, "direct", None, 10.0)
-        if stopped is None or not _stalled(stopped):
+        if stopped is None or not stalled(stopped):
             break
     assert stopped is None, stopped
     mass = result.estimate["link7"]["payload"]["mass"]

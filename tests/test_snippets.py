@@ -16,6 +16,9 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from _running import stalled
+
+import pinadapt as pa
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -176,10 +179,16 @@ def test_every_python_block_of_the_page_runs(page, tmp_path, monkeypatch):
     try:
         for k, block in enumerate(PAGES[page]):
             code = _source(page, k, block)
-            try:
-                exec(compile(code, f"{page} block {k + 1}", "exec"), namespace)
-            except Exception as exc:
-                raise AssertionError(f"{page}, block {k + 1} raised {exc!r}") from exc
+            for attempt in range(3):  # a run on franka-sim a stall of the machine ended: again
+                try:
+                    exec(compile(code, f"{page} block {k + 1}", "exec"), namespace)
+                except pa.ArmError as exc:
+                    if attempt < 2 and stalled(exc):
+                        continue
+                    raise AssertionError(f"{page}, block {k + 1} raised {exc!r}") from exc
+                except Exception as exc:
+                    raise AssertionError(f"{page}, block {k + 1} raised {exc!r}") from exc
+                break
     finally:
         vis = namespace.get("vis")
         if vis is not None:  # playback: the viewer's server this block started

@@ -6,6 +6,7 @@ log is history, dated, and keeps what was measured when each change was made."""
 from __future__ import annotations
 
 import re
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -191,6 +192,13 @@ def test_every_benchmark_page_comes_from_a_clean_commit(page):
     found = PROVENANCE.findall(page.read_text())
     assert found, f"{page.name} names no commit it was measured on"
     assert not any(dirty for _, dirty in found), f"{page.name} was measured on a dirty tree"
+    if not (ROOT / ".git").exists():  # a checkout without its history: nothing to look up
+        return
+    for rev, _ in set(found):  # and a commit of this history, not one that never landed
+        known = subprocess.run(
+            ["git", "merge-base", "--is-ancestor", rev, "HEAD"], cwd=ROOT, capture_output=True
+        )
+        assert known.returncode == 0, f"{page.name} names commit {rev}, not one of this history"
 
 
 def test_the_clean_commit_check_catches_a_dirty_page():

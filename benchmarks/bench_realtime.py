@@ -14,7 +14,8 @@ in the table too.
 
 With ``--deadline SECONDS`` it measures the arm's contract instead (written to
 ``docs/benchmarks/realtime-deadline.md``): every law × rule at ``--dt`` (default 1 ms) in the
-pickup, the controller warmed up (``warm_up``) and stepped with ``deadline=SECONDS``, beside
+pickup, the controller stepped with ``deadline=SECONDS`` (``simulate`` warms it up right
+before its first step, as the arm runner does), beside
 the same run without a deadline, and a ``pd`` run of each arm in the same process as the
 machine's own outliers. The criteria: every run's step p99.9 within the deadline; steps over
 1 ms no more than the ``pd`` run's plus one; deadline misses at most 2 % of the steps; the RMS
@@ -49,9 +50,10 @@ OUT_DEADLINE = OUT.with_name("realtime-deadline.md")
 
 def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, deadline=None, dt=None):
     """(step times [µs], controller, Result) of one run, or None when the law does not take
-    the rule on this arm; ``deadline``: the step's [s] (then the controller is warmed up with
-    ``warm_up``; else it takes one step and is reset); ``dt``: the sample time (default the
-    law's)."""
+    the rule on this arm; ``deadline``: the step's [s] (then ``simulate`` warms the controller
+    up before its first step; without one, at ``dt`` the controller is warmed up here, else it
+    takes one step and is reset); ``dt``: the sample time (default the law's). The warm-up's
+    own steps are not timed."""
     opts = {} if rule is None else {"adaptation": rule}
     if dt is not None:
         opts["dt"] = dt
@@ -62,8 +64,9 @@ def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, deadli
     scen, _ = realistic_scenario(robot, scenario.split("+"), seed=0, T=T)
     ref = arm_reference(robot)
     q_d, dq_d, ddq_d = (a[0] for a in ref.sample(robot, np.zeros(1)))
-    if deadline is not None or dt is not None:
+    if deadline is not None:  # simulate warms it up itself, right before its first step
         c.deadline = deadline
+    elif dt is not None:
         c.warm_up(q_d)
     else:
         c.step(0.0, q_d.copy(), dq_d.copy(), q_d, dq_d, ddq_d)  # warm-up
@@ -73,8 +76,19 @@ def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, deadli
     step = c.step
     clock = time.perf_counter
     k = [0]
+    warming = [False]
+    warm = c.warm_up
+
+    def warm_up(*args, **kw):  # its steps are the warm-up's, not the run's
+        warming[0] = True
+        try:
+            return warm(*args, **kw)
+        finally:
+            warming[0] = False
 
     def timed(*args):
+        if warming[0]:
+            return step(*args)
         t0 = clock()
         try:
             return step(*args)
@@ -82,7 +96,7 @@ def timed_run(law: str, robot, scenario: str, rule: str | None, T: float, deadli
             times[k[0]] = clock() - t0
             k[0] += 1
 
-    c.step = timed
+    c.step, c.warm_up = timed, warm_up
     res = simulate(c, ref, scenario=scen, T=T, record_signals=False)
     return times[: k[0]] * 1e6, c, res
 
@@ -178,8 +192,9 @@ def deadline_bench(a, robots, laws, T: float) -> None:
         )
     intro = (
         f"Every `step` of a {T:g} s pickup at dt = {1e3 * dt:g} ms timed, each law with each "
-        f"rule it accepts, the controller made with `deadline={dl:g}` and warmed up "
-        "(`warm_up`), beside the same run without a deadline (`RMS free`). A projection the "
+        f"rule it accepts, the controller made with `deadline={dl:g}` (and warmed up by "
+        "`simulate` right before its first step, as the arm runner does), beside the same run "
+        "without a deadline (`RMS free`). A projection the "
         "deadline cuts short takes a closed-form point of the set (`deadline misses`, steps); a conic solve "
         "no step has time for runs on the background thread and is finished by a later step "
         "(`conic solves` counts those taken). `> 1 ms (pd)`: the run's steps over 1 ms, and "

@@ -269,7 +269,13 @@ def test_a_stall_of_the_loop_stops_the_run_before_the_arm_faults(robot, tmp_path
     assert err.cause == "lost_cycles" and err.reflex == "", err
     assert "lost in a row" in str(err) and "the limit is 15" in str(err)
     assert 0.4 <= err.result.t[-1] <= 0.45
-    assert err.result.metrics["lost_cycles"] >= 8 + 15
+    # the one stall's missed states counted (about 8: fewer when the arm's own process was
+    # held up in the same milliseconds, its clock then advancing less), then the 15 in a row
+    t = err.result.t
+    jumped = np.rint(np.diff(t) / DT).astype(int) - 1
+    first = int(jumped[(t[:-1] >= 0.19) & (t[:-1] < 0.25)].sum())
+    assert first >= 5, first
+    assert err.result.metrics["lost_cycles"] >= first + 15, (first, err.result.metrics)
     assert err.result.options["run"]["lost_in_a_row"] == 15
     with pytest.raises(pa.ParameterError, match="lost_in_a_row must be at least 1, got 0"):
         run(_arm(robot, realtime=False), _ctrl(robot), _reference(robot), T=0.1, lost_in_a_row=0)
@@ -465,3 +471,29 @@ def test_every_cause_a_run_can_stop_for_is_named_apart_from_the_arms_reflexes():
         named |= set(re.findall(r'\bcause = "([a-z_]+)"', text))
     assert {"overruns", "lost_cycles", "velocity_guard", "connection_lost"} <= named
     assert named <= set(runner.STOP_CAUSES), named - set(runner.STOP_CAUSES)
+
+
+def test_the_warm_up_is_the_last_thing_before_the_arms_first_cycle(robot, monkeypatch):
+    """The controller is warmed up after the pages are locked (which touches every one of
+    them and leaves the step's code and data cold) and right before the arm starts; a dry run
+    warms up once too."""
+    from pinadapt.arm import runner
+
+    events = []
+
+    def logged(name, f):
+        def call(*a, **k):
+            events.append(name)
+            return f(*a, **k)
+
+        return call
+
+    monkeypatch.setattr(runner, "_lock_memory", logged("lock", runner._lock_memory))
+    for dry in (False, True):
+        events.clear()
+        arm, ctrl = _arm(robot, realtime=False), _ctrl(robot)
+        ctrl.warm_up = logged("warm_up", ctrl.warm_up)
+        arm.start = logged("start", arm.start)
+        r = run(arm, ctrl, _reference(robot), T=0.05, overruns=NO_WATCHDOG, dry_run=dry)
+        assert events == (["warm_up"] if dry else ["lock", "warm_up", "start"]), events
+        assert r.metrics["warm_up_step"] > 0.0

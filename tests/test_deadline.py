@@ -353,3 +353,48 @@ def test_warm_up_with_a_deadline_has_the_worker_solve_each_body_once():
     for _, idx, off in cset.bodies:
         pid, _ = ConicWorker.prepare(rule.S[idx], cset.lo[idx], cset.hi[idx], off)
         assert pid in ConicWorker._sent and pid not in ConicWorker._busy
+
+
+def test_simulate_warms_a_fresh_controller_with_a_deadline_up_right_before_its_first_step():
+    """As the arm runner does before the arm's first cycle: a controller with a deadline that
+    has not stepped is warmed up once, at the run's initial posture, after everything else the
+    run sets up and before its first step; one without a deadline, or one that has stepped
+    (its state is the run's to continue), is not."""
+    robot = pa.load_robot("ur5")
+    ref = arm_reference(robot)
+    q0 = ref.sample(robot, np.zeros(1))[0][0]
+
+    def traced(deadline, stepped=False):
+        ctrl = pa.make_controller("direct", robot, dt=1e-3, deadline=deadline)
+        events, warming = [], []
+        warm, step = ctrl.warm_up, ctrl.step
+
+        def warm_up(q, *a, **k):
+            events.append(("warm_up", np.array(q)))
+            warming.append(True)  # its own steps are not the run's
+            try:
+                return warm(q, *a, **k)
+            finally:
+                warming.clear()
+
+        def stepping(*a):
+            if not warming:
+                events.append(("step", None))
+            return step(*a)
+
+        if stepped:
+            step(0.0, q0.copy(), np.zeros(robot.nv), q0, np.zeros(robot.nv), np.zeros(robot.nv))
+        ctrl.warm_up, ctrl.step = warm_up, stepping
+        res = simulate(ctrl, ref, T=0.01, record_signals=False)
+        assert res.ok
+        return events, ctrl
+
+    events, ctrl = traced(5e-4)
+    assert [e for e, _ in events[:1]] == ["warm_up"] and events[1:] == [("step", None)] * 10
+    np.testing.assert_array_equal(events[0][1], q0)
+    assert ctrl.steps_ == 10
+    events, _ = traced(None)
+    assert [e for e, _ in events] == ["step"] * 10
+    events, ctrl = traced(5e-4, stepped=True)
+    assert [e for e, _ in events] == ["step"] * 10
+    assert ctrl.steps_ == 11

@@ -208,7 +208,6 @@ def run(
         else:
             live.start(q0, robot.nv)
             Q = dQ = ddQ = None
-        first = controller.warm_up(q0, steps=int(warm_up))
         record.options = {
             "robot": robot.name,  # what playback and identification remake the arm from
             "urdf": str(robot.urdf_path) if robot.urdf_path else None,
@@ -233,8 +232,8 @@ def run(
             "q0": q0.tolist(),
             "reference": "live" if live is not None else _describe(reference),
         }
-        record.warm_step = first
         if dry_run:
+            record.warm_step = controller.warm_up(q0, steps=int(warm_up))
             tau = controller.step(0.0, q0, state.dq, *_sample(Q, dQ, ddQ, live, 0, 0.0))
             if not np.isfinite(tau).all():
                 raise _Stop("non_finite_torque", f"the first torque is not finite: {tau}")
@@ -245,6 +244,9 @@ def run(
         handlers.install()
         record.options["run"]["memory_locked"] = locked = _lock_memory()
         gc.disable()
+        # the last thing before the arm's first cycle, so that nothing in between (locking
+        # the pages touches every one of them) leaves the step's code and data cold again
+        record.warm_step = controller.warm_up(q0, steps=int(warm_up))
         arm.start()
         started = True
         limits = {

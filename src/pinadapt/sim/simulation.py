@@ -114,6 +114,16 @@ def _check_memory(n: int, controller, T: float, dt: float) -> None:
         )
 
 
+def _warms_up(controller) -> bool:
+    """A controller that keeps a wall-clock deadline and has not stepped since it was made or
+    reset: its warm-up loses nothing of its state."""
+    return (
+        isinstance(controller, Controller)
+        and controller.deadline is not None
+        and controller.steps_ == 0
+    )
+
+
 def simulate(
     controller,
     reference=None,
@@ -149,6 +159,13 @@ def simulate(
         What integrates the plant: ``"pinocchio"`` (default), ``"mujoco"`` (the same URDF
         compiled by MuJoCo, the mujoco extra) or an :class:`~pinadapt.sim.engines.Engine`
         (:mod:`pinadapt.sim.engines`); ``substeps`` RK4 steps per sample either way.
+
+    A controller with a wall-clock ``deadline`` that has not stepped since it was made or
+    reset is warmed up (:meth:`~pinadapt.Controller.warm_up`, at ``q0``) right before the
+    first step, as :func:`pinadapt.arm.run` does before the arm's first cycle: the set-up of
+    the run above leaves the step's code and data cold otherwise, and the first step then
+    costs several steady ones. A controller without a deadline is not touched (its runs
+    repeat bit for bit), nor is one that has stepped (its state is the run's to continue).
     """
     dt = as_finite_scalar(getattr(controller, "dt", None), "controller.dt")
     robot = plant if plant is not None else getattr(controller, "robot", None)
@@ -227,6 +244,8 @@ def simulate(
     limit = eng.limit  # the effort limits when the scenario saturates, else None
     demand, clipped = 0.0, 0  # the commanded torque's peak / limit; samples clipped
     with one_blas_thread():  # small BLAS calls handed to threads stall on a busy machine
+        if _warms_up(controller):  # right before the first step, as the arm runner does
+            controller.warm_up(q)
         for k in range(n):
             t = times[k]
             qm, dqm = sensor.measure(q, dq)  # what the controller sees

@@ -168,9 +168,10 @@ def face_search(
     newton = None
     if start_a is not None and rank == 1:
         Z = PSEUDO_INV.T.dot(start_a).reshape(4, 4)  # ω v vᵀ
-        om0 = float(np.trace(Z))
+        zd = Z.diagonal()
+        om0 = float(zd.sum())
         if om0 > 0.0 and math.isfinite(om0):
-            k = int(np.argmax(np.diag(Z)))
+            k = int(zd.argmax())
             newton = (om0, Z[:, k] / math.sqrt(om0 * Z[k, k]))
     if start is not None and (rank > 1 or (close and rank == 1)):
         warm = dsyevd(PSEUDO_MAP.dot(start - off).reshape(4, 4), compute_v=1, lower=1)[:2]
@@ -282,7 +283,8 @@ def _face_multipliers(Y, w, V, Gt, rank: int, face=None, fallback=True, work=Non
         sol = _face_newton(Y, w, V, Gt, work=work, start=newton)
         if sol is None or sol[0] < 0.0:
             return None
-        return sol[0] * PSEUDO_MAP.T.dot(np.outer(sol[1], sol[1]).ravel())
+        v = sol[1]
+        return sol[0] * PSEUDO_MAP.T.dot((v[:, None] * v).ravel())
     sol = _face_newton_rank(Y, w, V, Gt, rank, work=work)
     if sol is None:
         return None
@@ -430,7 +432,7 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
     U = V[:, rank:] * np.sqrt(np.maximum(w[rank:], 1e-300))
     yd = y - off - delta * _N_EYE  # x − y = N vec(U Uᵀ) − yd
     H = np.empty((n, n))
-    Hv = H.reshape(4, k, 4, k)
+    EK = _twice_eye(k)
     gd = np.empty((4, 2))
     for _ in range(iters):
         if work is not None and work.spend(COST["lowrank"]):
@@ -441,9 +443,7 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
         Z = PSEUDO_INV.T.dot(S * res).reshape(4, 4)
         grad = 2.0 * Z.dot(U).ravel()
         Hg = (J.T * S).dot(J)
-        H[:] = Hg
-        for a in range(k):
-            Hv[:, a, :, a] += 2.0 * Z
+        np.add(Hg, (Z[:, None, :, None] * EK).reshape(n, n), out=H)  # + 2 Z ⊗ I_k
         if k == 2:  # the gauge U R(φ): a null direction of H at the face
             gd[:, 0] = U[:, 1]
             gd[:, 1] = -U[:, 0]
@@ -451,7 +451,7 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
             gg = float(g.dot(g))
             if not gg > 0.0:  # U = 0: no gauge direction, and no face of this rank
                 return None
-            G = np.outer(g, g * (float(Hg.trace()) / (n * gg)))
+            G = g[:, None] * (g * (float(Hg.trace()) / (n * gg)))
             H += G
         d, info = _dposv(H, grad)[1:]
         if info != 0:  # not definite: the Gauss–Newton step
@@ -461,9 +461,9 @@ def _face_lowrank(y, S, off, rank, w, V, base=None, held=None, *, tol=1e-8, iter
             d, info = _dposv(Hg, grad)[1:]
             if info != 0:
                 return None
-        U = U - d.reshape(4, k)
-        if not math.isfinite(float(np.abs(U).sum())):
+        if not math.isfinite(float(d.dot(d))):  # a finite step keeps U finite
             return None
+        U = U - d.reshape(4, k)
         if float(np.abs(d).max()) <= tol * float(np.abs(U).max()):
             P = U.dot(U.T)
             P.flat[::5] += delta
@@ -496,7 +496,8 @@ def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters, work=None)
         aH = np.linalg.lstsq(B, gF, rcond=None)[0]
     aH = -aH
     K = np.zeros((n + h, n + h))
-    Kv = K[:n, :n].reshape(4, k, 4, k)
+    KU = K[:n, :n]
+    EK = _twice_eye(k)
     rhs = np.empty(n + h)
     gd = np.empty((4, 2))
     for _ in range(iters):
@@ -509,9 +510,7 @@ def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters, work=None)
         a[hi] = aH
         Z = PSEUDO_INV.T.dot(a).reshape(4, 4)
         Hg = (J.T * SF).dot(J)
-        K[:n, :n] = Hg
-        for c in range(k):
-            Kv[:, c, :, c] += 2.0 * Z
+        np.add(Hg, (Z[:, None, :, None] * EK).reshape(n, n), out=KU)  # + 2 Z ⊗ I_k
         if k == 2:  # the gauge, as in _face_lowrank (x_H does not see it either)
             gd[:, 0] = U[:, 1]
             gd[:, 1] = -U[:, 0]
@@ -520,19 +519,17 @@ def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters, work=None)
             if not gg > 0.0:  # U = 0: no gauge direction, and no face of this rank
                 return None
             scale = max(float(Hg.trace()), 1e-300) / (n * gg)
-            K[:n, :n] += np.outer(g, g * scale)
+            KU += g[:, None] * (g * scale)
         JH = J[hi]
         K[:n, n:] = JH.T
         K[n:, :n] = JH
         rhs[:n] = 2.0 * Z.dot(U).ravel()
         rhs[n:] = xm[hi] - bd
         d, info = _dgesv(K, rhs)[2:]
-        if info != 0 or not math.isfinite(float(d[0])):
+        if info != 0 or not math.isfinite(float(d.dot(d))):  # a finite step keeps U, a_H so
             return None
         U = U - d[:n].reshape(4, k)
         aH = aH - d[n:]
-        if not math.isfinite(float(np.abs(U).sum() + np.abs(aH).sum())):
-            return None
         if float(np.abs(d[:n]).max()) <= tol * float(np.abs(U).max()) and float(
             np.abs(d[n:]).max()
         ) <= tol * max(float(np.abs(aH).max()), 1e-300):  # the multipliers converged too
@@ -545,6 +542,13 @@ def _face_lowrank_held(y, S, off, rank, w, V, base, held, tol, iters, work=None)
 
 
 _N_EYE = PSEUDO_INV[:, ::5].sum(axis=1)  # N vec(I)
+_TWICE_EYE = {k: (2.0 * np.eye(k))[None, :, None, :] for k in (1, 2, 3)}
+
+
+def _twice_eye(k: int) -> np.ndarray:
+    """2 I_k shaped (1, k, 1, k): Z[:, None, :, None] times it is 2 Z ⊗ I_k as (4, k, 4, k),
+    the curvature term of a row-major U's Hessian in one product."""
+    return _TWICE_EYE[k]
 
 
 _lowrank_cache: dict[int, np.ndarray] = {}

@@ -141,6 +141,13 @@ def simulate(
 ) -> Result:
     """Run ``controller`` against ``plant`` for ``T`` seconds and return a :class:`~pinadapt.results.Result`.
 
+    A controller with a wall-clock ``deadline`` that has not stepped since it was made or
+    reset is warmed up (:meth:`~pinadapt.Controller.warm_up`, at ``q0``) right before the
+    first step, as :func:`pinadapt.arm.run` does before the arm's first cycle: the run's own
+    set-up leaves the step's code and data cold otherwise, and the first step then
+    costs several steady ones. A controller without a deadline is not touched (its runs
+    repeat bit for bit), nor is one that has stepped (its state is the run's to continue).
+
     Parameters
     ----------
     controller
@@ -159,13 +166,6 @@ def simulate(
         What integrates the plant: ``"pinocchio"`` (default), ``"mujoco"`` (the same URDF
         compiled by MuJoCo, the mujoco extra) or an :class:`~pinadapt.sim.engines.Engine`
         (:mod:`pinadapt.sim.engines`); ``substeps`` RK4 steps per sample either way.
-
-    A controller with a wall-clock ``deadline`` that has not stepped since it was made or
-    reset is warmed up (:meth:`~pinadapt.Controller.warm_up`, at ``q0``) right before the
-    first step, as :func:`pinadapt.arm.run` does before the arm's first cycle: the set-up of
-    the run above leaves the step's code and data cold otherwise, and the first step then
-    costs several steady ones. A controller without a deadline is not touched (its runs
-    repeat bit for bit), nor is one that has stepped (its state is the run's to continue).
     """
     dt = as_finite_scalar(getattr(controller, "dt", None), "controller.dt")
     robot = plant if plant is not None else getattr(controller, "robot", None)

@@ -479,6 +479,63 @@ def test_a_runaway_natural_estimate_is_a_controller_error_that_says_so():
     inc = np.zeros_like(bad)
     with pytest.raises(pa.ControllerError, match=rf"'{body}'.*mass is -1 kg.*theta_max"):
         ctrl.rule.increment(bad, inc)
+    idx = ctrl.rule._bodies[0][0]
+    grown = ctrl.theta_hat.copy()
+    grown[idx] *= 2e6  # still a body, but 2e6 times the nominal: a rate-limited runaway
+    with pytest.raises(pa.ControllerError, match=rf"'{body}'.*grown 1e\+06-fold.*diverged"):
+        ctrl.rule.increment(grown, inc)
+    ctrl.rule.increment(ctrl.theta_hat * 1.0, inc)  # the nominal itself steps
+
+
+def test_the_natural_rules_rate_keeps_a_heavy_payload_on_a_light_link_from_escaping():
+    """UR10 picks up its rated 10 kg on a 0.2 kg wrist link at dt = 1 ms: the natural law's
+    rate grows as P̂ ⊗ P̂ (ṁ ∝ m²), and without a rate limit the mass estimate escapes within
+    0.1 s of the pickup; with the default rate the run finishes, the limit acting."""
+    from pinadapt.sim.realism import arm_reference, realistic_scenario
+
+    robot = pa.load_robot("ur10")
+    scen, _ = realistic_scenario(robot, ["pickup"], seed=0, T=2.0)
+    ref = arm_reference(robot)
+    free = pa.make_controller("direct", robot, adaptation="bregman", dt=0.001, bregman_rate=np.inf)
+    res = simulate_full(free, ref, scenario=scen, T=2.0, record_signals=False)
+    assert res.status == "failed" and "the estimate diverged" in res.message, res.message
+    ctrl = pa.make_controller("direct", robot, adaptation="bregman", dt=0.001)
+    res = simulate_full(ctrl, ref, scenario=scen, T=2.0, record_signals=False)
+    assert res.ok, res.message
+    assert ctrl.diagnostics()["rate_limited"] > 0
+    assert ctrl.options()["bregman_rate"] == pa.control.defaults.BREGMAN_RATE
+
+
+def test_the_natural_rules_rate_shortens_the_step_and_keeps_its_direction():
+    """A gradient far too large for the sample time: the step's log-eigenvalues are held to
+    rate · dt and are the unlimited step's scaled by one factor; a small step is untouched."""
+    robot = pa.load_robot("ur5")
+    rate, dt = 20.0, 0.001
+    ctrl = pa.make_controller("direct", robot, adaptation="bregman", dt=dt, bregman_rate=rate)
+    free = pa.make_controller("direct", robot, adaptation="bregman", dt=dt, bregman_rate=np.inf)
+    theta = ctrl.theta_hat.copy()
+    idx = free.rule._bodies[0][0]
+    P0 = (physical.PSEUDO_MAP @ theta[idx]).reshape(4, 4)
+
+    def log_step(rule, inc):
+        P1 = (physical.PSEUDO_MAP @ (theta + rule.increment(theta, inc))[idx]).reshape(4, 4)
+        L = np.linalg.cholesky(P0)
+        Li = np.linalg.inv(L)
+        return np.linalg.eigvalsh(Li @ P1 @ Li.T)  # e^w: P₁ = L expm(X) Lᵀ
+
+    rng = np.random.default_rng(3)
+    inc = np.zeros_like(theta)
+    inc[idx] = rng.normal(size=idx.size) * 0.3
+    w_free = np.log(log_step(free.rule, inc))
+    w = np.log(log_step(ctrl.rule, inc))
+    assert np.abs(w_free).max() > 10 * rate * dt  # the case is one the rate acts on
+    assert np.abs(w).max() == pytest.approx(rate * dt, rel=1e-9)
+    np.testing.assert_allclose(w, w_free * (rate * dt / np.abs(w_free).max()), rtol=1e-6)
+    assert ctrl.diagnostics()["rate_limited"] == 1
+    small = inc * 1e-6
+    np.testing.assert_allclose(ctrl.rule.increment(theta, small), free.rule.increment(theta, small))
+    with pytest.raises(pa.GainError, match=r"bregman_rate must be a rate > 0.*got -1"):
+        pa.make_controller("direct", robot, adaptation="bregman", bregman_rate=-1)
 
 
 def test_indirect_with_bounded_adaptation_needs_no_fallback():

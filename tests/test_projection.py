@@ -210,7 +210,7 @@ def test_fuzz_the_projection_rule(case):
     """Whatever the point and the metric: the rule returns a point of the set, or raises a
     PinadaptError (never another exception), and the set's diagnostics stay consistent."""
     spec, K, nominal, y = case
-    rule = spec.build(K, nominal)
+    rule = spec.build(K, nominal, 0.002)
     rule.check_initial(nominal)
     rule.start_step()
     try:

@@ -66,11 +66,14 @@ __all__ = [
 ]
 
 ADAPTATIONS = ("gradient", "projection", "bregman")
-#: The natural law's exponential-map step scales P̂ by at most e^8 ≈ 3000 in any direction per
-#: sample: in exact arithmetic any step stays in the cone, but a factor e^-40 already makes P̂
-#: singular in floating point. With sensible gains the exponent is ~1e-3; the limit only acts
-#: on gains far too large for the sample time (counted in ``Bregman.limited_``).
+#: Without a rate (``Adaptation.rate`` None) the natural law's exponential-map step scales P̂
+#: by at most e^8 ≈ 3000 in any direction per sample: in exact arithmetic any step stays in the
+#: cone, but a factor e^-40 already makes P̂ singular in floating point.
 _MAX_LOG_STEP = 8.0
+#: a body's estimate whose pseudo-inertia's trace has grown this many times its nominal's has
+#: run away (a rate-limited runaway grows by e^(rate · dt) a step and would take long to lose
+#: positive definiteness in rounding): the step says so instead of steering with it
+_RUNAWAY = 1e6
 
 _BADJ = PSEUDO_INV.T  # vec B(g) = _BADJ @ g
 
@@ -351,19 +354,33 @@ class Bregman(_SetRule):
         bodies: list[tuple[str, np.ndarray, float, float]],
         gamma: np.ndarray,
         work: float = DEFAULT_WORK,
+        max_log_step: float = _MAX_LOG_STEP,
     ) -> None:
         super().__init__(cset, S, nominal, width, work)
         self.gamma = np.asarray(gamma, dtype=float)
+        self.max_log_step = float(max_log_step)  # the rate: P̂ scaled by at most e^this a step
         # (idx, 1/γ, m_min, m_max) per body
+        # (idx, 1/γ, m_min, m_max, the trace of P past which the estimate has run away)
         self._bodies = [
-            (idx, 1.0 / g, mlo, mhi)
+            (
+                idx,
+                1.0 / g,
+                mlo,
+                mhi,
+                _RUNAWAY * float(np.trace(PSEUDO_MAP.dot(nominal[idx]).reshape(4, 4))),
+            )
             for (_, idx, mlo, mhi), g in zip(bodies, self.gamma, strict=True)
         ]
         self.names = [b[0] for b in bodies]
         self.limited_ = 0
 
+    def diagnostics(self) -> dict:
+        """:meth:`_SetRule.diagnostics` and ``rate_limited``: the body-steps whose natural step
+        was shortened to the rule's rate."""
+        return {**super().diagnostics(), "rate_limited": int(self.limited_)}
+
     def check_initial(self, theta: np.ndarray) -> None:
-        for name, (idx, _, _, _) in zip(self.names, self._bodies, strict=True):
+        for name, (idx, *_) in zip(self.names, self._bodies, strict=True):
             P = (PSEUDO_MAP @ theta[idx]).reshape(4, 4)
             lam = float(np.linalg.eigvalsh(P)[0])
             if lam <= 0:
@@ -372,6 +389,7 @@ class Bregman(_SetRule):
                     f"{name!r} has a pseudo-inertia with smallest eigenvalue {lam:.4g} <= 0 in "
                     "theta0"
                 )
+        self.limited_ = 0
         super().check_initial(theta)  # the mass bounds and the margin
 
     def increment(self, theta: np.ndarray, inc: np.ndarray, S: np.ndarray | None = None):
@@ -380,21 +398,27 @@ class Bregman(_SetRule):
         if not math.isfinite(u.dot(u)):
             return np.full_like(inc, math.nan)  # the law's step sees it and raises
         out = np.empty_like(inc)
-        for b, (idx, inv_gamma, mlo, mhi) in enumerate(self._bodies):
+        for b, (idx, inv_gamma, mlo, mhi, runaway) in enumerate(self._bodies):
             P = PSEUDO_MAP.dot(theta[idx]).reshape(4, 4)
             L, info = dpotrf(P, lower=1, clean=1)
-            if info != 0:  # only rounding can do this: the estimate has run away
+            if info != 0 or P[0, 0] + P[1, 1] + P[2, 2] + P[3, 3] > runaway:
+                what = (  # only rounding can make P̂ indefinite: the estimate has run away
+                    "lost positive definiteness in rounding"
+                    if info != 0
+                    else f"grown {_RUNAWAY:.0e}-fold from the nominal"
+                )
                 raise ControllerError(
-                    f"bregman: body {self.names[b]!r}'s estimate has lost positive definiteness in "
-                    f"rounding (its mass is {P[3, 3]:.3g} kg): the estimate diverged; lower "
-                    "the adaptation gain or bound the mass (theta_max, payload_max)"
+                    f"bregman: body {self.names[b]!r}'s estimate has {what} (its mass is "
+                    f"{P[3, 3]:.3g} kg): the estimate diverged; lower the adaptation gain or "
+                    "bound the mass (theta_max, payload_max)"
                 )
             B = _BADJ.dot(u[idx]).reshape(4, 4)  # B(−dt g)
             X = L.T.dot(B).dot(L)
             X *= inv_gamma
             w, V, info = dsyevd(X, compute_v=1, lower=1)[:3]  # w ascending
-            if w[0] < -_MAX_LOG_STEP or w[3] > _MAX_LOG_STEP:  # a step-size limit, see above
-                w = np.clip(w, -_MAX_LOG_STEP, _MAX_LOG_STEP)
+            big = max(-w[0], w[3])
+            if big > self.max_log_step:  # the rate: the whole step shortened, its direction kept
+                w *= self.max_log_step / big
                 self.limited_ += 1
             Pn = L.dot(V * np.exp(w)).dot(V.T).dot(L.T)  # L expm(−(dt/γ) Lᵀ B(g) L) Lᵀ
             m = Pn[3, 3]
@@ -443,6 +467,7 @@ class Adaptation:
     names: tuple[str, ...] = ()
     match: np.ndarray | None = None
     work: float = DEFAULT_WORK
+    rate: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ADAPTATIONS:
@@ -451,9 +476,15 @@ class Adaptation:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not w > 0 or w != w:
             raise GainError(f"work must be a number of units > 0, got {w!r}")
         self.work = float(w)
+        r = self.rate
+        if r is not None:
+            if isinstance(r, bool) or not isinstance(r, (int, float)) or not r > 0 or r != r:
+                raise GainError(f"bregman_rate must be a rate > 0 [1/s] or None, got {r!r}")
+            self.rate = float(r)
 
-    def build(self, K: np.ndarray, nominal: np.ndarray) -> Gradient:
-        """The rule for a law with adaptation gain ``K`` (p × p) and nominal Θ ``nominal``."""
+    def build(self, K: np.ndarray, nominal: np.ndarray, dt: float) -> Gradient:
+        """The rule for a law with adaptation gain ``K`` (p × p), nominal Θ ``nominal`` and
+        sample time ``dt`` [s]."""
         if self.kind == "gradient":
             return Gradient()
         p = K.shape[0]
@@ -498,7 +529,8 @@ class Adaptation:
         gamma = np.broadcast_to(np.asarray(gamma, dtype=float), (len(self.bodies),)).copy()
         if not (np.isfinite(gamma).all() and (gamma > 0).all()):
             raise GainError(f"gamma must be positive, got {gamma.tolist()}")
-        return Bregman(cset, S, nominal, width, breg, gamma, self.work)
+        lim = _MAX_LOG_STEP if self.rate is None else min(_MAX_LOG_STEP, self.rate * float(dt))
+        return Bregman(cset, S, nominal, width, breg, gamma, self.work, lim)
 
     def to_dict(self) -> dict:
         """The option as :func:`pinadapt.make_controller` takes it (its keyword names)."""
@@ -515,6 +547,7 @@ class Adaptation:
         }
         if self.kind == "bregman":
             out["bregman_gamma"] = arr(self.gamma)
+            out["bregman_rate"] = self.rate
         return out
 
 

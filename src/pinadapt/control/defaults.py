@@ -31,6 +31,7 @@ __all__ = [
     "ARM_ADAPTATION",
     "ARM_CHOICE",
     "ARM_LAW",
+    "BREGMAN_RATE",
     "CT_MARGIN",
     "CT_RATE",
     "FEEDBACK_RATE",
@@ -114,6 +115,11 @@ ADAPT_RATE_VS_COMBINED = 0.2
 #: the largest ω_a · dt of the adaptation loop (ω_a² = λ_max(D⁻¹ W K_d Wᵀ), the frequency at
 #: which the gradient law's integral action rings); the mass rate is lowered to respect it
 ADAPT_MARGIN = 0.5
+#: [1/s] the largest rate at which the natural (Bregman) rule scales a body's pseudo-inertia
+#: (beyond the paper): its rate J(P̂)/γ grows as P̂ ⊗ P̂, so a payload many times the last
+#: link's mass makes ṁ ∝ m² and, sampled, the estimate escapes within a few steps; at 50 /s
+#: it still grows 50-fold in 80 ms
+BREGMAN_RATE = 50.0
 
 
 #: Λ_c [1/s]: the bandwidth of the computed-torque form's feedback K_v = 2 Λ_c r, K_p = Λ_c² r
@@ -516,6 +522,7 @@ def default_adaptation(
     payload_radius: object = None,
     epsilon: object = None,
     bregman_gamma: object = None,
+    bregman_rate: object = None,
     projection_work: object = None,
     dt: float = 0.002,
     Lambda: float = 4.0,
@@ -525,7 +532,8 @@ def default_adaptation(
     and ``Lambda`` (the largest eigenvalue of the law's Λ) set the sampled-data bound on a
     light body's inertia about its own joint axis (:func:`sampled_inertia_bound`).
     ``projection_work``: the step's work budget (:class:`~pinadapt.control.adaptation.Adaptation`'s
-    ``work``)."""
+    ``work``); ``bregman_rate``: the natural rule's rate limit (default :data:`BREGMAN_RATE`;
+    ``math.inf``: none)."""
 
     if kind not in ADAPTATIONS:
         raise UnknownNameError(known_names_message("adaptation", kind, ADAPTATIONS))
@@ -587,6 +595,7 @@ def default_adaptation(
         None if bregman_gamma is None else np.asarray(bregman_gamma, dtype=float),
         params.names,
         work=DEFAULT_WORK if projection_work is None else projection_work,  # type: ignore[arg-type]
+        rate=BREGMAN_RATE if bregman_rate is None else bregman_rate,  # type: ignore[arg-type]
     )
 
 

@@ -59,6 +59,7 @@ ADAPT_OPTIONS = (
     "payload_radius",
     "epsilon",
     "bregman_gamma",
+    "bregman_rate",
     "projection_work",
 )
 
@@ -212,6 +213,10 @@ OPTION_DOCS: dict[str, str] = {
     ),
     "epsilon": "the margin of P(π) ⪰ ε P(π_nom) for each whole unknown body",
     "bregman_gamma": "γ of the natural (Bregman) rule",
+    "bregman_rate": (
+        "beyond the paper: the largest rate [1/s] at which the natural rule scales a body's "
+        "pseudo-inertia (None: unlimited)"
+    ),
     "projection_work": "the projection's work budget per step, in solver iterations",
     "deadline": (
         "the wall-clock time a step may take [s] (None: the projection's work units); a "

@@ -212,8 +212,9 @@ class Controller(abc.ABC):
         """Set the law's adaptive state ``self.state`` (an :class:`AdaptiveState`), whose
         fields the increments returned by :meth:`_compute` advance, by name."""
 
-    def _make_rule(self, adaptation: Adaptation | str | None, K: np.ndarray) -> Gradient:
-        """The adaptation rule of a Θ-adapting law with gain ``K`` (before ``super().__init__``)."""
+    def _make_rule(self, adaptation: Adaptation | str | None, K: np.ndarray, dt: float) -> Gradient:
+        """The adaptation rule of a Θ-adapting law with gain ``K`` and sample time ``dt``
+        (before ``super().__init__``)."""
         if adaptation is None or (isinstance(adaptation, str) and adaptation == "gradient"):
             adaptation = Adaptation(names=self.params.names)
         if not isinstance(adaptation, Adaptation):
@@ -222,7 +223,8 @@ class Controller(abc.ABC):
                 f"adaptation='projection') builds one with its bounds), got {adaptation!r}"
             )
         self.adaptation = adaptation
-        return adaptation.build(np.asarray(K, dtype=float), self.params.theta())
+        dt = as_finite_scalar(dt, "dt")  # checked again, with its sign, by __init__
+        return adaptation.build(np.asarray(K, dtype=float), self.params.theta(), dt)
 
     def _estimate_theta(self) -> np.ndarray:
         """The parameter estimate that :meth:`estimate` reads (Θ̂; Θ_d for the combined law)."""

@@ -91,7 +91,7 @@ class Combined(Controller):
             self.name = "combined-robust"
             self.section = "§5.2"
         self._phi = self.switching.for_size(p)
-        self.rule = self._make_rule(adaptation, self.K_d)
+        self.rule = self._make_rule(adaptation, self.K_d, dt)
         self._adapt = self.rule.increment
         self._retract = self.rule.retract
         self._bound_s = self.rule.bound_switching

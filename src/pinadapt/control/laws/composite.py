@@ -71,7 +71,7 @@ class Composite(Controller):
         self._K = self.K_d if kd is None else kd  # the gain of (45)
         self._S = np.linalg.inv(self.K_d)  # its information matrix, for the vector form
         self._S = 0.5 * (self._S + self._S.T)
-        self.rule = self._make_rule(adaptation, self.K_d)
+        self.rule = self._make_rule(adaptation, self.K_d, dt)
         self._adapt = self.rule.increment
         super().__init__(params, gains, dt=dt, theta0=theta0)
 

@@ -47,7 +47,7 @@ class Direct(Controller):
         self.params = params
         self.K_d = gain_matrix(K_d, params.p, "K_d")
         self.feedforward = check_feedforward(feedforward)
-        self.rule = self._make_rule(adaptation, self.K_d)
+        self.rule = self._make_rule(adaptation, self.K_d, dt)
         self._adapt = self.rule.increment
         super().__init__(params, gains, dt=dt, theta0=theta0)
         self._dK = -self.dt * self.K_d  # −dt K_d of the Euler increment of (17)

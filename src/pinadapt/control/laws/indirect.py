@@ -83,7 +83,7 @@ class Indirect(Controller):
         self.predictor = TorquePredictor(params, lambda_f, dt)
         self.lambda_f = self.predictor.lam
         self._zero_p = np.zeros(params.p)  # g of (45): the indirect law has no Wᵀ s term
-        self.rule = self._make_rule(adaptation, self.K_d)
+        self.rule = self._make_rule(adaptation, self.K_d, dt)
         self._adapt = self.rule.increment
         super().__init__(params, gains, dt=dt, theta0=theta0)
 

@@ -375,8 +375,8 @@ class Bregman(_SetRule):
         self.limited_ = 0
 
     def diagnostics(self) -> dict:
-        """:meth:`_SetRule.diagnostics` and ``rate_limited``: the body-steps whose natural step
-        was shortened to the rule's rate."""
+        """What every rule with a set reports (the projections, the bounds held), and
+        ``rate_limited``: the body-steps whose natural step was shortened to the rule's rate."""
         return {**super().diagnostics(), "rate_limited": int(self.limited_)}
 
     def check_initial(self, theta: np.ndarray) -> None:

@@ -359,7 +359,6 @@ class Bregman(_SetRule):
         super().__init__(cset, S, nominal, width, work)
         self.gamma = np.asarray(gamma, dtype=float)
         self.max_log_step = float(max_log_step)  # the rate: P̂ scaled by at most e^this a step
-        # (idx, 1/γ, m_min, m_max) per body
         # (idx, 1/γ, m_min, m_max, the trace of P past which the estimate has run away)
         self._bodies = [
             (

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from pinadapt.control.defaults import (
+    BREGMAN_RATE,
     RATED_PAYLOAD,
     LawDefaults,
     allowance_assumption,
@@ -215,7 +216,7 @@ OPTION_DOCS: dict[str, str] = {
     "bregman_gamma": "γ of the natural (Bregman) rule",
     "bregman_rate": (
         "beyond the paper: the largest rate [1/s] at which the natural rule scales a body's "
-        "pseudo-inertia (None: unlimited)"
+        f"pseudo-inertia (default {BREGMAN_RATE:g} /s; ``math.inf``: unlimited)"
     ),
     "projection_work": "the projection's work budget per step, in solver iterations",
     "deadline": (

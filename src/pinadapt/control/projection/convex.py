@@ -319,12 +319,14 @@ class ConvexSet:
 _MIX = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 0.5)
 
 
-def _moved(x, shift, S, off):
+def _moved(x, shift, S, off, V=None):
     """x, the projection of an earlier point onto one body's set, moved by ``shift`` (what the
     updates added since) along the cone's face at x: the part of ``shift`` that would leave
     the face through its tightest eigenvalue is taken out, in the metric S (diagonal). The
-    linear part of the projection's change; the caller cuts what is left outside."""
-    V = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=1, lower=1)[1]
+    linear part of the projection's change; the caller cuts what is left outside. ``V``: the
+    eigenvectors of P(x − f) when the caller has them."""
+    if V is None:
+        V = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=1, lower=1)[1]
     v = V[:, 0]
     n = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())  # ∇ of vᵀ P(x) v: the face's normal
     out = float(n.dot(shift))
@@ -334,11 +336,13 @@ def _moved(x, shift, S, off):
     return x + shift - (out / float(n.dot(si_n))) * si_n
 
 
-def _face_of(x, lo, hi, off, tol=1e-6):
+def _face_of(x, lo, hi, off=None, tol=1e-6, w=None):
     """The face a conic answer x lies on, read off x itself: (its rank: the eigenvalues of
     P(x − f) within ``tol`` of zero relative to the largest; the bounds held at lo, at hi:
-    within ``tol``, relative, of x), as a face solve records the face it found."""
-    w = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=0, lower=1)[0]
+    within ``tol``, relative, of x), as a face solve records the face it found. ``w``: the
+    eigenvalues of P(x − f) (ascending) when the caller has them, else ``off`` is f."""
+    if w is None:
+        w = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=0, lower=1)[0]
     rank = min(int((w <= tol * max(float(w[3]), 1e-300)).sum()), 3)
     near = tol * (1.0 + np.abs(x))
     return rank, x <= lo + near, x >= hi - near
@@ -394,8 +398,10 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 if polish:
                     t0 = time.perf_counter()
                     x = _polish(y, S, lo, hi, off, memo, work, *done)
-                    if x is not None or work.seconds_left() <= 0.0:
+                    if x is not None:
                         PolishClock.record(time.perf_counter() - t0)
+                    elif work.seconds_left() <= 0.0:
+                        PolishClock.stopped(time.perf_counter() - t0)
                     if x is not None:
                         stats.polished += 1
                         return x
@@ -407,24 +413,29 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 # as it is, the estimate lags the updates since (a delay in the adaptation's
                 # loop, which can destabilise a fast estimator such as the indirect law's);
                 # moved along its face by them, it also follows what a switching term adds and
-                # takes back. Both are cut into C from the last estimate, and the one nearer y
-                # in the metric (the projection's own measure) is taken; this point is handed
-                # over in its turn
+                # takes back. The moved answer is cut into C from the last estimate; the answer
+                # itself is cut too only when the first cut is farther from y, in the metric
+                # (the projection's own measure), than the answer is, and the nearer is taken.
+                # This point is handed over in its turn
                 nxt = ConicWorker.submit(y, S, lo, hi, off)
                 if nxt is not None:
                     memo["job"] = nxt
                 start = inside()  # (strictly inside, next to the body's last estimate)
-                best, dist = start, math.inf
-                for goal in (_moved(done, y - job[1], S, off), done):
-                    goal = np.minimum(np.maximum(goal, lo), hi)
+                w, V = dsyevd(PSEUDO_MAP.dot(done - off).reshape(4, 4), compute_v=1, lower=1)[:2]
+                goal = np.minimum(np.maximum(_moved(done, y - job[1], S, off, V), lo), hi)
+                best = _body_step(start, goal - start, lo, hi, off)
+                r = y - best
+                dist = float(r.dot(S * r))
+                goal = np.minimum(np.maximum(done, lo), hi)
+                r = y - goal
+                if dist > float(r.dot(S * r)):
                     x = _body_step(start, goal - start, lo, hi, off)
                     r = y - x
-                    d = float(r.dot(S * r))
-                    if d < dist:
-                        best, dist = x, d
+                    if float(r.dot(S * r)) < dist:
+                        best = x
                 # the answer's face, read off it, is what a later step with time for one
                 # face solve tries first: the exact projection, where this one is not
-                memo["face"] = (*_face_of(done, lo, hi, off), done, None)
+                memo["face"] = (*_face_of(done, lo, hi, w=w), done, None)
                 return best
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)

@@ -134,9 +134,16 @@ class ConicClock:
 
 class PolishClock(ConicClock):
     """What the face solve that makes a conic answer exact takes on this machine, at least:
-    the slowest recent one that finished, or the time one had when the deadline stopped it
-    (decaying as :class:`ConicClock`'s, and also at each answer taken without one), so that a
-    step whose time left is shorter takes the answer as it is rather than start a face solve
-    it cannot finish."""
+    the slowest recent one that finished, or ``SHORT`` times the time one had when the
+    deadline stopped it (decaying as :class:`ConicClock`'s, and also at each answer taken
+    without one), so that a step whose time left is shorter takes the answer as it is rather
+    than start a face solve it cannot finish."""
 
+    #: a face solve the deadline stopped needed more than it had: the clock takes this many
+    #: times that (the same time again would stop it again)
+    SHORT = 1.5
     seconds = 0.0
+
+    @classmethod
+    def stopped(cls, seconds: float) -> None:
+        cls.record(cls.SHORT * seconds)

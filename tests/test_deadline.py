@@ -105,6 +105,7 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_no
     job = cset._memo[0][0]["job"]
     _answered(job)
     monkeypatch.setattr(work_module.PolishClock, "seconds", 1e3)  # no step has time for one
+    cset._memo[0][0][convex._UNTIL] = 2  # not the answer a probe follows (see the next test)
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     assert not polished and cset.stats.conic == 1 and cset.stats.polished == 0
@@ -122,6 +123,82 @@ def test_an_answer_with_no_time_left_for_its_face_solve_is_moved_to_the_point_no
     S = rule.S
     assert cset.contains(x2) and cset.stats.conic == 2
     assert (y2 - x2) @ (S * (y2 - x2)) <= (y2 - exact) @ (S * (y2 - exact)) * (1 + 1e-6)
+
+
+def test_a_probe_after_an_answer_gives_the_face_solves_a_whole_step(monkeypatch):
+    """An answer taken without its face solve is not always followed by the next hand-over:
+    every so many answers (at first every one) the next projection has no answer to take and
+    tries the face solves with the whole step. One that fails misses once, hands the point
+    over and doubles the answers before the next probe (the next answer is handed over
+    again); one that succeeds is the exact projection and halves them."""
+    from pinadapt.control.projection import work as work_module
+
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta, y = _outside(ctrl)
+    exact = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+    cset.forget()
+    monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)  # no step has time for one
+    monkeypatch.setattr(work_module.PolishClock, "seconds", 1e3)  # nor for a polish
+
+    def project(point):
+        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+        return cset.project(point, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+
+    with monkeypatch.context() as m:
+        m.setattr(convex, "face_at", lambda *a, **k: None)
+        m.setattr(convex, "face_project", lambda *a, **k: None)
+        project(y)  # a miss, handed over
+        memo = cset._memo[0][0]
+        _answered(memo["job"])
+        project(y)  # the answer, and a probe next: nothing handed over
+        assert cset.stats.conic == 1 and "job" not in memo and memo["probe"]
+        misses = cset.stats.budget_misses
+        np.testing.assert_array_equal(project(y), theta)  # the probe fails: a miss
+        assert cset.stats.budget_misses == misses + 1 and "probe" not in memo
+        assert memo[convex._EVERY] == 2 and memo[convex._UNTIL] == 2
+        _answered(memo["job"])
+        project(y)  # the first of two answers before the next probe: handed over again
+        assert cset.stats.conic == 2 and "job" in memo and "probe" not in memo
+        _answered(memo["job"])
+        project(y)  # the second: the probe's turn
+        assert cset.stats.conic == 3 and "job" not in memo and memo["probe"]
+    x = project(y)  # the face solves work: the probe finds the exact projection
+    assert "probe" not in memo and memo[convex._EVERY] == 1 and cset.stats.kept_face == 1
+    np.testing.assert_allclose(x, exact, rtol=1e-9, atol=1e-12)
+
+
+def test_a_polish_the_deadline_stopped_is_not_tried_on_as_little_time_again(monkeypatch):
+    """A face solve on a worker answer that the deadline stopped sets the polish clock to
+    more than the time it had (PolishClock.SHORT of it), so a later answer with no more time
+    left is taken as it is instead of a face solve that would be stopped again."""
+    from pinadapt.control.projection import work as work_module
+
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    rule, cset = ctrl.rule, ctrl.rule.set
+    theta, y = _outside(ctrl)
+    monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)
+    monkeypatch.setattr(work_module.PolishClock, "seconds", 0.0)
+    had = []
+
+    def slow_polish(y, S, lo, hi, off, memo, work, *done):  # runs out the step's time
+        had.append(work.seconds_left())
+        while work.seconds_left() > 0.0:
+            pass
+        return None
+
+    with monkeypatch.context() as m:
+        m.setattr(convex, "face_at", lambda *a, **k: None)
+        m.setattr(convex, "face_project", lambda *a, **k: None)
+        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
+        cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+        _answered(cset._memo[0][0]["job"])
+        m.setattr(convex, "_polish", slow_polish)
+        w = Work(math.inf, time.perf_counter() + 0.002, span=0.002)
+        x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+    assert len(had) == 1 and cset.contains(x)
+    assert work_module.PolishClock.seconds >= work_module.PolishClock.SHORT * had[0]
+    assert work_module.PolishClock.seconds > 0.002  # more than a step of that length has
 
 
 def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
@@ -151,7 +228,7 @@ def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
     assert memo["face"][0] == rank
     np.testing.assert_array_equal(memo["face"][1], h_lo)
     np.testing.assert_array_equal(memo["face"][2], h_hi)
-    del memo["job"]  # (this point was handed over again; its answer is not waited for)
+    assert "job" not in memo and memo["probe"]  # (the first answer: a probe follows)
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     assert cset.stats.kept_face == 1 and cset.stats.conic == 1

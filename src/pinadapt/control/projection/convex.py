@@ -416,10 +416,13 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 # takes back. The moved answer is cut into C from the last estimate; the answer
                 # itself is cut too only when the first cut is farther from y, in the metric
                 # (the projection's own measure), than the answer is, and the nearer is taken.
-                # This point is handed over in its turn
-                nxt = ConicWorker.submit(y, S, lo, hi, off)
-                if nxt is not None:
-                    memo["job"] = nxt
+                # This point is handed over in its turn, but for a probe: see _next_probe
+                if _next_probe(memo):
+                    memo["probe"] = True
+                else:
+                    nxt = ConicWorker.submit(y, S, lo, hi, off)
+                    if nxt is not None:
+                        memo["job"] = nxt
                 start = inside()  # (strictly inside, next to the body's last estimate)
                 w, V = dsyevd(PSEUDO_MAP.dot(done - off).reshape(4, 4), compute_v=1, lower=1)[:2]
                 goal = np.minimum(np.maximum(_moved(done, y - job[1], S, off, V), lo), hi)
@@ -437,6 +440,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 # face solve tries first: the exact projection, where this one is not
                 memo["face"] = (*_face_of(done, lo, hi, w=w), done, None)
                 return best
+    probe = memo.pop("probe", False)
     if not memo.pop("conic", False):
         share = min(FACE_SHARE, work.left)
         if timed and work.seconds_left() < ConicClock.seconds:
@@ -460,7 +464,12 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 stats.face += 1
         work.left -= share - max(face.left, 0.0)
         if x is not None:
+            if probe:  # the face solves fit a step again: the next probe comes sooner
+                memo[_EVERY] = max(memo.get(_EVERY, 1) // 2, 1)
             return x
+        if probe:  # the probe found no projection: the next ones come later
+            memo[_EVERY] = min(2 * memo.get(_EVERY, 1), PROBE_EVERY_MAX)
+            memo[_UNTIL] = memo[_EVERY]
         if timed and work.seconds_left() < ConicClock.seconds:  # the kept face stays
             if work.span > ConicClock.seconds:
                 memo["conic"] = True  # a step's whole time fits one: the next one starts with it
@@ -495,6 +504,29 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
             stats.polished += 1
             return x
     return _into_body(xc, lo, hi, off, inside)
+
+
+#: the memo's keys of a body's probes, and the longest interval between two of them (answers)
+_EVERY, _UNTIL = "probe_every", "probe_until"
+PROBE_EVERY_MAX = 64
+
+
+def _next_probe(memo) -> bool:
+    """Whether the worker answer just taken should be the last one for now (a probe): the
+    body's next projection then has the whole time of its step for the face solves, with no
+    answer to take in it. A step that takes an answer and hands its point over again leaves
+    the next step an answer in its turn, and in that state no step has the time of a whole
+    kept-face solve: the estimate stays the cut of a lagged answer even where a face solve
+    would find the exact projection. A probe that finds it ends the state and halves the
+    number of answers before the next probe; one that does not (the body's face solve does
+    not fit a step) misses that once, hands the point over, and doubles that number, up to
+    :data:`PROBE_EVERY_MAX`."""
+    until = memo.get(_UNTIL, 1) - 1
+    if until > 0:
+        memo[_UNTIL] = until
+        return False
+    memo[_UNTIL] = memo.get(_EVERY, 1)
+    return True
 
 
 def _polish(y, S, lo, hi, off, memo, work, xc, face):

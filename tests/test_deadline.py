@@ -130,7 +130,7 @@ def test_a_probe_after_an_answer_gives_the_face_solves_a_whole_step(monkeypatch)
     every so many answers (at first every one) the next projection has no answer to take and
     tries the face solves with the whole step. One that fails misses once, hands the point
     over and doubles the answers before the next probe (the next answer is handed over
-    again); one that succeeds is the exact projection and halves them."""
+    again); one that succeeds is the exact projection and leaves them as they are."""
     from pinadapt.control.projection import work as work_module
 
     ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
@@ -164,7 +164,7 @@ def test_a_probe_after_an_answer_gives_the_face_solves_a_whole_step(monkeypatch)
         project(y)  # the second: the probe's turn
         assert cset.stats.conic == 3 and "job" not in memo and memo["probe"]
     x = project(y)  # the face solves work: the probe finds the exact projection
-    assert "probe" not in memo and memo[convex._EVERY] == 1 and cset.stats.kept_face == 1
+    assert "probe" not in memo and memo[convex._EVERY] == 2 and cset.stats.kept_face == 1
     np.testing.assert_allclose(x, exact, rtol=1e-9, atol=1e-12)
 
 
@@ -475,3 +475,20 @@ def test_simulate_warms_a_fresh_controller_with_a_deadline_up_right_before_its_f
     events, ctrl = traced(5e-4, stepped=True)
     assert [e for e, _ in events] == ["step"] * 10
     assert ctrl.steps_ == 11
+
+
+def test_a_conic_solve_the_deadline_stopped_raises_its_clock(monkeypatch):
+    """A conic solve that the deadline stops sets the conic clock to more than the time it
+    had, so that the steps after do not start one on as little time again (each would be
+    stopped, a miss, in turn)."""
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    cset = ctrl.rule.set
+    _, y = _outside(ctrl)
+    _, idx, off = cset.bodies[0]
+    solver = conic.body_conic(ctrl.rule.S[idx], cset.lo[idx], cset.hi[idx], off)
+    solver.solve(y[idx], Work())  # (its first solve, untimed)
+    monkeypatch.setattr(conic.ConicClock, "seconds", 0.0)
+    had = 2e-5
+    w = Work(math.inf, time.perf_counter() + had, span=had)
+    assert solver.solve(y[idx], w) is None
+    assert conic.ConicClock.seconds >= conic.ConicClock.SHORT * had

@@ -157,6 +157,8 @@ class Conic:
             return None
         work.left -= COST["conic_setup"] + COST["conic_iteration"] * sol.iterations
         if str(sol.status) not in ("Solved", "AlmostSolved"):
+            if work.seconds_left() <= 0.0:  # the deadline stopped it
+                ConicClock.stopped(time.perf_counter() - t0)
             return None
         ConicClock.record(time.perf_counter() - t0)
         return self.answer(y, sol)

@@ -464,8 +464,6 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 stats.face += 1
         work.left -= share - max(face.left, 0.0)
         if x is not None:
-            if probe:  # the face solves fit a step again: the next probe comes sooner
-                memo[_EVERY] = max(memo.get(_EVERY, 1) // 2, 1)
             return x
         if probe:  # the probe found no projection: the next ones come later
             memo[_EVERY] = min(2 * memo.get(_EVERY, 1), PROBE_EVERY_MAX)
@@ -517,10 +515,11 @@ def _next_probe(memo) -> bool:
     answer to take in it. A step that takes an answer and hands its point over again leaves
     the next step an answer in its turn, and in that state no step has the time of a whole
     kept-face solve: the estimate stays the cut of a lagged answer even where a face solve
-    would find the exact projection. A probe that finds it ends the state and halves the
-    number of answers before the next probe; one that does not (the body's face solve does
-    not fit a step) misses that once, hands the point over, and doubles that number, up to
-    :data:`PROBE_EVERY_MAX`."""
+    would find the exact projection. A probe that finds it ends the state; one that does not
+    (the body's face solve does not fit a step) misses that once, hands the point over, and
+    doubles the number of answers before the next probe, up to :data:`PROBE_EVERY_MAX`, for
+    the rest of the run (a probe that succeeds does not shorten it: where probes succeed and
+    fail by turns, every probe would be a miss)."""
     until = memo.get(_UNTIL, 1) - 1
     if until > 0:
         memo[_UNTIL] = until

@@ -121,15 +121,24 @@ DEADLINE_RESERVE = 0.4
 
 class ConicClock:
     """What a conic solve takes on this machine: the slowest of the recent ones (a maximum
-    that decays by ``DECAY`` per solve), so that a step with a deadline starts one only when
-    the time left to it is enough."""
+    that decays by ``DECAY`` per solve), or ``SHORT`` times the time one had when the deadline
+    stopped it, so that a step with a deadline starts one only when the time left to it is
+    enough."""
 
     DECAY = 0.98
+    #: a solve the deadline stopped needed more than it had: the clock takes this many times
+    #: that (the same time again would stop it again)
+    SHORT = 1.5
     seconds = 0.0
 
     @classmethod
     def record(cls, seconds: float) -> None:
         cls.seconds = max(cls.DECAY * cls.seconds, seconds)
+
+    @classmethod
+    def stopped(cls, seconds: float) -> None:
+        """A solve that the deadline stopped after ``seconds``."""
+        cls.record(cls.SHORT * seconds)
 
 
 class PolishClock(ConicClock):
@@ -139,11 +148,4 @@ class PolishClock(ConicClock):
     without one), so that a step whose time left is shorter takes the answer as it is rather
     than start a face solve it cannot finish."""
 
-    #: a face solve the deadline stopped needed more than it had: the clock takes this many
-    #: times that (the same time again would stop it again)
-    SHORT = 1.5
     seconds = 0.0
-
-    @classmethod
-    def stopped(cls, seconds: float) -> None:
-        cls.record(cls.SHORT * seconds)

@@ -33,6 +33,7 @@ from pinadapt.control.projection.work import (
     CONIC_NEED,
     FACE_SHARE,
     POLISH_SHARE,
+    PROBE_EVERY_MAX,
     ConicClock,
     PolishClock,
     ProjectionStats,
@@ -504,9 +505,8 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     return _into_body(xc, lo, hi, off, inside)
 
 
-#: the memo's keys of a body's probes, and the longest interval between two of them (answers)
+#: the memo's keys of a body's probes: the answers between two, and those left to the next
 _EVERY, _UNTIL = "probe_every", "probe_until"
-PROBE_EVERY_MAX = 64
 
 
 def _next_probe(memo) -> bool:

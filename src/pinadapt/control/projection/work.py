@@ -114,6 +114,11 @@ FACE_SHARE = 18.0
 POLISH_SHARE = 12.0
 
 
+#: the most worker answers between two probes of a body (with a deadline, a projection that
+#: takes no answer and has the whole step for its face solves; see ``convex._next_probe``)
+PROBE_EVERY_MAX = 64
+
+
 #: the share of a step's deadline kept for what follows its projections (the rest of the
 #: step, and the overshoot of a solver iteration that started just before the limit)
 DEADLINE_RESERVE = 0.4

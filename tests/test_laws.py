@@ -82,6 +82,56 @@ def test_the_indirect_law_reports_every_option_that_made_it():
     np.testing.assert_allclose(opts["R"], c.R)
 
 
+@pytest.mark.parametrize("robot_name", ["two-link", "ur5", "panda"])
+def test_the_indirect_laws_inertia_projection_is_the_bisections_point_in_closed_form(robot_name):
+    """D̂ = D(q; Θ̂) below the floor: Θ̂ is moved towards Θ̂(0) along the segment to the last
+    point whose D̂ stays above it, found by one generalised eigenproblem. The point is the one
+    a bisection on the segment converges to (within 1e-8 of the segment), strictly above the
+    floor, on the segment, and counted; an estimate above the floor is not moved."""
+    from scipy.linalg.lapack import dpotrf
+
+    c = pa.make_controller("indirect", robot_name)
+    robot, params = c.robot, c.params
+    rng = np.random.default_rng(11)
+    moved = 0
+    inertia = params._inertia_matrix
+    calls = []
+    for _ in range(20):
+        q = robot.random_configuration(rng)
+        c.reset()
+        far = c.theta0 + 3.0 * (np.abs(c.theta0) + 0.1) * rng.standard_normal(c.theta0.size)
+        c.theta_hat_[:] = far
+        calls.clear()
+        params._inertia_matrix = lambda *a: calls.append(1) or inertia(*a)
+        try:
+            D = c._project(q)
+        finally:
+            del params._inertia_matrix
+        assert len(calls) <= 3  # D(Θ̂), D(Θ̂(0)) and D at the point: no bisection
+        th = c.theta_hat_
+        above = dpotrf(params._inertia_matrix(q, far) - c._floor_eye, lower=1)[1] == 0
+        if above:
+            np.testing.assert_array_equal(th, far)
+            continue
+        moved += 1
+        assert c.projections_ == 1
+        np.testing.assert_allclose(D, params._inertia_matrix(q, th), rtol=1e-12, atol=1e-12)
+        assert np.linalg.eigvalsh(D)[0] > c._floor
+        step = far - c.theta0
+        t = float((th - c.theta0) @ step / (step @ step))
+        np.testing.assert_allclose(th, c.theta0 + t * step, rtol=1e-12, atol=1e-12)
+        lo, hi = 0.0, 1.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            D_mid = params._inertia_matrix(q, c.theta0 + mid * step)
+            if np.linalg.eigvalsh(D_mid)[0] > c._floor:
+                lo = mid
+            else:
+                hi = mid
+        assert t <= hi and t == pytest.approx(lo, abs=1e-8)
+    assert moved >= 5  # the draws do fall below the floor
+
+
 @pytest.mark.parametrize("law", list(pa.LAWS))
 def test_the_options_a_controller_reports_make_it_again(law):
     """``make_controller(law, robot, **options)`` with the options a controller reports (as a

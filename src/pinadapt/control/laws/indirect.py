@@ -18,7 +18,7 @@ below ``margin`` × that of the nominal D(q_ref), moves Θ̂ back towards Θ̂(0
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.lapack import dposv, dpotrf
+from scipy.linalg.lapack import dposv, dpotrf, dsygv
 
 from pinadapt.control import defaults
 from pinadapt.control.adaptation import Adaptation
@@ -150,30 +150,46 @@ class Indirect(Controller):
         self.predictor.commit(tau)
 
     def _project(self, q: np.ndarray) -> np.ndarray:
-        """D̂ = D(q; Θ̂), after moving Θ̂ towards Θ̂(0) just enough (bisection on the segment) that
-        its smallest eigenvalue stays above ``margin`` × that of the nominal D(q_ref): the
-        projection that Theorem 3's bounded D̂⁻¹ assumes. Counted in ``projections_``."""
+        """D̂ = D(q; Θ̂), after moving Θ̂ towards Θ̂(0) just enough that its smallest eigenvalue
+        stays above ``margin`` × that of the nominal D(q_ref): the projection that Theorem 3's
+        bounded D̂⁻¹ assumes. Counted in ``projections_``.
+
+        D is linear in Θ, so along the segment D(q; Θ̂(0) + t (Θ̂ − Θ̂(0))) = D₀ + t ΔD, and
+        the largest t that keeps it above the floor f is −1/μ for μ the smallest eigenvalue
+        of the pencil (ΔD, D₀ − f I): one generalised eigenproblem (one LAPACK call), the
+        point taken a hair inside. A bisection on the segment (30 halvings) is kept for the
+        case rounding makes that point fail the floor's test."""
         params, th = self.params, self.theta_hat_
         D = params._inertia_matrix(q, th)
         if self._above_floor(D):
             return D
         D0 = params._inertia_matrix(q, self.theta0)
-        if not self._above_floor(D0):
+        A0 = D0 - self._floor_eye
+        if dpotrf(A0, lower=1)[1] != 0:
             raise ControllerError(
                 f"indirect law: even the initial estimate gives an inertia D(q; theta0) with "
                 f"smallest eigenvalue {np.linalg.eigvalsh(D0)[0]:.4g} <= {self._floor:.4g} at "
                 f"q = {q.tolist()}; Theorem 3 needs D_hat^-1 bounded. Lower margin or give a "
                 "theta0 that is physically consistent"
             )
+        self.projections_ += 1
+        step = th - self.theta0
+        w, _, info = dsygv(D - D0, A0)
+        if info == 0 and w[0] < 0.0:
+            t = min(1.0, -(1.0 - 1e-9) / float(w[0]))
+            at = self.theta0 + t * step
+            D_t = params._inertia_matrix(q, at)
+            if self._above_floor(D_t):
+                th[:] = at
+                return D_t
         lo, hi = 0.0, 1.0  # lo passes, hi fails
         for _ in range(30):
             mid = 0.5 * (lo + hi)
-            if self._above_floor(params._inertia_matrix(q, self.theta0 + mid * (th - self.theta0))):
+            if self._above_floor(params._inertia_matrix(q, self.theta0 + mid * step)):
                 lo = mid
             else:
                 hi = mid
-        th[:] = self.theta0 + lo * (th - self.theta0)
-        self.projections_ += 1
+        th[:] = self.theta0 + lo * step
         return params._inertia_matrix(q, th)
 
     def _above_floor(self, D: np.ndarray) -> bool:

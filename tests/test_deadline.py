@@ -194,11 +194,10 @@ def test_a_polish_the_deadline_stopped_is_not_tried_on_as_little_time_again(monk
         cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
         _answered(cset._memo[0][0]["job"])
         m.setattr(convex, "_polish", slow_polish)
-        w = Work(math.inf, time.perf_counter() + 0.002, span=0.002)
+        w = Work(math.inf, time.perf_counter() + 0.02, span=0.02)
         x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
     assert len(had) == 1 and cset.contains(x)
-    assert work_module.PolishClock.seconds >= work_module.PolishClock.SHORT * had[0]
-    assert work_module.PolishClock.seconds > 0.002  # more than a step of that length has
+    assert work_module.PolishClock.seconds >= work_module.PolishClock.SHORT * had[0] > had[0]
 
 
 def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
@@ -488,7 +487,39 @@ def test_a_conic_solve_the_deadline_stopped_raises_its_clock(monkeypatch):
     solver = conic.body_conic(ctrl.rule.S[idx], cset.lo[idx], cset.hi[idx], off)
     solver.solve(y[idx], Work())  # (its first solve, untimed)
     monkeypatch.setattr(conic.ConicClock, "seconds", 0.0)
-    had = 2e-5
-    w = Work(math.inf, time.perf_counter() + had, span=had)
-    assert solver.solve(y[idx], w) is None
-    assert conic.ConicClock.seconds >= conic.ConicClock.SHORT * had
+
+    class Expiring(Work):  # 1 µs left when the solve starts, none after: stopped for certain
+        def seconds_left(self):
+            self.calls = getattr(self, "calls", 0) + 1
+            return 1e-6 if self.calls == 1 else -1.0
+
+    t0 = time.perf_counter()
+    assert solver.solve(y[idx], Expiring()) is None
+    took = time.perf_counter() - t0
+    assert conic.ConicClock.SHORT * 1e-6 <= conic.ConicClock.seconds
+    assert conic.ConicClock.seconds <= conic.ConicClock.SHORT * took
+
+
+def test_a_missed_bodys_point_is_its_part_of_the_whole_closed_form():
+    """The point a missed body takes is computed for that body alone: its part of the closed
+    form for the whole estimate (y clipped, then cut from the last estimate by each body's
+    consistency), to the last bit, on a set of two bodies."""
+    ctrl = pa.make_controller(
+        "direct", "ur5", adaptation="projection", unknown=["wrist_2_link", "wrist_3_link"]
+    )
+    rule, cset = ctrl.rule, ctrl.rule.set
+    assert len(cset.bodies) == 2
+    rng = np.random.default_rng(4)
+    theta = ctrl.theta0
+    cut = 0
+    for _ in range(20):
+        y = theta + 3.0 * (np.abs(theta) + 0.1) * rng.standard_normal(theta.size)
+        whole = rule._toward(theta, y)
+        assert cset.contains(whole)
+        for b, (_, idx, off) in enumerate(cset.bodies):
+            clipped = np.clip(y[idx], cset.lo[idx], cset.hi[idx])
+            if convex.cone_ok(clipped, off):
+                continue  # (a body whose clipped point is in its set is never missed)
+            cut += 1
+            np.testing.assert_array_equal(rule._toward(theta, y, b), whole[idx])
+    assert cut >= 10

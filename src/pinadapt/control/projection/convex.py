@@ -189,6 +189,17 @@ class ConvexSet:
     def strictly_inside(self, x: np.ndarray) -> bool:
         return self.slack(x) > 0.0
 
+    def body_slice(self, b: int):
+        """Where body ``b``'s ten parameters are in x (a slice when they are contiguous)."""
+        return self._lmi[b][1]
+
+    def retract_body(self, b: int, xb: np.ndarray, db: np.ndarray) -> np.ndarray:
+        """Body ``b``'s part of :meth:`retract`, for a body whose xb + db is outside its set:
+        xb + t db with the largest t in [0, 1] that keeps the body in its set (xb in it), in
+        closed form."""
+        _, sl, off = self._lmi[b]
+        return _body_step(xb, db, self.lo[sl], self.hi[sl], off)
+
     def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """x + t ⊙ d with x in C and each t as large as C allows in [0, 1]: one t per
         coordinate outside any body (a clip to its bounds), one per body (its bounds and
@@ -223,10 +234,11 @@ class ConvexSet:
         the conic solve's answer must be moved into C); ``slot``: which of a law's projections
         this is (the combined law projects Θ_d and Θ̂_c each sample: each keeps its own
         faces); ``member``: :meth:`membership` of y when the caller has it; ``fallback``: a
-        point of C, or a function that returns one (called at most once, on the first miss),
-        returned (per body, in a diagonal metric) when ``work`` runs out before the
-        projection is found; ``work``: the :class:`~pinadapt.control.projection.work.Work` left
-        to the step (default unlimited).
+        point of C, or a function of a body's number (its place in ``bodies``) that returns
+        that body's part of one (in a diagonal metric, called for each body whose projection
+        is not found; in a full metric called with None, for the whole point), taken when
+        ``work`` runs out before the projection is found; ``work``: the
+        :class:`~pinadapt.control.projection.work.Work` left to the step (default unlimited).
 
         With a diagonal S the problem splits: coordinates outside any body are clipped (exact),
         each body is solved alone, first by the face solves (exact to rounding; see
@@ -268,9 +280,7 @@ class ConvexSet:
                         raise ParameterError(
                             "projection: out of work and no fallback point given (internal error)"
                         )
-                    if callable(fallback):
-                        fallback = fallback()
-                    xb = fallback[idx]
+                    xb = fallback(b) if callable(fallback) else fallback[idx]
                 x[idx] = xb
             return x
         if self.contains(y):
@@ -286,7 +296,7 @@ class ConvexSet:
             stats.budget_misses += 1
             if fallback is None:
                 raise ParameterError("projection: out of work and no fallback point (internal)")
-            return np.array(fallback() if callable(fallback) else fallback, dtype=float)
+            return np.array(fallback(None) if callable(fallback) else fallback, dtype=float)
         stats.conic += 1
         if not self.bodies:
             xp = box_project(y, S, self.lo, self.hi, x, work)

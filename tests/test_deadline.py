@@ -58,6 +58,23 @@ def _answered(job) -> None:
         time.sleep(0.01)
 
 
+def _timed(ctrl, theta, point, seconds=0.05):
+    """The rule's projection of ``point`` in a step with ``seconds`` left (``theta`` the last
+    estimate, also the point a miss takes)."""
+    rule = ctrl.rule
+    w = Work(math.inf, time.perf_counter() + seconds, span=seconds)
+    return rule.set.project(point, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+
+
+def _missed_then_answered(m, ctrl, theta, y) -> None:
+    """With the face solves failing (patched on ``m``, a monkeypatch context), a timed
+    projection of y that misses and hands the body over; then wait for the worker's answer."""
+    m.setattr(convex, "face_at", lambda *a, **k: None)
+    m.setattr(convex, "face_project", lambda *a, **k: None)
+    _timed(ctrl, theta, y)
+    _answered(ctrl.rule.set._memo[0][0]["job"])
+
+
 def test_a_cut_projection_keeps_the_last_estimate_and_the_next_resumes_it(monkeypatch):
     """With faces that fail and no time for a conic solve, the step keeps its point of the
     set (a miss) and hands the body to the worker process; the step after takes the
@@ -142,15 +159,11 @@ def test_a_probe_after_an_answer_gives_the_face_solves_a_whole_step(monkeypatch)
     monkeypatch.setattr(work_module.PolishClock, "seconds", 1e3)  # nor for a polish
 
     def project(point):
-        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
-        return cset.project(point, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+        return _timed(ctrl, theta, point)
 
     with monkeypatch.context() as m:
-        m.setattr(convex, "face_at", lambda *a, **k: None)
-        m.setattr(convex, "face_project", lambda *a, **k: None)
-        project(y)  # a miss, handed over
+        _missed_then_answered(m, ctrl, theta, y)  # a miss, handed over, answered
         memo = cset._memo[0][0]
-        _answered(memo["job"])
         project(y)  # the answer, and a probe next: nothing handed over
         assert cset.stats.conic == 1 and "job" not in memo and memo["probe"]
         misses = cset.stats.budget_misses
@@ -175,7 +188,7 @@ def test_a_polish_the_deadline_stopped_is_not_tried_on_as_little_time_again(monk
     from pinadapt.control.projection import work as work_module
 
     ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
-    rule, cset = ctrl.rule, ctrl.rule.set
+    cset = ctrl.rule.set
     theta, y = _outside(ctrl)
     monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)
     monkeypatch.setattr(work_module.PolishClock, "seconds", 0.0)
@@ -188,14 +201,9 @@ def test_a_polish_the_deadline_stopped_is_not_tried_on_as_little_time_again(monk
         return None
 
     with monkeypatch.context() as m:
-        m.setattr(convex, "face_at", lambda *a, **k: None)
-        m.setattr(convex, "face_project", lambda *a, **k: None)
-        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
-        cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
-        _answered(cset._memo[0][0]["job"])
+        _missed_then_answered(m, ctrl, theta, y)
         m.setattr(convex, "_polish", slow_polish)
-        w = Work(math.inf, time.perf_counter() + 0.02, span=0.02)
-        x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+        x = _timed(ctrl, theta, y, 0.02)
     assert len(had) == 1 and cset.contains(x)
     assert work_module.PolishClock.seconds >= work_module.PolishClock.SHORT * had[0] > had[0]
 
@@ -214,14 +222,9 @@ def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
     cset.forget()
     monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)  # no step has time for one
     with monkeypatch.context() as m:
-        m.setattr(convex, "face_at", lambda *a, **k: None)
-        m.setattr(convex, "face_project", lambda *a, **k: None)
-        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
-        cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
-        _answered(cset._memo[0][0]["job"])
+        _missed_then_answered(m, ctrl, theta, y)
         m.setattr(work_module.PolishClock, "seconds", 1e3)  # no time for the face solve
-        w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
-        cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)
+        _timed(ctrl, theta, y)
     memo = cset._memo[0][0]
     assert cset.stats.conic == 1 and cset.stats.polished == 0
     assert memo["face"][0] == rank
@@ -252,11 +255,11 @@ def test_an_answer_moves_along_its_face_and_not_out_of_it():
     rng = np.random.default_rng(3)
     shift = 1e-3 * rng.standard_normal(10) * (np.abs(xb) + 1e-3)
     out = shift - (n @ shift) * n / (n @ n) - 1e-3 * n  # pointing out of the cone
-    moved = convex._moved(xb, out, S, off)
+    moved = convex._moved(xb, out, S, V)
     assert abs(n @ (moved - xb)) <= 1e-12 * np.abs(moved).max()
     np.testing.assert_allclose(moved - xb - out, (moved - xb - out) @ n / (n @ (n / S)) * n / S)
     inward = shift - (n @ shift) * n / (n @ n) + 1e-3 * n
-    np.testing.assert_array_equal(convex._moved(xb, inward, S, off), xb + inward)
+    np.testing.assert_array_equal(convex._moved(xb, inward, S, V), xb + inward)
 
 
 def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():

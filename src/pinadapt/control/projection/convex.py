@@ -194,9 +194,8 @@ class ConvexSet:
         return self._lmi[b][1]
 
     def retract_body(self, b: int, xb: np.ndarray, db: np.ndarray) -> np.ndarray:
-        """Body ``b``'s part of :meth:`retract`, for a body whose xb + db is outside its set:
-        xb + t db with the largest t in [0, 1] that keeps the body in its set (xb in it), in
-        closed form."""
+        """Body ``b``'s part of :meth:`retract`: xb + t db with the largest t in [0, 1] that
+        keeps the body in its set (xb in it), in closed form."""
         _, sl, off = self._lmi[b]
         return _body_step(xb, db, self.lo[sl], self.hi[sl], off)
 
@@ -211,8 +210,8 @@ class ConvexSet:
         if self.contains(y):
             return y
         out = np.minimum(np.maximum(y, self.lo), self.hi)  # the free coordinates: clipped
-        for _, sl, off in self._lmi:
-            out[sl] = _body_step(x[sl], d[sl], self.lo[sl], self.hi[sl], off)
+        for b, (_, sl, _) in enumerate(self._lmi):
+            out[sl] = self.retract_body(b, x[sl], d[sl])
         return out
 
     # ------------------------------------------------------------------ projection
@@ -330,14 +329,12 @@ class ConvexSet:
 _MIX = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 0.5)
 
 
-def _moved(x, shift, S, off, V=None):
+def _moved(x, shift, S, V):
     """x, the projection of an earlier point onto one body's set, moved by ``shift`` (what the
     updates added since) along the cone's face at x: the part of ``shift`` that would leave
     the face through its tightest eigenvalue is taken out, in the metric S (diagonal). The
     linear part of the projection's change; the caller cuts what is left outside. ``V``: the
-    eigenvectors of P(x − f) when the caller has them."""
-    if V is None:
-        V = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=1, lower=1)[1]
+    eigenvectors of P(x − f), by ascending eigenvalue."""
     v = V[:, 0]
     n = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())  # ∇ of vᵀ P(x) v: the face's normal
     out = float(n.dot(shift))
@@ -347,13 +344,10 @@ def _moved(x, shift, S, off, V=None):
     return x + shift - (out / float(n.dot(si_n))) * si_n
 
 
-def _face_of(x, lo, hi, off=None, tol=1e-6, w=None):
-    """The face a conic answer x lies on, read off x itself: (its rank: the eigenvalues of
-    P(x − f) within ``tol`` of zero relative to the largest; the bounds held at lo, at hi:
-    within ``tol``, relative, of x), as a face solve records the face it found. ``w``: the
-    eigenvalues of P(x − f) (ascending) when the caller has them, else ``off`` is f."""
-    if w is None:
-        w = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=0, lower=1)[0]
+def _face_of(x, lo, hi, w, tol=1e-6):
+    """The face a conic answer x lies on, read off x itself: (its rank: the eigenvalues ``w``
+    of P(x − f), ascending, within ``tol`` of zero relative to the largest; the bounds held at
+    lo, at hi: within ``tol``, relative, of x), as a face solve records the face it found."""
     rank = min(int((w <= tol * max(float(w[3]), 1e-300)).sum()), 3)
     near = tol * (1.0 + np.abs(x))
     return rank, x <= lo + near, x >= hi - near
@@ -411,11 +405,10 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                     x = _polish(y, S, lo, hi, off, memo, work, *done)
                     if x is not None:
                         PolishClock.record(time.perf_counter() - t0)
-                    elif work.seconds_left() <= 0.0:
-                        PolishClock.stopped(time.perf_counter() - t0)
-                    if x is not None:
                         stats.polished += 1
                         return x
+                    if work.seconds_left() <= 0.0:
+                        PolishClock.stopped(time.perf_counter() - t0)
                     done = done[0]
                 else:  # the answer as it is: no face solve would finish in the time left
                     PolishClock.record(0.0)
@@ -436,7 +429,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                         memo["job"] = nxt
                 start = inside()  # (strictly inside, next to the body's last estimate)
                 w, V = dsyevd(PSEUDO_MAP.dot(done - off).reshape(4, 4), compute_v=1, lower=1)[:2]
-                goal = np.minimum(np.maximum(_moved(done, y - job[1], S, off, V), lo), hi)
+                goal = np.minimum(np.maximum(_moved(done, y - job[1], S, V), lo), hi)
                 best = _body_step(start, goal - start, lo, hi, off)
                 r = y - best
                 dist = float(r.dot(S * r))
@@ -449,7 +442,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                         best = x
                 # the answer's face, read off it, is what a later step with time for one
                 # face solve tries first: the exact projection, where this one is not
-                memo["face"] = (*_face_of(done, lo, hi, w=w), done, None)
+                memo["face"] = (*_face_of(done, lo, hi, w), done, None)
                 return best
     probe = memo.pop("probe", False)
     if not memo.pop("conic", False):

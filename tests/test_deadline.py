@@ -208,6 +208,39 @@ def test_a_polish_the_deadline_stopped_is_not_tried_on_as_little_time_again(monk
     assert work_module.PolishClock.seconds >= work_module.PolishClock.SHORT * had[0] > had[0]
 
 
+def test_the_face_solve_on_an_answer_is_decided_once_the_answer_is_read(monkeypatch):
+    """Whether a worker answer gets the face solve that makes it exact is decided after the
+    answer is read, on the time then left: reading it takes time, and a face solve started on
+    the time before the read was stopped by the deadline. An answer taken as it is lowers the
+    polish clock by IDLE_DECAY alone (a stopped face solve is tried again only after hundreds
+    of answers)."""
+    from pinadapt.control.projection import work as work_module
+
+    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
+    cset = ctrl.rule.set
+    theta, y = _outside(ctrl)
+    monkeypatch.setattr(conic.ConicClock, "seconds", 1e3)
+    clock = 0.01
+    monkeypatch.setattr(work_module.PolishClock, "seconds", clock)
+    polished = []
+    take = ConicWorker.take
+
+    def slow_take(job, **kw):  # the read leaves less time than the clock asks for
+        out = take(job, **kw)
+        end = time.perf_counter() + 0.02
+        while time.perf_counter() < end:
+            pass
+        return out
+
+    with monkeypatch.context() as m:
+        _missed_then_answered(m, ctrl, theta, y)
+        m.setattr(convex, "_polish", lambda *a, **k: polished.append(1))
+        m.setattr(ConicWorker, "take", slow_take)
+        x = _timed(ctrl, theta, y, 0.025)  # 25 ms before the read, 5 ms after it
+    assert not polished and cset.stats.conic == 1 and cset.contains(x)
+    assert work_module.PolishClock.seconds == clock * work_module.PolishClock.IDLE_DECAY
+
+
 def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
     """A worker answer taken with no time for its face solve leaves the face it lies on, read
     off the answer, as the body's kept face: the same face the exact projection finds, so a
@@ -227,9 +260,14 @@ def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
         _timed(ctrl, theta, y)
     memo = cset._memo[0][0]
     assert cset.stats.conic == 1 and cset.stats.polished == 0
-    assert memo["face"][0] == rank
-    np.testing.assert_array_equal(memo["face"][1], h_lo)
-    np.testing.assert_array_equal(memo["face"][2], h_hi)
+    # the answer and its eigenvalues are kept; the face is read off them by the projection
+    # that tries it
+    done, w = memo["face_src"]
+    idx = cset.bodies[0][1]
+    face = convex._face_of(done, cset.lo[idx], cset.hi[idx], w)
+    assert face[0] == rank
+    np.testing.assert_array_equal(face[1], h_lo)
+    np.testing.assert_array_equal(face[2], h_hi)
     assert "job" not in memo and memo["probe"]  # (the first answer: a probe follows)
     w = Work(math.inf, time.perf_counter() + 0.05, span=0.05)
     x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=w)

@@ -171,8 +171,12 @@ class Conic:
             return None
         if not (self.identify if identify is None else identify):
             return x
-        # the face: bounds whose multiplier exceeds their slack, and the eigenvalues of the
-        # cone's multiplier that exceed those of its slack (complementary at the solution)
+        return x, self.face(sol)
+
+    def face(self, sol):
+        """The face Clarabel's solution ``sol`` shows: (rank, held at lo, held at hi) — the
+        bounds whose multiplier exceeds their slack, and the eigenvalues of the cone's
+        multiplier that exceed those of its slack (complementary at the solution)."""
         z, s = np.asarray(sol.z), np.asarray(sol.s)
         act = z[: self.nb] > s[: self.nb]
         hold_lo, hold_hi = np.zeros(10, dtype=bool), np.zeros(10, dtype=bool)
@@ -181,4 +185,4 @@ class Conic:
         wz = dsyevd(SVEC_INV.dot(z[self.nb :]).reshape(4, 4), compute_v=0, lower=1)[0]
         ws = dsyevd(SVEC_INV.dot(s[self.nb :]).reshape(4, 4), compute_v=0, lower=1)[0]
         rank = int((wz[::-1] > ws).sum())  # Z's large eigenvalues pair with S's small ones
-        return x, (min(max(rank, 0), 3), hold_lo, hold_hi)
+        return min(max(rank, 0), 3), hold_lo, hold_hi

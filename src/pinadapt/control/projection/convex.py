@@ -126,7 +126,7 @@ class ConvexSet:
                 jobs.append(job)
         end = time.monotonic() + timeout
         while jobs and time.monotonic() < end:
-            jobs = [j for j in jobs if ConicWorker.take(j, identify=False) is False]
+            jobs = [j for j in jobs if ConicWorker.take(j) is False]
             if jobs:
                 time.sleep(0.002)
         return not jobs
@@ -393,25 +393,25 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
     x = None
     timed = work.deadline is not None
     if timed and "job" in memo:  # a conic solve handed to the worker process
-        polish = work.seconds_left() >= PolishClock.seconds  # time for one face solve
         job = memo["job"]
-        done = ConicWorker.take(job, identify=polish)
+        done = ConicWorker.take(job)
         if done is not False:
             del memo["job"]
             if done is not None:
                 stats.conic += 1
-                if polish:
+                done, sol = done
+                # time for the face solve that makes the answer exact, once it is read
+                if work.seconds_left() >= PolishClock.seconds:
                     t0 = time.perf_counter()
-                    x = _polish(y, S, lo, hi, off, memo, work, *done)
+                    x = _polish(y, S, lo, hi, off, memo, work, done, job[0].face(sol))
                     if x is not None:
                         PolishClock.record(time.perf_counter() - t0)
                         stats.polished += 1
                         return x
                     if work.seconds_left() <= 0.0:
                         PolishClock.stopped(time.perf_counter() - t0)
-                    done = done[0]
                 else:  # the answer as it is: no face solve would finish in the time left
-                    PolishClock.record(0.0)
+                    PolishClock.idle()
                     memo.pop("face", None)
                 # the answer is the projection of the point handed over some steps ago. Taken
                 # as it is, the estimate lags the updates since (a delay in the adaptation's
@@ -441,8 +441,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                     if float(r.dot(S * r)) < dist:
                         best = x
                 # the answer's face, read off it, is what a later step with time for one
-                # face solve tries first: the exact projection, where this one is not
-                memo["face"] = (*_face_of(done, lo, hi, w), done, None)
+                # face solve tries first: the exact projection, where this one is not (read
+                # then: most answers are followed by another answer, not a face solve)
+                memo["face_src"] = (done, w)
                 return best
     probe = memo.pop("probe", False)
     if not memo.pop("conic", False):
@@ -450,6 +451,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
         if timed and work.seconds_left() < ConicClock.seconds:
             share = math.inf  # no conic solve fits: the face solves may use the time left
         face = Work(share, work.deadline)
+        src = memo.pop("face_src", None)
+        if src is not None:  # a worker answer's face, read off the answer (see above)
+            memo["face"] = (*_face_of(src[0], lo, hi, src[1]), src[0], None)
         if (
             "face" in memo
         ):  # the face of the body's last projection first, then the ranks next to it

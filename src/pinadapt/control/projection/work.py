@@ -149,8 +149,17 @@ class ConicClock:
 class PolishClock(ConicClock):
     """What the face solve that makes a conic answer exact takes on this machine, at least:
     the slowest recent one that finished, or ``SHORT`` times the time one had when the
-    deadline stopped it (decaying as :class:`ConicClock`'s, and also at each answer taken
-    without one), so that a step whose time left is shorter takes the answer as it is rather
-    than start a face solve it cannot finish."""
+    deadline stopped it (decaying as :class:`ConicClock`'s, and by ``IDLE_DECAY`` at each
+    answer taken without one), so that a step whose time left is shorter takes the answer as
+    it is rather than start a face solve it cannot finish."""
 
+    #: the clock's decay at each answer taken without a face solve: slow, so that a face solve
+    #: the deadline stopped is tried again only after hundreds of answers (a stopped one costs
+    #: its step the time it ran), and a slow outlier does not keep them out for good
+    IDLE_DECAY = 0.9995
     seconds = 0.0
+
+    @classmethod
+    def idle(cls) -> None:
+        """An answer taken as it is, without a face solve."""
+        cls.seconds *= cls.IDLE_DECAY

@@ -179,9 +179,10 @@ class ConicWorker:
         return conic, y.copy(), token
 
     @classmethod
-    def take(cls, job, identify: bool = True):
-        """The answer of a finished hand-over ((x, face), x alone without ``identify``, or
-        None), or False while it runs."""
+    def take(cls, job):
+        """The answer of a finished hand-over, (x, the solution, whose face
+        :meth:`~pinadapt.control.projection.conic.Conic.face` of ``job[0]`` reads), or None
+        (no answer: the solve failed or the process is gone), or False while it runs."""
         conic, y, token = job
         cls._drain()
         out = cls._results.pop(token, None)
@@ -189,7 +190,9 @@ class ConicWorker:
             return None if cls._in is None else False
         if out[0] != _SOLVED:
             return None
-        return conic.answer(y, _Solution(*out[1:]), identify)
+        sol = _Solution(*out[1:])
+        x = conic.answer(y, sol, False)
+        return None if x is None else (x, sol)
 
     @classmethod
     def _drain(cls) -> None:

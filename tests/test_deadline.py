@@ -52,8 +52,7 @@ def _outside(ctrl):
 def _answered(job) -> None:
     """Wait until the worker process has answered ``job`` (its start takes a second or so)."""
     for _ in range(1000):
-        ConicWorker._drain()
-        if job[2] in ConicWorker._results:
+        if ConicWorker.ready(job):
             return
         time.sleep(0.01)
 
@@ -418,6 +417,77 @@ def test_the_worker_process_ends_with_the_process_that_started_it(how):
     else:
         os.kill(pid, signal.SIGKILL)
         raise AssertionError(f"the worker {pid} outlived its parent ({how})")
+
+
+def test_a_worker_that_died_makes_its_jobs_and_later_hand_overs_misses_not_errors():
+    """Killed while it holds a job, the worker process gives that job no answer (take: None,
+    not False for ever), later hand-overs are refused, and the steps of a controller with a
+    deadline go on, each estimate in its set (in a process of its own: the worker is one per
+    process)."""
+    import subprocess
+    import sys
+
+    code = """
+import os, signal, time
+import numpy as np
+import pinadapt as pa
+from pinadapt.control.projection import convex
+from pinadapt.control.projection.worker import ConicWorker
+from pinadapt.sim import simulate
+from pinadapt.sim.realism import arm_reference, realistic_scenario
+
+ctrl = pa.make_controller("direct", "ur5", adaptation="projection", dt=1e-3, deadline=5e-4)
+ctrl.warm_up()
+rule, cset = ctrl.rule, ctrl.rule.set
+_, idx, off = cset.bodies[0]
+y = rule.nominal.copy()
+y[idx[0]] = -1.0  # a negative mass: outside its set
+job = ConicWorker.submit(y[idx], rule.S[idx], cset.lo[idx], cset.hi[idx], off)
+assert job is not None
+os.kill(ConicWorker._proc.pid, signal.SIGKILL)
+out = False
+for _ in range(500):
+    out = ConicWorker.take(job)
+    if out is not False:
+        break
+    time.sleep(0.01)
+assert out is None and ConicWorker._dead, out
+assert ConicWorker.submit(y[idx], rule.S[idx], cset.lo[idx], cset.hi[idx], off) is None
+convex.face_at = convex.face_project = lambda *a, **k: None  # every projection hands over
+scenario, _ = realistic_scenario(ctrl.robot, ["pickup"], T=1.5)
+res = simulate(ctrl, arm_reference(ctrl.robot), scenario=scenario, T=1.5)
+d = ctrl.diagnostics()
+assert res.ok and d["deadline_misses"] > 0, (res.status, d["deadline_misses"])
+assert cset.contains(ctrl.theta_hat)
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
+
+
+def test_a_problem_that_is_not_a_number_fails_its_job_and_the_next_is_solved():
+    """A hand-over whose point holds a NaN is answered as a failure (take: None), and the
+    worker goes on to the next hand-over instead of looking at that slot for ever."""
+    ctrl = pa.make_controller("direct", "ur5", adaptation="projection", dt=1e-3, deadline=5e-4)
+    ctrl.warm_up()
+    rule, cset = ctrl.rule, ctrl.rule.set
+    _, idx, off = cset.bodies[0]
+    args = (rule.S[idx], cset.lo[idx], cset.hi[idx], off)
+    y = rule.nominal.copy()[idx]
+    bad = y.copy()
+    bad[3] = math.nan
+    job = ConicWorker.submit(bad, *args)
+    assert job is not None
+    _answered(job)
+    assert ConicWorker.take(job) is None
+    y[0] = -1.0  # a negative mass: outside its set, solvable
+    job = ConicWorker.submit(y, *args)
+    assert job is not None
+    _answered(job)
+    out = ConicWorker.take(job)
+    assert out is not None and out is not False
+    x, _ = out
+    assert x[0] >= cset.lo[idx][0] - 1e-9
 
 
 def test_one_blas_thread_holds_blas_to_one_thread_and_restores_it():

@@ -105,12 +105,22 @@ class Conic:
         ]
         self._clarabel = clarabel
         self._solvers: dict[int, list] = {}
+        # b is affine in y: [y_fl − lo_fl; hi_fh − y_fh; svec P(y_b − f_b) per body] = B y + c
+        eye = np.eye(n)
+        B = [eye[self.fl], -eye[self.fh]]
+        c = [-lo[self.fl], hi[self.fh]]
+        for idx, off in lmis:
+            rows = np.zeros((SV.shape[0], n))
+            rows[:, idx] = SV
+            B.append(rows)
+            c.append(-SV.dot(off))
+        self._B, self._c = np.vstack(B), np.concatenate(c)
 
-    def _b(self, y):
-        fl, fh = self.fl, self.fh
-        parts = [y[fl] - self.lo[fl], self.hi[fh] - y[fh]]
-        parts += [SV.dot(y[idx] - off) for idx, off in self.lmis]
-        return np.concatenate(parts)
+    def _b(self, y, out=None):
+        """The solver's b for y (into ``out`` when given)."""
+        out = self._B.dot(y, out=out)
+        out += self._c
+        return out
 
     def _solver(self, b, iters: int, seconds: float):
         """A Clarabel solver for this problem with ``b``, one per iteration limit, made once and

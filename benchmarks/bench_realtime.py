@@ -196,7 +196,7 @@ def deadline_bench(a, robots, laws, T: float) -> None:
         "`simulate` right before its first step, as the arm runner does), beside the same run "
         "without a deadline (`RMS free`). A projection the "
         "deadline cuts short takes a closed-form point of the set (`deadline misses`, steps); a conic solve "
-        "no step has time for runs on the background thread and is finished by a later step "
+        "no step has time for is handed to the worker process and its answer taken by a later step "
         "(`conic solves` counts those taken). `> 1 ms (pd)`: the run's steps over 1 ms, and "
         "those of a `pd` run of the same arm in the same process, the machine's own outliers. "
         f"Written by `benchmarks/bench_realtime.py` in {time.perf_counter() - t_start:.0f} s."

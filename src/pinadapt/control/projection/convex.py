@@ -17,7 +17,6 @@ import math
 import time
 
 import numpy as np
-from numpy import divide as _divide
 from scipy.linalg.lapack import dpotrf, dsyevd
 from scipy.linalg.lapack import dsygv as _dsygv
 
@@ -195,9 +194,30 @@ class ConvexSet:
 
     def retract_body(self, b: int, xb: np.ndarray, db: np.ndarray) -> np.ndarray:
         """Body ``b``'s part of :meth:`retract`: xb + t db with the largest t in [0, 1] that
-        keeps the body in its set (xb in it), in closed form."""
+        keeps the body in its set (xb in it), in closed form; xb itself when the point found
+        fails the set's Cholesky test (as it can, by rounding, from a face of rank two)."""
         _, sl, off = self._lmi[b]
         return _body_step(xb, db, self.lo[sl], self.hi[sl], off)
+
+    def missed_body(
+        self, b: int, xb: np.ndarray, yb: np.ndarray, Sb: np.ndarray, deep: np.ndarray
+    ) -> np.ndarray:
+        """Body ``b``'s point when its projection of ``yb`` found no answer in time: the nearer
+        to ``yb``, in the diagonal metric ``Sb``, of two points of the body's set, each in
+        closed form. One is the cut from ``xb`` (the body's estimate) toward ``yb`` clipped to
+        the bounds; the other, the cut from ``deep`` (a point strictly inside the set) toward
+        ``xb`` moved by ``yb − xb`` along the cone's face at ``xb`` (``_moved``), clipped.
+        On the face, a step that leaves it is cut to t ≈ 0 from ``xb``, so the first point
+        alone leaves the body where it was for as long as its solves miss; the second reaches
+        the face near where the projection's linear part puts it."""
+        _, sl, off = self._lmi[b]
+        lo, hi = self.lo[sl], self.hi[sl]
+        best = _body_step(xb, np.minimum(np.maximum(yb, lo), hi) - xb, lo, hi, off)
+        V = dsyevd(PSEUDO_MAP.dot(xb - off).reshape(4, 4), compute_v=1, lower=1)[1]
+        along = np.minimum(np.maximum(_moved(xb, yb - xb, Sb, V), lo), hi)
+        x = _body_step(deep, along - deep, lo, hi, off)
+        r, q = yb - best, yb - x
+        return x if float(q.dot(Sb * q)) < float(r.dot(Sb * r)) else best
 
     def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """x + t ⊙ d with x in C and each t as large as C allows in [0, 1]: one t per
@@ -357,15 +377,27 @@ def _body_step(xb, db, lo, hi, off):
     """xb + t db with the largest t in [0, 1] that keeps one body in its set, xb in it: its
     bounds, and P(xb + t db − f) ⪰ 0, t ≤ −1/μ with μ the smallest eigenvalue of the pencil
     (P(db), P(xb − f)) when negative (one LAPACK call: the generalised eigenproblem). Closed
-    form, no iteration."""
-    r = _divide(np.where(db > 0.0, hi, lo) - xb, db, out=np.full(10, np.inf), where=db != 0.0)
-    t = min(1.0, float(r.min()))  # the first bound db runs into (±inf bounds give inf)
+    form, no iteration; xb itself when the point found fails the set's Cholesky test (on a
+    face of rank two or more the pencil is ill-conditioned and t can round past the face)."""
+    t = 1.0  # then the first bound db runs into (±inf bounds give inf); ten floats, a loop
+    for d, x, low, high in zip(db.tolist(), xb.tolist(), lo.tolist(), hi.tolist(), strict=True):
+        if d > 0.0:
+            r = (high - x) / d
+        elif d < 0.0:
+            r = (low - x) / d
+        else:
+            continue
+        if r < t:
+            t = r
     w, _, info = _dsygv(PSEUDO_MAP.dot(db).reshape(4, 4), PSEUDO_MAP.dot(xb - off).reshape(4, 4))
     if info != 0:
         t = 0.0  # xb on the cone's face (to rounding): no room along db
     elif w[0] < 0.0:
         t = min(t, -(1.0 - 1e-9) / float(w[0]))  # just inside the cone's face
-    return xb + max(t, 0.0) * db
+    if t <= 0.0:
+        return xb.copy()
+    x = xb + t * db
+    return x if cone_ok(x, off) else xb.copy()
 
 
 def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):

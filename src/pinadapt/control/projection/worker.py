@@ -12,7 +12,7 @@ A hand-over and an answer go through memory the two processes share (slots of a 
 mapped by both), not through a pipe: a write to a pipe whose reader sleeps wakes that
 process from the writer's side, which cost the step tens of microseconds, and reading an
 answer from a pipe costs a system call or two. The process looks at the slots every
-:data:`POLL` seconds while it has had work in the last second, every :data:`IDLE_POLL`
+:data:`POLL` seconds while it has had work in the last :data:`ACTIVE` seconds, every :data:`IDLE_POLL`
 seconds after that; nothing waits on the steps' side. Each slot's data carries a check
 (its sum and the job's token), so that an answer or a problem read while it was being
 written is not taken. A pipe still carries each problem's set-up (once) and the warm-up's
@@ -252,7 +252,7 @@ class ConicWorker:
         h[0] = _POSTED  # last: the process takes the slot once this is set
         bell = cls._bell
         bell[0] += 1
-        if bell[1]:  # the process sleeps on its pipe (no work for a second): wake it
+        if bell[1]:  # the process sleeps on its pipe (no work for ACTIVE seconds): wake it
             try:
                 cls._out.send_bytes(_HEAD.pack(token, pid, _WAKE, 0, 0))
             except (OSError, ValueError):

@@ -636,45 +636,6 @@ def test_a_missed_bodys_point_is_its_part_of_the_whole_closed_form():
     assert cut >= 10
 
 
-def test_a_missed_body_on_its_face_moves_along_it_instead_of_staying_put():
-    """A body whose estimate is on its cone's face (a rank-one face: the cut from the rule's
-    interior point toward a far point) and whose update leaves the face: the cut from the
-    estimate stays where it is, and the point a miss takes (``ConvexSet.missed_body``) is in
-    the set, never farther from the update in the law's metric, and in each such case at
-    least twice as near."""
-    ctrl = pa.make_controller(
-        "direct", "ur5", adaptation="projection", unknown=["wrist_2_link", "wrist_3_link"]
-    )
-    rule, cset = ctrl.rule, ctrl.rule.set
-    S, theta, deep = rule.S, ctrl.theta0, rule._inside
-    rng = np.random.default_rng(7)
-    left = 0
-    for _ in range(30):
-        far = theta + 3.0 * (np.abs(theta) + 0.1) * rng.standard_normal(theta.size)
-        x = theta.copy()
-        for b, (_, idx, _) in enumerate(cset.bodies):
-            goal = np.clip(far[idx], cset.lo[idx], cset.hi[idx])
-            x[idx] = cset.retract_body(b, deep[idx], goal - deep[idx])
-        assert cset.contains(x)
-        y = x + 0.01 * (np.abs(x) + 0.01) * rng.standard_normal(x.size)
-        for b, (_, idx, off) in enumerate(cset.bodies):
-            clipped = np.clip(y[idx], cset.lo[idx], cset.hi[idx])
-            if convex.cone_ok(clipped, off):
-                continue
-            left += 1
-            stays = cset.retract_body(b, x[idx], clipped - x[idx])
-            np.testing.assert_allclose(stays, x[idx], rtol=1e-6, atol=1e-12)
-            miss = rule._toward(x, y, b, S)
-            np.testing.assert_array_equal(
-                miss, cset.missed_body(b, x[idx], y[idx], S[idx], deep[idx])
-            )
-            assert convex.cone_ok(miss, off)
-            assert np.all(miss >= cset.lo[idx]) and np.all(miss <= cset.hi[idx])
-            r0, r1 = y[idx] - stays, y[idx] - miss
-            assert r1 @ (S[idx] * r1) <= 0.5 * (r0 @ (S[idx] * r0))
-    assert left >= 20
-
-
 def test_the_cut_from_an_estimate_on_a_face_of_rank_two_stays_in_the_set():
     """Exact projections of far points land on faces of rank two, where the pencil the cut
     solves is ill-conditioned; the cut (``ConvexSet.retract_body``) from such a point toward
@@ -695,5 +656,5 @@ def test_the_cut_from_an_estimate_on_a_face_of_rank_two_stays_in_the_set():
                 continue
             tried += 1
             assert convex.cone_ok(cset.retract_body(b, x[idx], clipped - x[idx]), off)
-            assert convex.cone_ok(rule._toward(x, y, b, rule.S), off)
+            assert convex.cone_ok(rule._toward(x, y, b), off)
     assert tried >= 30

@@ -268,7 +268,7 @@ class _SetRule(Gradient):
                 lambda: self._start(theta),
                 slot,
                 member,
-                fallback=lambda b: self._toward(theta, y, b, self.S if S is None else S),
+                fallback=lambda b: self._toward(theta, y, b),
                 work=self._work,
             )
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
@@ -276,21 +276,17 @@ class _SetRule(Gradient):
                 raise  # a failure on sensible numbers is a bug: do not hide it
             return np.full_like(y, math.nan)  # y overflows the solvers: the step raises
 
-    def _toward(self, theta: np.ndarray, y: np.ndarray, b: int | None = None, S=None) -> np.ndarray:
+    def _toward(self, theta: np.ndarray, y: np.ndarray, b: int | None = None) -> np.ndarray:
         """What a step whose projection ran out takes: y clipped to the bounds (in the law's
         diagonal metric the projection itself, when no body's consistency binds there), then
         as far along the way from ``theta`` to it as each body's consistency allows
         (:meth:`ConvexSet.retract`). A point of the set, found in closed form; with ``b``, body
         b's part of it alone, for a body whose clipped point is outside its set (the one
-        :meth:`ConvexSet.project` missed: no test of the other bodies, no step of theirs),
-        and in a diagonal metric ``S`` the nearest to y of that cut and two cuts from the
-        rule's interior point (:meth:`ConvexSet.missed_body`)."""
+        :meth:`ConvexSet.project` missed: no test of the other bodies, no step of theirs)."""
         s = self.set
         if b is None:
             return s.retract(theta, np.minimum(np.maximum(y, s.lo), s.hi) - theta)
         sl = s.body_slice(b)
-        if S is not None and S.ndim == 1:
-            return s.missed_body(b, theta[sl], y[sl], S[sl], self._inside[sl])
         yb = np.minimum(np.maximum(y[sl], s.lo[sl]), s.hi[sl])
         return s.retract_body(b, theta[sl], yb - theta[sl])
 

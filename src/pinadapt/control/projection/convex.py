@@ -199,26 +199,6 @@ class ConvexSet:
         _, sl, off = self._lmi[b]
         return _body_step(xb, db, self.lo[sl], self.hi[sl], off)
 
-    def missed_body(
-        self, b: int, xb: np.ndarray, yb: np.ndarray, Sb: np.ndarray, deep: np.ndarray
-    ) -> np.ndarray:
-        """Body ``b``'s point when its projection of ``yb`` found no answer in time: the nearer
-        to ``yb``, in the diagonal metric ``Sb``, of two points of the body's set, each in
-        closed form. One is the cut from ``xb`` (the body's estimate) toward ``yb`` clipped to
-        the bounds; the other, the cut from ``deep`` (a point strictly inside the set) toward
-        ``xb`` moved by ``yb − xb`` along the cone's face at ``xb`` (``_moved``), clipped.
-        On the face, a step that leaves it is cut to t ≈ 0 from ``xb``, so the first point
-        alone leaves the body where it was for as long as its solves miss; the second reaches
-        the face near where the projection's linear part puts it."""
-        _, sl, off = self._lmi[b]
-        lo, hi = self.lo[sl], self.hi[sl]
-        best = _body_step(xb, np.minimum(np.maximum(yb, lo), hi) - xb, lo, hi, off)
-        V = dsyevd(PSEUDO_MAP.dot(xb - off).reshape(4, 4), compute_v=1, lower=1)[1]
-        along = np.minimum(np.maximum(_moved(xb, yb - xb, Sb, V), lo), hi)
-        x = _body_step(deep, along - deep, lo, hi, off)
-        r, q = yb - best, yb - x
-        return x if float(q.dot(Sb * q)) < float(r.dot(Sb * r)) else best
-
     def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """x + t ⊙ d with x in C and each t as large as C allows in [0, 1]: one t per
         coordinate outside any body (a clip to its bounds), one per body (its bounds and

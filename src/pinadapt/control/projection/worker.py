@@ -68,9 +68,14 @@ _FREE, _POSTED, _WORKING, _DONE, _FAILED = 0, 1, 2, 3, 4
 _BELL, _ASLEEP = _SLOTS * _INTS, _SLOTS * _INTS + 1  # their places among the int64
 _BYTES = ((_SLOTS + 1) * _INTS + _SLOTS * _FLOATS) * 8
 
-#: how often the process looks for work [s] while it has had some in the last ACTIVE
-#: seconds; after that it sleeps on its pipe, for at most IDLE_POLL at a time
-POLL, ACTIVE, IDLE_POLL = 3e-4, 0.25, 5e-2
+#: how often the process looks for work [s] while it has had some in the last
+#: :data:`ACTIVE` seconds
+POLL = 3e-4
+#: how long [s] the process keeps looking every :data:`POLL` seconds after its last work
+ACTIVE = 0.25
+#: after :data:`ACTIVE` seconds without work the process sleeps on its pipe, for at most
+#: this long [s] at a time
+IDLE_POLL = 5e-2
 
 
 def _check(v: np.ndarray, token: int) -> float:

@@ -260,13 +260,16 @@ def test_a_stall_of_the_loop_stops_the_run_before_the_arm_faults(robot, tmp_path
         return step(t, *args)
 
     ctrl.step = stalls
+    tries = []  # each attempt's stop, for the message should all of them fault the arm
     for attempt in range(3):  # a stall of this loaded machine longer than the arm's 20 cycles
         calls.clear()  # in one piece faults the arm before any count can: run it again
         (tmp_path / str(attempt)).mkdir()
         err = _stopped(robot, ctrl, tmp_path / str(attempt), realtime=True, overruns=10**6)
+        t = err.result.t
+        tries.append((str(err), t.size, float(t[-1]) if t.size else None, calls.get("one")))
         if err.reflex != "communication_constraints_violation":
             break
-    assert err.cause == "lost_cycles" and err.reflex == "", err
+    assert err.cause == "lost_cycles" and err.reflex == "", tries
     assert "lost in a row" in str(err) and "the limit is 15" in str(err)
     assert 0.4 <= err.result.t[-1] <= 0.45
     # the one stall's missed states counted (about 8: fewer when the arm's own process was

@@ -476,6 +476,37 @@ def test_every_cause_a_run_can_stop_for_is_named_apart_from_the_arms_reflexes():
     assert named <= set(runner.STOP_CAUSES), named - set(runner.STOP_CAUSES)
 
 
+def test_nothing_is_made_between_the_arms_start_and_its_first_answer(robot):
+    """The cycles' arrays are made before the arm starts: with the pages locked a new array is
+    faulted in and zeroed as it is made, and the watchdog's ring for ``overruns`` 10⁶ (16 MB)
+    made after the start took the arm's first 10 ms, half the cycles it waits for an answer."""
+    import tracemalloc
+
+    arm, ctrl = _arm(robot, realtime=False), _ctrl(robot)
+    start, write = arm.start, arm.write
+    seen = []
+
+    def started():
+        tracemalloc.reset_peak()
+        seen.append(tracemalloc.get_traced_memory()[0])
+        start()
+
+    def written(tau, last=False):
+        if len(seen) == 1:
+            seen.append(tracemalloc.get_traced_memory()[1])
+        write(tau, last)
+
+    arm.start, arm.write = started, written
+    tracemalloc.start()
+    try:
+        run(arm, ctrl, _reference(robot), T=0.05, overruns=NO_WATCHDOG)
+    finally:
+        tracemalloc.stop()
+    assert len(seen) == 2
+    made = seen[1] - seen[0]
+    assert made < 256 * 1024, f"{made} bytes made between the arm's start and its first answer"
+
+
 def test_the_warm_up_is_the_last_thing_before_the_arms_first_cycle(robot, monkeypatch):
     """The controller is warmed up after the pages are locked (which touches every one of
     them and leaves the step's code and data cold) and right before the arm starts; a dry run

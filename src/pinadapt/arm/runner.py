@@ -244,11 +244,6 @@ def run(
         handlers.install()
         record.options["run"]["memory_locked"] = locked = _lock_memory()
         gc.disable()
-        # the last thing before the arm's first cycle, so that nothing in between (locking
-        # the pages touches every one of them) leaves the step's code and data cold again
-        record.warm_step = controller.warm_up(q0, steps=int(warm_up))
-        arm.start()
-        started = True
         limits = {
             "ramp": float(ramp),
             "overruns": int(overruns),
@@ -257,7 +252,16 @@ def run(
             "budget": float(budget),
             "stale_after": float(stale_after),
         }
-        _loop(arm, controller, record, (Q, dQ, ddQ, live), handlers, limits, progress)
+        # everything the cycles write into is made here: with the pages locked a new array is
+        # faulted in and zeroed as it is made (the watchdog's ring of 2 × 10⁶ cycles took
+        # 10 ms), which after the arm's start would be cycles it never got an answer for
+        cycles = _cycles(arm, controller, record, (Q, dQ, ddQ, live), handlers, limits, progress)
+        # the last thing before the arm's first cycle, so that nothing in between (locking
+        # the pages touches every one of them) leaves the step's code and data cold again
+        record.warm_step = controller.warm_up(q0, steps=int(warm_up))
+        arm.start()
+        started = True
+        cycles()
     except _Stop as exc:
         stop = exc
     except ArmError as exc:
@@ -306,8 +310,9 @@ def _sample(Q, dQ, ddQ, live, k, t):
     return Q[k], dQ[k], ddQ[k]
 
 
-def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
-    """The cycles; raises _Stop to end early."""
+def _cycles(arm, controller, record, reference, handlers, opts, progress):
+    """The cycles, as a call made ready before the arm starts (every array they write into
+    made here); the call raises _Stop to end early."""
     Q, dQ, ddQ, live = reference
     n = record.n
     period = record.period
@@ -325,13 +330,8 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
     budget = opts["budget"] * period
     max_late = opts["overruns"]
     max_lost = opts["lost_in_a_row"]
-    lost_run = 0  # the arm's states missed in a row (its clock jumped past them)
     stale = opts["stale_after"]
-    next_report = time.perf_counter() + 0.5
     recent = np.zeros(2 * max_late, dtype=np.int64)  # the last cycles: late or not, a ring
-    behind, slot = 0, 0
-    t0 = None
-    k_prev = -1
     perf = time.perf_counter
     isfinite = math.isfinite
     adds_gravity = arm.adds_gravity
@@ -343,109 +343,118 @@ def _loop(arm, controller, record, reference, handlers, opts, progress) -> None:
         np.greater(a, b, out=mask)
         return bool(mask.any())
 
-    while True:
-        st = arm.read()
-        if t0 is None:
-            t0 = st.t
-        t = st.t - t0
-        k = int(t / period + 0.5)
-        if k <= k_prev:  # the arm's clock did not advance: a repeated state
-            k = k_prev + 1
-        if st.error:  # the cycles its clock jumped past before it stopped count as lost
-            record.lost += k - k_prev - 1
-            raise _Stop("arm_error", f"the arm reports {st.error}", st.error)
-        if k >= n:  # the end: this cycle's answer ends the motion with the last command
-            arm.write(prev, last=True)
-            return
-        skipped = k - k_prev - 1
-        k_prev = k
-        if skipped:
-            record.lost += skipped
-            lost_run += skipped
-            if lost_run >= max_lost:
+    def run() -> None:
+        lost_run = 0  # the arm's states missed in a row (its clock jumped past them)
+        next_report = perf() + 0.5
+        behind, slot = 0, 0
+        t0 = None
+        k_prev = -1
+        while True:
+            st = arm.read()
+            if t0 is None:
+                t0 = st.t
+            t = st.t - t0
+            k = int(t / period + 0.5)
+            if k <= k_prev:  # the arm's clock did not advance: a repeated state
+                k = k_prev + 1
+            if st.error:  # the cycles its clock jumped past before it stopped count as lost
+                record.lost += k - k_prev - 1
+                raise _Stop("arm_error", f"the arm reports {st.error}", st.error)
+            if k >= n:  # the end: this cycle's answer ends the motion with the last command
+                arm.write(prev, last=True)
+                return
+            skipped = k - k_prev - 1
+            k_prev = k
+            if skipped:
+                record.lost += skipped
+                lost_run += skipped
+                if lost_run >= max_lost:
+                    raise _Stop(
+                        "lost_cycles",
+                        f"{lost_run} of the arm's cycles lost in a row (its clock jumped past states "
+                        f"the loop never answered; the limit is {max_lost}): the loop stalled",
+                    )
+            else:
+                lost_run = 0
+            if handlers.caught:
+                raise _Stop(f"signal_{handlers.caught}", f"{handlers.caught} received")
+            begin = perf()
+            if live is not None:
+                age = live.age()
+                if age > stale:
+                    raise _Stop(
+                        "stale_reference",
+                        f"the live reference is {age:.3f} s old (limit {stale} s)",
+                    )
+                q_d, dq_d, ddq_d = live.sample(t)
+            else:
+                q_d, dq_d, ddq_d = Q[k], dQ[k], ddQ[k]
+            try:
+                tau = controller.step(t, st.q, st.dq, q_d, dq_d, ddq_d)
+            except Exception as exc:  # a step's every error stops the arm safely
                 raise _Stop(
-                    "lost_cycles",
-                    f"{lost_run} of the arm's cycles lost in a row (its clock jumped past states "
-                    f"the loop never answered; the limit is {max_lost}): the loop stalled",
-                )
-        else:
-            lost_run = 0
-        if handlers.caught:
-            raise _Stop(f"signal_{handlers.caught}", f"{handlers.caught} received")
-        begin = perf()
-        if live is not None:
-            age = live.age()
-            if age > stale:
+                    "step_error", f"the controller's step raised {type(exc).__name__}: {exc}"
+                ) from None
+            if not isfinite(float(tau.dot(tau))):  # one product carries any NaN or inf
+                raise _Stop("non_finite_torque", f"the controller's torque is not finite: {tau}")
+            if adds_gravity:
+                arm.gravity(st.q, g)
+                np.subtract(tau, g, out=cmd)
+            else:
+                cmd[:] = tau
+            if t < ramp:  # the start-up ramp: from what the arm holds to the law's torque
+                x = t / ramp
+                np.multiply(cmd, x * x * (3.0 - 2.0 * x), out=cmd)
+            np.abs(cmd, out=mag)
+            clipped = over(mag, eff)
+            if clipped:
+                np.clip(cmd, -eff, eff, out=cmd)
+            np.subtract(prev, dmax, out=lo)
+            np.add(prev, dmax, out=hi)
+            limited = over(lo, cmd) or over(cmd, hi)
+            if limited:
+                np.clip(cmd, lo, hi, out=cmd)
+            arm.write(cmd)
+            prev[:] = cmd
+            # what the arm received, in the controller's convention: a law that predicts the
+            # torque must not read the ramp, a clip or the rate limit as a model error
+            if adds_gravity:
+                np.add(cmd, g, out=got)
+                controller.applied(got)
+            else:
+                controller.applied(cmd)
+            took = perf() - begin
+            record.take(k, t, st, q_d, dq_d, ddq_d, tau, cmd, took, clipped, limited)
+            if took > budget:
+                record.overruns += 1
+            # falling behind: of the last 2N cycles, N computed longer than the period (a single
+            # stall of the machine is one late cycle: the arm skips the states it missed)
+            late = took > period
+            behind += late - recent[slot]
+            recent[slot] = late
+            slot = (slot + 1) % recent.size
+            if behind >= max_late:
                 raise _Stop(
-                    "stale_reference", f"the live reference is {age:.3f} s old (limit {stale} s)"
+                    "overruns",
+                    f"{behind} of the last {recent.size} cycles computed longer than the period "
+                    f"{period * 1e3:.3g} ms: the loop falls behind the arm",
                 )
-            q_d, dq_d, ddq_d = live.sample(t)
-        else:
-            q_d, dq_d, ddq_d = Q[k], dQ[k], ddQ[k]
-        try:
-            tau = controller.step(t, st.q, st.dq, q_d, dq_d, ddq_d)
-        except Exception as exc:  # a step's every error stops the arm safely
-            raise _Stop(
-                "step_error", f"the controller's step raised {type(exc).__name__}: {exc}"
-            ) from None
-        if not isfinite(float(tau.dot(tau))):  # one product carries any NaN or inf
-            raise _Stop("non_finite_torque", f"the controller's torque is not finite: {tau}")
-        if adds_gravity:
-            arm.gravity(st.q, g)
-            np.subtract(tau, g, out=cmd)
-        else:
-            cmd[:] = tau
-        if t < ramp:  # the start-up ramp: from what the arm holds to the law's torque
-            x = t / ramp
-            cmd *= x * x * (3.0 - 2.0 * x)
-        np.abs(cmd, out=mag)
-        clipped = over(mag, eff)
-        if clipped:
-            np.clip(cmd, -eff, eff, out=cmd)
-        np.subtract(prev, dmax, out=lo)
-        np.add(prev, dmax, out=hi)
-        limited = over(lo, cmd) or over(cmd, hi)
-        if limited:
-            np.clip(cmd, lo, hi, out=cmd)
-        arm.write(cmd)
-        prev[:] = cmd
-        # what the arm received, in the controller's convention: a law that predicts the
-        # torque must not read the ramp, a clip or the rate limit as a model error
-        if adds_gravity:
-            np.add(cmd, g, out=got)
-            controller.applied(got)
-        else:
-            controller.applied(cmd)
-        took = perf() - begin
-        record.take(k, t, st, q_d, dq_d, ddq_d, tau, cmd, took, clipped, limited)
-        if took > budget:
-            record.overruns += 1
-        # falling behind: of the last 2N cycles, N computed longer than the period (a single
-        # stall of the machine is one late cycle: the arm skips the states it missed)
-        late = took > period
-        behind += late - recent[slot]
-        recent[slot] = late
-        slot = (slot + 1) % recent.size
-        if behind >= max_late:
-            raise _Stop(
-                "overruns",
-                f"{behind} of the last {recent.size} cycles computed longer than the period "
-                f"{period * 1e3:.3g} ms: the loop falls behind the arm",
-            )
-        limits.velocity_bounds(st.q, v_lo, v_hi)  # the arm's envelope at q
-        v_lo *= guard
-        v_hi *= guard
-        if over(st.dq, v_hi) or over(v_lo, st.dq):
-            j = int(np.argmax(np.maximum(st.dq - v_hi, v_lo - st.dq)))
-            raise _Stop(
-                "velocity_guard",
-                f"joint {controller.robot.joint_names[j]!r} at {st.dq[j]:.3g} rad/s, past "
-                f"{guard:g} of what the arm allows there [{v_lo[j] / guard:.3g}, "
-                f"{v_hi[j] / guard:.3g}] rad/s",
-            )
-        if progress is not None and begin > next_report:
-            next_report = begin + 0.5
-            progress(record.live())
+            limits.velocity_bounds(st.q, v_lo, v_hi)  # the arm's envelope at q
+            np.multiply(v_lo, guard, out=v_lo)
+            np.multiply(v_hi, guard, out=v_hi)
+            if over(st.dq, v_hi) or over(v_lo, st.dq):
+                j = int(np.argmax(np.maximum(st.dq - v_hi, v_lo - st.dq)))
+                raise _Stop(
+                    "velocity_guard",
+                    f"joint {controller.robot.joint_names[j]!r} at {st.dq[j]:.3g} rad/s, past "
+                    f"{guard:g} of what the arm allows there [{v_lo[j] / guard:.3g}, "
+                    f"{v_hi[j] / guard:.3g}] rad/s",
+                )
+            if progress is not None and begin > next_report:
+                next_report = begin + 0.5
+                progress(record.live())
+
+    return run
 
 
 def _ramp_out(arm, record, seconds, period) -> None:

@@ -132,12 +132,18 @@ def headlines() -> list[str]:
             "- **On the arm** (every law on franka-sim through pylibfranka, the FCI's reflexes "
             f"enforced, an unknown 2 kg load, {len(pd)} runs of each): meeting every criterion "
             f"in every run {m.group(1)}; "
-            + (f"the PD runs lost {min(pd):.2f}–{max(pd):.2f} % of the cycles; " if pd else "")
+            + (f"the PD runs lost {_span(pd)} % of the cycles; " if pd else "")
             + ("no run met a reflex " if not reflexes else f"reflexes: {', '.join(reflexes)} ")
             + _source("arm.md")
             + "."
         )
     return out
+
+
+def _span(values: list[float]) -> str:
+    """``a–b`` to two decimals, or ``a`` alone when both round alike."""
+    lo, hi = f"{min(values):.2f}", f"{max(values):.2f}"
+    return lo if lo == hi else f"{lo}–{hi}"
 
 
 def block() -> str:

@@ -19,8 +19,9 @@ before its first step, as the arm runner does), beside
 the same run without a deadline, and a ``pd`` run of each arm in the same process as the
 machine's own outliers. The criteria: every run's step p99.9 within the deadline; steps over
 1 ms no more than the ``pd`` run's plus one; deadline misses at most 2 % of the steps; the RMS
-error within 10 % of the run without a deadline; the first step no slower than the run's
-p99.9.
+error within 10 % of the run without a deadline (a run whose law fails on that arm without a
+deadline too is listed apart, its tracking not judged against the failed run); the first step
+no slower than the run's p99.9.
 
 Run: python benchmarks/bench_realtime.py            (every arm, law and scenario: ~15 min)
      python benchmarks/bench_realtime.py --quick    (UR5 and Panda, pickup only, 4 s)
@@ -105,7 +106,7 @@ def deadline_bench(a, robots, laws, T: float) -> None:
     """The arm's contract: every law × rule with and without ``a.deadline`` (see the module
     docstring); the table and the verdicts to ``a.out``."""
     dl, dt = a.deadline, a.dt
-    rows, fails = [], {k: [] for k in ("p999", "over1ms", "misses", "tracking", "first")}
+    rows, fails = [], {k: [] for k in ("p999", "over1ms", "misses", "tracking", "first", "free")}
     total = 0
     t_start = time.perf_counter()
     for rname in robots:
@@ -135,6 +136,9 @@ def deadline_bench(a, robots, laws, T: float) -> None:
                     "tracking": res.ok and abs(ratio - 1.0) <= 0.10,
                     "first": us[0] <= p999,
                 }
+                if not free[2].ok:  # the law fails on this arm without a deadline too
+                    del checks["tracking"]
+                    fails["free"].append(name)
                 for k, ok in checks.items():
                     if not ok:
                         fails[k].append(name)
@@ -154,7 +158,8 @@ def deadline_bench(a, robots, laws, T: float) -> None:
                         f"{rms0:.4g}",
                         f"{rms:.4g}",
                         f"{ratio:.3f}",
-                        "yes" if all(checks.values()) else "no",
+                        ("yes" if all(checks.values()) else "no")
+                        + ("" if free[2].ok else " (free run failed)"),
                     ]
                 )
                 print(" | ".join(rows[-1]), flush=True)
@@ -183,6 +188,13 @@ def deadline_bench(a, robots, laws, T: float) -> None:
         "first": "the first step no slower than the run's p99.9",
     }
     verdicts = [f"Of {len(rows)} runs ({total} steps):", ""]
+    if fails["free"]:
+        verdicts += [
+            f"- {len(fails['free'])} runs failed without a deadline too (the law on that arm, "
+            "not the deadline; their tracking is not judged against that run): "
+            + ", ".join(fails["free"])
+            + ".",
+        ]
     for k, label in labels.items():
         bad = fails[k]
         verdicts.append(

@@ -471,6 +471,22 @@ def test_overflowing_adaptive_state_raises_and_advances_nothing(arm):
     assert c.steps_ == 0
 
 
+def test_the_increments_check_tells_an_overflowing_product_from_a_non_finite_entry():
+    # the check squares each increment (one dot product); finite entries whose square
+    # overflows pass, and a NaN or an infinity anywhere fails
+    from pinadapt.control.laws.base import Controller
+    from pinadapt.control.laws.state import AdaptiveState
+
+    huge = np.full(4, 1e200)
+    assert Controller._all_finite(AdaptiveState(theta_hat=huge), ("theta_hat",))
+    for bad in (np.nan, np.inf, -np.inf):
+        x = huge.copy()
+        x[2] = bad
+        state = AdaptiveState(theta_hat=np.zeros(3), S=np.diag([1.0, 1.0, bad]))
+        assert not Controller._all_finite(AdaptiveState(theta_hat=x), ("theta_hat",))
+        assert not Controller._all_finite(state, ("theta_hat", "S"))
+
+
 def test_reset_restores_the_initial_adaptive_state(arm, loaded):
     c = pa.make_controller("combined-robust", arm)
     first = simulate(c, loaded, step_response(), Q0_PAPER, T=0.5)

@@ -429,7 +429,13 @@ class Controller(abc.ABC):
 
     @staticmethod
     def _all_finite(increments: AdaptiveState, names: tuple[str, ...]) -> bool:
-        return all(np.isfinite(getattr(increments, n)).all() for n in names)
+        # x·x is finite only if every entry is (the step's hot dot product, not a cold ufunc);
+        # an overflow of finite entries is told apart by the exact test
+        for n in names:
+            x = getattr(increments, n).ravel()
+            if not math.isfinite(x.dot(x)) and not np.isfinite(x).all():
+                return False
+        return True
 
     def _diagnose(self, t, q, dq, q_d, dq_d, ddq_d, tau) -> None:
         as_finite_scalar(t, "t")

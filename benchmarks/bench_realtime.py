@@ -159,7 +159,8 @@ def deadline_bench(a, robots, laws, T: float) -> None:
                         f"{rms:.4g}",
                         f"{ratio:.3f}",
                         ("yes" if all(checks.values()) else "no")
-                        + ("" if free[2].ok else " (free run failed)"),
+                        if free[2].ok
+                        else "– (fails without a deadline too)",
                     ]
                 )
                 print(" | ".join(rows[-1]), flush=True)

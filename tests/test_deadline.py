@@ -314,8 +314,11 @@ def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():
     assert all(ctrl.rule.set.contains(t) for t in th)
     assert d["deadline_misses"] == d["missed_steps"] > 0
     assert d["deadline_overruns"] > 0  # every step is over 1 ns
+    # the steps whose estimate did not move at all: a frozen estimate makes them all of the
+    # missed steps; which steps miss depends on when the worker's answers come (measured:
+    # 27–50 % of the misses in 13 runs), so the bound is two thirds
     same = int((np.abs(np.diff(th, axis=0)).max(axis=1) == 0.0).sum())
-    assert same < d["deadline_misses"] // 2
+    assert same < 2 * d["deadline_misses"] // 3
 
 
 def test_a_miss_takes_the_update_clipped_and_cut_short_where_consistency_binds():

@@ -368,6 +368,52 @@ def test_a_kept_face_solve_leaves_its_own_point_for_the_next_one():
     np.testing.assert_allclose(last_a, rule.S[idx] * (x2[idx] - y2[idx]), rtol=1e-9)
 
 
+def test_a_kept_rank_one_face_is_solved_in_two_newton_steps_to_the_last_bits(monkeypatch):
+    """From the face's last solution (its v, and ω linearised there) the rank-one Newton solve
+    of the next sample stops after the step that the quadratic regime makes exact: two steps,
+    the same point as the solve that takes a third step to confirm it."""
+    import pinadapt.control.projection.faces as faces
+
+    ctrl, rule = _ur5_rule()
+    cset = rule.set
+    theta = ctrl.theta0.copy()
+    (_, idx, _), *_ = cset.bodies
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        y = theta.copy()
+        y[idx] = theta[idx] + rng.normal(0, 0.03, 10) * (1 + np.abs(theta[idx]))
+        cset.forget()
+        cset.project(y, rule.S, lambda: rule._start(theta), work=Work())
+        if cset.stats.face == 1 and cset._memo[0][0]["face"][0] == 1:
+            break
+    else:
+        pytest.fail("no point on a face of rank one")
+    rank, h_lo, h_hi, last, last_a = cset._memo[0][0]["face"]
+    lo, hi, off = cset.lo[idx], cset.hi[idx], cset.bodies[0][2]
+    S = rule.S[idx]
+    calls = []
+    solve = faces._dgesv
+
+    def counted(*args, **kw):
+        calls.append(1)
+        return solve(*args, **kw)
+
+    monkeypatch.setattr(faces, "_dgesv", counted)
+    points, steps = [], []
+    for quadratic in (faces.QUADRATIC_TOL, 0.0):
+        monkeypatch.setattr(faces, "QUADRATIC_TOL", quadratic)
+        for scale in (1e-4, 1e-3):  # a step of the next sample, not along the face's normal
+            y2 = y[idx] + scale * np.abs(y[idx]) * np.random.default_rng(7).standard_normal(10)
+            calls.clear()
+            x2 = faces.face_at(y2, S, lo, hi, off, rank, h_lo, h_hi, last, Work(), last_a, {})
+            assert x2 is not None
+            points.append(x2)
+            steps.append(len(calls))
+    assert max(steps[:2]) <= 2 and sum(steps[:2]) < sum(steps[2:])
+    for a, b in zip(points[:2], points[2:], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+
+
 @pytest.mark.parametrize(
     ("arm", "law"), [("xarm7", "direct"), ("ur10", "indirect"), ("ur10", "direct")]
 )

@@ -612,11 +612,15 @@ def _rank_indices(r: int) -> tuple:
 def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None, start=None):
     """Newton's method on (Y − δ I + ω G(v vᵀ)) v = 0, ½ (vᵀv − 1) = 0 in (v, ω), from the
     smallest eigenpair of Y; returns (ω, v), or None when it does not converge. It stops after a
-    step below 1e-8 (relative), which quadratic convergence makes ~1e-16 from the solution. At
-    most 12 steps: on a UR5 transient 134 of 228 solves converged in 2–6 steps, 58 took 9–29 and
+    step below ``tol`` (relative), or below ``QUADRATIC_TOL`` when that step is also under
+    1 % of the one before (the quadratic regime, where the error after a step d is of order
+    d²): either puts the result ~1e-12 or less from the solution, and the second saves the
+    step that would only confirm it (from the last solution of a face, two steps instead of
+    three). At most 12 steps: on a UR5 transient 134 of 228 solves converged in 2–6 steps, 58 took 9–29 and
     36 none in 30; the long ones are left to the rank-two face and the conic solve, which is
     cheaper than iterating on. ``start``: (ω, v) to start from instead (the last solution of
-    the same face), its v turned to the side of Y's smallest eigenvector."""
+    the same face), its v turned to the side of Y's smallest eigenvector and its ω the
+    linearised step at that v for this Y (the last ω where that is not defined)."""
     v = V[:, 0].copy()
     delta = 1e-12 * max(float(w[3]), 1e-300)
     if start is not None:
@@ -624,6 +628,9 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None, start=None):
         v = v0 if v0.dot(v) >= 0.0 else -v0
         Gv = Gt.dot(v)
         gv = Gv.dot(v)
+        curv = float(v.dot(gv).dot(v))
+        if curv > 0.0 and math.isfinite(curv):  # ω linearised at the last v, for this Y
+            om = (delta - float(v.dot(Y).dot(v))) / curv
     else:
         Gv = Gt.dot(v)
         gv = Gv.dot(v)  # G(v vᵀ)
@@ -634,6 +641,7 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None, start=None):
     J = np.zeros((5, 5))
     F = np.zeros(5)
     Yd = Y - delta * I4
+    before = math.inf  # the last step's size
     for _ in range(12):  # 2–6 steps when it converges; see the docstring
         if work is not None and work.spend(COST["newton"]):
             return None
@@ -650,14 +658,19 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None, start=None):
         v = v - d[:4]
         d0, d1, d2, d3, d4 = d.tolist()
         om = om - d4
-        if abs(d4) <= tol * abs(om) and max(abs(d0), abs(d1), abs(d2), abs(d3)) <= tol:
-            return om, v  # quadratic convergence: the error after this step is ~ tol²
+        size = max(abs(d4) / max(abs(om), 1e-300), abs(d0), abs(d1), abs(d2), abs(d3))
+        if size <= tol or (size <= QUADRATIC_TOL and size <= 0.01 * before):
+            return om, v  # quadratic convergence: the error after this step is ~ size²
+        before = size
         Gv = Gt.dot(v)
         gv = Gv.dot(v)
     return None
 
 
 I4 = np.eye(4)
+#: a rank-one face's Newton solve also stops after a step below this that is under 1 % of
+#: the one before (see :func:`_face_newton`)
+QUADRATIC_TOL = 1e-6
 
 
 _face_cache: dict[bytes, np.ndarray] = {}

@@ -615,7 +615,7 @@ def _face_newton(Y, w, V, Gt, *, tol=1e-8, work=None, start=None):
     step below ``tol`` (relative), or below ``QUADRATIC_TOL`` when that step is also under
     1 % of the one before (the quadratic regime, where the error after a step d is of order
     d²): either puts the result ~1e-12 or less from the solution, and the second saves the
-    step that would only confirm it (from the last solution of a face, two steps instead of
+    step that would only confirm it (from the last solution of a face, often two steps instead of
     three). At most 12 steps: on a UR5 transient 134 of 228 solves converged in 2–6 steps, 58 took 9–29 and
     36 none in 30; the long ones are left to the rank-two face and the conic solve, which is
     cheaper than iterating on. ``start``: (ω, v) to start from instead (the last solution of

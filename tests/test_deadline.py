@@ -276,27 +276,60 @@ def test_a_late_answer_leaves_its_face_for_the_next_projection(monkeypatch):
 
 def test_an_answer_moves_along_its_face_and_not_out_of_it():
     """The move of an earlier projection by a later update keeps it on the face's tangent
-    plane (the outward part of the update taken out in the law's metric) and takes an inward
-    update whole."""
+    cone, through a change along the face's normals alone (S⁻¹ Mᵀ vec(u_i u_jᵀ), U the face's
+    null vectors, M the pseudo-inertia map): Uᵀ P(move) U is the positive part of
+    Uᵀ P(update) U, and, on a face of rank k > 1, zero for the move that stays on the face.
+    An update into the cone is taken whole."""
     from pinadapt.model.physical import PSEUDO_MAP
 
-    ctrl = pa.make_controller("direct", "panda_arm", adaptation="projection", dt=1e-3)
-    rule, cset = ctrl.rule, ctrl.rule.set
-    theta, y = _outside(ctrl)
-    x = cset.project(y, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
-    (_, idx, off), S = cset.bodies[0], rule.S[cset.bodies[0][1]]
-    xb = x[idx]
-    V = np.linalg.eigh((PSEUDO_MAP @ (xb - off)).reshape(4, 4))[1]
-    v = V[:, 0]
-    n = PSEUDO_MAP.T @ np.outer(v, v).ravel()
+    ctrl, rule, cset = _two_bodies()
     rng = np.random.default_rng(3)
-    shift = 1e-3 * rng.standard_normal(10) * (np.abs(xb) + 1e-3)
-    out = shift - (n @ shift) * n / (n @ n) - 1e-3 * n  # pointing out of the cone
-    moved = convex._moved(xb, out, S, V)
-    assert abs(n @ (moved - xb)) <= 1e-12 * np.abs(moved).max()
-    np.testing.assert_allclose(moved - xb - out, (moved - xb - out) @ n / (n @ (n / S)) * n / S)
-    inward = shift - (n @ shift) * n / (n @ n) + 1e-3 * n
-    np.testing.assert_array_equal(convex._moved(xb, inward, S, V), xb + inward)
+    theta, ranks, inward, both = ctrl.theta0, set(), 0, 0
+    for _ in range(12):
+        far = theta + 3.0 * (np.abs(theta) + 0.1) * rng.standard_normal(theta.size)
+        x = cset.project(far, rule.S, lambda: rule._start(theta), fallback=theta, work=Work(1e9))
+        for _, idx, off in cset.bodies:
+            S, xb, normal = rule.S[idx], x[idx], (far - x)[idx]
+            w, V = np.linalg.eigh((PSEUDO_MAP @ (xb - off)).reshape(4, 4))
+            k = int((w <= 1e-6 * w[3]).sum())
+            assert 1 <= k <= 3
+            ranks.add(k)
+            U = V[:, :k]
+            N = np.array(
+                [
+                    PSEUDO_MAP.T @ np.outer(U[:, i], U[:, j]).ravel()
+                    for i in range(k)
+                    for j in range(k)
+                ]
+            )
+
+            def block(d, U=U):
+                return U.T @ (PSEUDO_MAP @ d).reshape(4, 4) @ U
+
+            wander = 1e-4 * rng.standard_normal(10) * (np.abs(xb) + 1e-3)
+            shift = wander + 1e-3 * normal  # out of the cone
+            lam, Q = np.linalg.eigh(block(shift))
+            assert lam[0] < 0.0
+            moved = convex._moved(xb, shift, S, w, V)
+            tol = 1e-9 * np.abs(block(shift)).max()
+            pos = (Q * np.maximum(lam, 0.0)) @ Q.T
+            if len(moved) == 1:  # the move that keeps the positive part, and only it
+                assert k == 1 or lam[-1] <= 0.0
+            else:  # and the one that stays on the face
+                assert k > 1 and lam[-1] > 0.0
+                both += 1
+                np.testing.assert_allclose(block(moved[1] - xb), 0.0, atol=tol)
+            np.testing.assert_allclose(block(moved[0] - xb), pos, atol=tol)
+            for m in moved:  # S (m − x − shift) is in the span of the normals
+                c = S * (m - xb - shift)
+                lamb = np.linalg.lstsq(N.T, c, rcond=None)[0]
+                np.testing.assert_allclose(N.T @ lamb, c, atol=1e-9 * np.abs(c).max())
+            into = wander - 1e-3 * normal
+            if np.linalg.eigvalsh(block(into))[0] >= 0.0:
+                inward += 1
+                (m,) = convex._moved(xb, into, S, w, V)
+                np.testing.assert_array_equal(m, xb + into)
+    assert ranks >= {2, 3} and inward >= 5 and both >= 3
 
 
 def test_a_miss_is_counted_once_per_step_and_every_sample_stays_in_the_set():
@@ -614,29 +647,86 @@ def test_a_conic_solve_the_deadline_stopped_raises_its_clock(monkeypatch):
     assert conic.ConicClock.seconds <= conic.ConicClock.SHORT * took
 
 
-def test_a_missed_bodys_point_is_its_part_of_the_whole_closed_form():
-    """The point a missed body takes is computed for that body alone: its part of the closed
-    form for the whole estimate (y clipped, then cut from the last estimate by each body's
-    consistency), to the last bit, on a set of two bodies."""
+def _two_bodies():
     ctrl = pa.make_controller(
         "direct", "ur5", adaptation="projection", unknown=["wrist_2_link", "wrist_3_link"]
     )
-    rule, cset = ctrl.rule, ctrl.rule.set
-    assert len(cset.bodies) == 2
+    assert len(ctrl.rule.set.bodies) == 2
+    return ctrl, ctrl.rule, ctrl.rule.set
+
+
+def _dist(a, b, S):
+    r = a - b
+    return float(np.sqrt(r.dot(S * r)))
+
+
+def test_a_missed_bodys_point_is_in_its_set_and_no_farther_than_the_cut():
+    """The point a missed body takes is computed for that body alone, a point of its set
+    (its bounds and the set's own Cholesky test), and never farther from the update in the
+    law's metric than the body's part of the closed form for the whole estimate (y clipped,
+    then cut from the last estimate by each body's consistency), on a set of two bodies."""
+    ctrl, rule, cset = _two_bodies()
     rng = np.random.default_rng(4)
     theta = ctrl.theta0
-    cut = 0
+    cut = nearer = 0
     for _ in range(20):
         y = theta + 3.0 * (np.abs(theta) + 0.1) * rng.standard_normal(theta.size)
         whole = rule._toward(theta, y)
         assert cset.contains(whole)
         for b, (_, idx, off) in enumerate(cset.bodies):
-            clipped = np.clip(y[idx], cset.lo[idx], cset.hi[idx])
-            if convex.cone_ok(clipped, off):
+            lo, hi = cset.lo[idx], cset.hi[idx]
+            if convex.cone_ok(np.clip(y[idx], lo, hi), off):
                 continue  # (a body whose clipped point is in its set is never missed)
             cut += 1
-            np.testing.assert_array_equal(rule._toward(theta, y, b), whole[idx])
-    assert cut >= 10
+            x = rule._toward(theta, y, b)
+            assert convex.cone_ok(x, off) and (lo <= x).all() and (x <= hi).all()
+            d, d_cut = _dist(x, y[idx], rule.S[idx]), _dist(whole[idx], y[idx], rule.S[idx])
+            assert d <= d_cut
+            nearer += d < d_cut
+    assert cut >= 10 and nearer >= 5
+
+
+def test_a_missed_body_on_a_face_follows_its_projection_to_second_order():
+    """From an estimate that is an exact projection (on a face of its body's set, of rank
+    one to three, where the cut toward a further update hardly moves), the missed body's
+    point moves along the face. Its distance to the exact projection of the update, relative
+    to how far that projection moved (the cut's: about 1), is under three quarters on every
+    body, and where the projection stays on the estimate's face it falls with the step
+    (second order: to a quarter when the step does). Measured on these seeds: 24 of 29
+    bodies; the 5 others leave a null direction of the face (rank three to two, two to one),
+    at 0.03–0.57 whatever the step."""
+    ctrl, rule, cset = _two_bodies()
+    rng = np.random.default_rng(7)
+    S = rule.S
+    theta0 = ctrl.theta0
+    ratios = []
+    for _ in range(15):
+        far = theta0 + 3.0 * (np.abs(theta0) + 0.1) * rng.standard_normal(theta0.size)
+        x = cset.project(far, S, lambda: rule._start(theta0), fallback=theta0, work=Work(1e9))
+        out = (far - x) / np.linalg.norm(far - x)  # the face's normal at x, in the metric
+        along = rng.standard_normal(x.size) * (np.abs(x) + 0.01)
+        along /= np.linalg.norm(along)
+        per = []
+        for h in (1e-3, 2.5e-4):
+            y = x + h * np.linalg.norm(x) * (out + along)
+            exact = cset.project(y, S, lambda x=x: rule._start(x), fallback=x, work=Work(1e9))
+            row = []
+            for b, (_, idx, off) in enumerate(cset.bodies):
+                if convex.cone_ok(np.clip(y[idx], cset.lo[idx], cset.hi[idx]), off):
+                    row.append(math.nan)  # (in its set once clipped: never missed)
+                    continue
+                got = rule._toward(x, y, b)
+                assert convex.cone_ok(got, off)
+                assert (cset.lo[idx] <= got).all() and (got <= cset.hi[idx]).all()
+                row.append(_dist(got, exact[idx], S[idx]) / _dist(exact[idx], x[idx], S[idx]))
+            per.append(row)
+        ratios.append(per)
+    r = np.array(ratios)  # (trial, step, body)
+    kept = np.isfinite(r).all(axis=1)  # (trial, body): outside its set at both steps
+    assert kept.sum() >= 20
+    r0, r1 = r[:, 0][kept], r[:, 1][kept]
+    assert (r0 < 0.75).all() and (r1 < 0.75).all()
+    assert (r1 <= 0.35 * r0).sum() >= 0.7 * r0.size
 
 
 def test_the_cut_from_an_estimate_on_a_face_of_rank_two_stays_in_the_set():

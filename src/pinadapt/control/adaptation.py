@@ -261,14 +261,15 @@ class _SetRule(Gradient):
             # law's step sees it in τ and raises, advancing nothing
             return np.full_like(y, math.nan)
         self.active_ += 1
+        S = self.S if S is None else S
         try:
             return self.set.project(
                 y,
-                self.S if S is None else S,
+                S,
                 lambda: self._start(theta),
                 slot,
                 member,
-                fallback=lambda b: self._toward(theta, y, b),
+                fallback=lambda b: self._toward(theta, y, b, S),
                 work=self._work,
             )
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
@@ -276,19 +277,21 @@ class _SetRule(Gradient):
                 raise  # a failure on sensible numbers is a bug: do not hide it
             return np.full_like(y, math.nan)  # y overflows the solvers: the step raises
 
-    def _toward(self, theta: np.ndarray, y: np.ndarray, b: int | None = None) -> np.ndarray:
-        """What a step whose projection ran out takes: y clipped to the bounds (in the law's
-        diagonal metric the projection itself, when no body's consistency binds there), then
-        as far along the way from ``theta`` to it as each body's consistency allows
-        (:meth:`ConvexSet.retract`). A point of the set, found in closed form; with ``b``, body
-        b's part of it alone, for a body whose clipped point is outside its set (the one
-        :meth:`ConvexSet.project` missed: no test of the other bodies, no step of theirs)."""
+    def _toward(
+        self, theta: np.ndarray, y: np.ndarray, b: int | None = None, S: np.ndarray | None = None
+    ) -> np.ndarray:
+        """What a step whose projection ran out takes, a point of the set found in closed
+        form. For the whole point (a full metric): y clipped to the bounds, then as far along
+        the way from ``theta`` to it as each body's consistency allows
+        (:meth:`ConvexSet.retract`). With ``b``, body b's part alone, for a body whose
+        projection :meth:`ConvexSet.project` did not find in a diagonal metric ``S`` (no test
+        of the other bodies, no step of theirs): :meth:`ConvexSet.near_body`, which also
+        moves an estimate on a face of its set along the face, where the cut would keep it."""
         s = self.set
         if b is None:
             return s.retract(theta, np.minimum(np.maximum(y, s.lo), s.hi) - theta)
         sl = s.body_slice(b)
-        yb = np.minimum(np.maximum(y[sl], s.lo[sl]), s.hi[sl])
-        return s.retract_body(b, theta[sl], yb - theta[sl])
+        return s.near_body(b, theta[sl], y[sl], (self.S if S is None else S)[sl])
 
     def retract(self, theta: np.ndarray, step: np.ndarray) -> np.ndarray:
         """``theta + step`` with each body's (and each free coordinate's) share of ``step``

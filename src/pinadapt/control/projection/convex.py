@@ -17,7 +17,7 @@ import math
 import time
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dsyevd
+from scipy.linalg.lapack import dposv, dpotrf, dsyevd
 from scipy.linalg.lapack import dsygv as _dsygv
 
 from pinadapt.control.projection.conic import Conic, body_conic, warm_conic
@@ -40,7 +40,7 @@ from pinadapt.control.projection.work import (
 )
 from pinadapt.control.projection.worker import ConicWorker
 from pinadapt.errors import ParameterError
-from pinadapt.model.physical import PSEUDO_MAP
+from pinadapt.model.physical import PSEUDO_INV, PSEUDO_MAP
 
 
 # ---------------------------------------------------------------------------- the convex set
@@ -199,6 +199,20 @@ class ConvexSet:
         _, sl, off = self._lmi[b]
         return _body_step(xb, db, self.lo[sl], self.hi[sl], off)
 
+    def near_body(self, b: int, xb: np.ndarray, y: np.ndarray, S: np.ndarray) -> np.ndarray:
+        """A point of body ``b``'s set near the projection of ``y`` (its ten parameters) in the
+        diagonal metric ``S``, in closed form from ``xb`` (a point of the set, the body's last
+        estimate): ``xb`` moved along its face by y − xb and lifted into the cone
+        (:func:`_nearby`), or the cut from ``xb`` toward y clipped (:meth:`retract_body`),
+        whichever is nearer to y in the metric. What a body whose projection ran out of time
+        takes: from a face the cut stays at ``xb`` itself, where the moved point follows the
+        projection to second order in the step."""
+        _, sl, off = self._lmi[b]
+        lo, hi = self.lo[sl], self.hi[sl]
+        cut = _body_step(xb, np.minimum(np.maximum(y, lo), hi) - xb, lo, hi, off)
+        w, V = dsyevd(PSEUDO_MAP.dot(xb - off).reshape(4, 4), compute_v=1, lower=1)[:2]
+        return _nearby(_moved(xb, y - xb, S, w, V), cut, y, S, lo, hi, off)
+
     def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """x + t ⊙ d with x in C and each t as large as C allows in [0, 1]: one t per
         coordinate outside any body (a clip to its bounds), one per body (its bounds and
@@ -329,19 +343,94 @@ class ConvexSet:
 _MIX = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 0.5)
 
 
-def _moved(x, shift, S, V):
+def _moved(x, shift, S, w, V):
     """x, the projection of an earlier point onto one body's set, moved by ``shift`` (what the
-    updates added since) along the cone's face at x: the part of ``shift`` that would leave
-    the face through its tightest eigenvalue is taken out, in the metric S (diagonal). The
-    linear part of the projection's change; the caller cuts what is left outside. ``V``: the
-    eigenvectors of P(x − f), by ascending eigenvalue."""
-    v = V[:, 0]
-    n = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())  # ∇ of vᵀ P(x) v: the face's normal
-    out = float(n.dot(shift))
-    if out >= 0.0:
-        return x + shift  # into the cone: nothing to take out
-    si_n = n / S
-    return x + shift - (out / float(n.dot(si_n))) * si_n
+    updates added since) along the cone's face at x, in the metric S (diagonal): the linear
+    part of the projection's change, as candidates (the caller lifts them into the set and
+    takes the nearest). The face's null space is U, the eigenvectors of P(x − f) (``w``,
+    ``V``: its eigenvalues, ascending, and eigenvectors) whose eigenvalues are within
+    :data:`_FACE_TOL` of zero relative to the largest (at least the first). Where
+    Uᵀ P(shift) U is positive semidefinite the shift leaves no face and is taken whole; else
+    along the face's normals S⁻¹ Mᵀ vec(sym(u_i u_jᵀ)) (M the pseudo-inertia map) its
+    negative part is taken out, and, with more than one null direction, all of it too (the
+    move that stays on the face, the projection's when its face stays)."""
+    tol = _FACE_TOL * max(float(w[3]), 1e-300)
+    k = int(w[1] <= tol) + int(w[2] <= tol)  # the null directions past the first
+    if not k:
+        v = V[:, 0]
+        n = PSEUDO_MAP.T.dot(np.outer(v, v).ravel())  # ∇ of vᵀ P(x) v: the face's normal
+        out = float(n.dot(shift))
+        if out >= 0.0:
+            return (x + shift,)  # into the cone: nothing to take out
+        si_n = n / S
+        return (x + shift - (out / float(n.dot(si_n))) * si_n,)
+    k += 1
+    U = V[:, :k]
+    # rows vec(u_i u_jᵀ)ᵀ M: (u_iᵀ P(d) u_j) = rows · d; (i, j) and (j, i) alike, P(d) symmetric
+    rows = (U[:, None, :, None] * U[None, :, None, :]).reshape(16, k * k).T.dot(PSEUDO_MAP)
+    m = rows.dot(shift).reshape(k, k)
+    lam, Q = dsyevd(m, compute_v=1, lower=1)[:2]
+    if lam[0] >= 0.0:
+        return (x + shift,)
+    up = _UPPER[k]
+    N = rows[up]  # the face's normals (the upper triangle's pairs)
+    Ni = N / S
+    y = x + shift
+    if lam[k - 1] <= 0.0:  # all of it negative: the two moves are one
+        return (y + Ni.T.dot(dposv(Ni.dot(N.T), -m.ravel()[up])[1]),)
+    neg = (Q * np.minimum(lam, 0.0)).dot(Q.T)  # the part of Uᵀ P(shift) U to take out
+    rhs = np.empty((up.size, 2))
+    rhs[:, 0] = -neg.ravel()[up]
+    rhs[:, 1] = -m.ravel()[up]
+    lamb = dposv(Ni.dot(N.T), rhs)[1]
+    return y + Ni.T.dot(lamb[:, 0]), y + Ni.T.dot(lamb[:, 1])
+
+
+#: the flat indices i·k + j, i ≤ j, of a k×k matrix's upper triangle
+_UPPER = {k: np.flatnonzero(np.triu(np.ones((k, k), dtype=bool))) for k in (2, 3)}
+
+#: the eigenvalues of a face's null space, relative to the largest (as a face solve records
+#: the face it found, see :func:`_face_of`)
+_FACE_TOL = 1e-6
+
+
+#: the smallest eigenvalue :func:`_lifted` gives a pseudo-inertia, relative to its largest: above
+#: the rounding of a Cholesky test (a face solve's points sit at about 1e-12 of it)
+_LIFT = 1e-10
+
+
+def _lifted(x, lo, hi, off):
+    """x with P(x − f)'s eigenvalues raised to at least :data:`_LIFT` of the largest (the
+    nearest such matrix in the Frobenius norm: P is a bijection onto the symmetric 4×4
+    matrices), then clipped to the box; twice, as the clip can leave the cone. None when the
+    point is still outside the body's set."""
+    for _ in range(2):
+        w, V = dsyevd(PSEUDO_MAP.dot(x - off).reshape(4, 4), compute_v=1, lower=1)[:2]
+        floor = _LIFT * max(float(w[3]), 1e-300)
+        if w[0] >= floor and not ((x < lo).any() or (x > hi).any()):
+            return x
+        np.maximum(w, floor, out=w)
+        x = np.minimum(np.maximum(off + PSEUDO_INV.dot(((V * w) @ V.T).ravel()), lo), hi)
+        if cone_ok(x, off):
+            return x
+    return None
+
+
+def _nearby(goals, cut, y, S, lo, hi, off):
+    """Of the nearest to y of the ``goals`` that lifts into one body's set (:func:`_lifted`;
+    tried from the nearest to y, in the diagonal metric S) and ``cut`` (a point of the set),
+    the one nearer to y: a closed-form point of the set near the projection of y when the
+    goals are that projection's linear part (:func:`_moved`)."""
+    r = y - cut
+    dist = float(r.dot(S * r))
+    if len(goals) > 1:
+        goals = sorted(goals, key=lambda g: float((y - g).dot(S * (y - g))))
+    for goal in goals:
+        x = _lifted(goal, lo, hi, off)
+        if x is not None:
+            r = y - x
+            return x if float(r.dot(S * r)) < dist else cut
+    return cut
 
 
 def _face_of(x, lo, hi, w, tol=1e-6):
@@ -431,7 +520,9 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 # moved along its face by them, it also follows what a switching term adds and
                 # takes back. The moved answer is cut into C from the last estimate; the answer
                 # itself is cut too only when the first cut is farther from y, in the metric
-                # (the projection's own measure), than the answer is, and the nearer is taken.
+                # (the projection's own measure), than the answer is. From a face such a cut
+                # hardly moves, so the moved answers lifted into C (_nearby) are candidates
+                # too, and the nearest to y of them all is taken.
                 # This point is handed over in its turn, but for a probe: see _next_probe
                 if _next_probe(memo):
                     memo["probe"] = True
@@ -441,7 +532,8 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                         memo["job"] = nxt
                 start = inside()  # (strictly inside, next to the body's last estimate)
                 w, V = dsyevd(PSEUDO_MAP.dot(done - off).reshape(4, 4), compute_v=1, lower=1)[:2]
-                goal = np.minimum(np.maximum(_moved(done, y - job[1], S, V), lo), hi)
+                moved = _moved(done, y - job[1], S, w, V)
+                goal = np.minimum(np.maximum(moved[0], lo), hi)
                 best = _body_step(start, goal - start, lo, hi, off)
                 r = y - best
                 dist = float(r.dot(S * r))
@@ -452,6 +544,7 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                     r = y - x
                     if float(r.dot(S * r)) < dist:
                         best = x
+                best = _nearby(moved, best, y, S, lo, hi, off)
                 # the answer's face, read off it, is what a later step with time for one
                 # face solve tries first: the exact projection, where this one is not (read
                 # then: most answers are followed by another answer, not a face solve)

@@ -660,30 +660,34 @@ def _dist(a, b, S):
     return float(np.sqrt(r.dot(S * r)))
 
 
-def test_a_missed_bodys_point_is_in_its_set_and_no_farther_than_the_cut():
+def test_a_missed_bodys_point_is_in_its_set_and_no_farther_than_its_last_estimate():
     """The point a missed body takes is computed for that body alone, a point of its set
-    (its bounds and the set's own Cholesky test), and never farther from the update in the
-    law's metric than the body's part of the closed form for the whole estimate (y clipped,
-    then cut from the last estimate by each body's consistency), on a set of two bodies."""
+    (its bounds and the set's own Cholesky test), never farther from the update in the law's
+    metric than the last estimate, and either the moved and lifted point or the body's part
+    of the closed form for the whole estimate (y clipped, then cut from the last estimate by
+    each body's consistency), on a set of two bodies; from the nominal estimate (strictly
+    inside) toward far updates both happen."""
     ctrl, rule, cset = _two_bodies()
     rng = np.random.default_rng(4)
     theta = ctrl.theta0
-    cut = nearer = 0
-    for _ in range(20):
+    missed, lifted, cuts = 0, 0, 0
+    for _ in range(40):
         y = theta + 3.0 * (np.abs(theta) + 0.1) * rng.standard_normal(theta.size)
         whole = rule._toward(theta, y)
         assert cset.contains(whole)
         for b, (_, idx, off) in enumerate(cset.bodies):
-            lo, hi = cset.lo[idx], cset.hi[idx]
+            lo, hi, S = cset.lo[idx], cset.hi[idx], rule.S[idx]
             if convex.cone_ok(np.clip(y[idx], lo, hi), off):
                 continue  # (a body whose clipped point is in its set is never missed)
-            cut += 1
+            missed += 1
             x = rule._toward(theta, y, b)
             assert convex.cone_ok(x, off) and (lo <= x).all() and (x <= hi).all()
-            d, d_cut = _dist(x, y[idx], rule.S[idx]), _dist(whole[idx], y[idx], rule.S[idx])
-            assert d <= d_cut
-            nearer += d < d_cut
-    assert cut >= 10 and nearer >= 5
+            assert _dist(x, y[idx], S) <= _dist(theta[idx], y[idx], S)
+            if np.array_equal(x, whole[idx]):
+                cuts += 1
+            else:
+                lifted += 1
+    assert missed >= 20 and lifted >= 5 and cuts >= 1, (missed, lifted, cuts)
 
 
 def test_a_missed_body_on_a_face_follows_its_projection_to_second_order():

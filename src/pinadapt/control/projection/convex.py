@@ -202,16 +202,24 @@ class ConvexSet:
     def near_body(self, b: int, xb: np.ndarray, y: np.ndarray, S: np.ndarray) -> np.ndarray:
         """A point of body ``b``'s set near the projection of ``y`` (its ten parameters) in the
         diagonal metric ``S``, in closed form from ``xb`` (a point of the set, the body's last
-        estimate): ``xb`` moved along its face by y − xb and lifted into the cone
-        (:func:`_nearby`), or the cut from ``xb`` toward y clipped (:meth:`retract_body`),
-        whichever is nearer to y in the metric. What a body whose projection ran out of time
-        takes: from a face the cut stays at ``xb`` itself, where the moved point follows the
-        projection to second order in the step."""
+        estimate): ``xb`` moved along its face by y − xb and lifted into the set, when that is
+        nearer to y in the metric than ``xb``; else the nearer of it and the cut from ``xb``
+        toward y clipped (:meth:`retract_body`; see :func:`_nearby`). What a body whose
+        projection ran out takes: from a face the cut stays at ``xb`` itself, where the moved
+        point follows the projection to second order in the step."""
         _, sl, off = self._lmi[b]
         lo, hi = self.lo[sl], self.hi[sl]
-        cut = _body_step(xb, np.minimum(np.maximum(y, lo), hi) - xb, lo, hi, off)
         w, V = dsyevd(PSEUDO_MAP.dot(xb - off).reshape(4, 4), compute_v=1, lower=1)[:2]
-        return _nearby(_moved(xb, y - xb, S, w, V), cut, y, S, lo, hi, off)
+        return _nearby(
+            _moved(xb, y - xb, S, w, V),
+            y,
+            S,
+            lo,
+            hi,
+            off,
+            xb,
+            lambda: _body_step(xb, np.minimum(np.maximum(y, lo), hi) - xb, lo, hi, off),
+        )
 
     def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """x + t ⊙ d with x in C and each t as large as C allows in [0, 1]: one t per
@@ -416,21 +424,32 @@ def _lifted(x, lo, hi, off):
     return None
 
 
-def _nearby(goals, cut, y, S, lo, hi, off):
-    """Of the nearest to y of the ``goals`` that lifts into one body's set (:func:`_lifted`;
-    tried from the nearest to y, in the diagonal metric S) and ``cut`` (a point of the set),
-    the one nearer to y: a closed-form point of the set near the projection of y when the
-    goals are that projection's linear part (:func:`_moved`)."""
-    r = y - cut
-    dist = float(r.dot(S * r))
+def _nearby(goals, y, S, lo, hi, off, last, cut):
+    """A closed-form point of one body's set near the projection of y, when the ``goals`` are
+    that projection's linear part (:func:`_moved`): the nearest to y (in the diagonal metric
+    S) of the goals that lifts into the set (:func:`_lifted`), when it is nearer to y than
+    ``last`` (a point of the set, the body's last estimate); else ``cut()`` (a point of the
+    set on the way from ``last`` toward y, computed only then), or the lifted goal when
+    nearer than that."""
     if len(goals) > 1:
         goals = sorted(goals, key=lambda g: float((y - g).dot(S * (y - g))))
+    x = None
     for goal in goals:
         x = _lifted(goal, lo, hi, off)
         if x is not None:
-            r = y - x
-            return x if float(r.dot(S * r)) < dist else cut
-    return cut
+            break
+    if x is not None:
+        r = y - x
+        d = float(r.dot(S * r))
+        r = y - last
+        if d < float(r.dot(S * r)):
+            return x
+    c = cut()
+    if x is not None:
+        r = y - c
+        if d < float(r.dot(S * r)):
+            return x
+    return c
 
 
 def _face_of(x, lo, hi, w, tol=1e-6):
@@ -518,11 +537,10 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 # as it is, the estimate lags the updates since (a delay in the adaptation's
                 # loop, which can destabilise a fast estimator such as the indirect law's);
                 # moved along its face by them, it also follows what a switching term adds and
-                # takes back. The moved answer is cut into C from the last estimate; the answer
-                # itself is cut too only when the first cut is farther from y, in the metric
-                # (the projection's own measure), than the answer is. From a face such a cut
-                # hardly moves, so the moved answers lifted into C (_nearby) are candidates
-                # too, and the nearest to y of them all is taken.
+                # takes back. The moved answer lifted into C is taken when it is nearer to y,
+                # in the metric (the projection's own measure), than the last estimate; else
+                # the nearer of it and the moved answer (or the answer itself) cut into C from
+                # the last estimate (_nearby, _cut_answer).
                 # This point is handed over in its turn, but for a probe: see _next_probe
                 if _next_probe(memo):
                     memo["probe"] = True
@@ -533,18 +551,16 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
                 start = inside()  # (strictly inside, next to the body's last estimate)
                 w, V = dsyevd(PSEUDO_MAP.dot(done - off).reshape(4, 4), compute_v=1, lower=1)[:2]
                 moved = _moved(done, y - job[1], S, w, V)
-                goal = np.minimum(np.maximum(moved[0], lo), hi)
-                best = _body_step(start, goal - start, lo, hi, off)
-                r = y - best
-                dist = float(r.dot(S * r))
-                goal = np.minimum(np.maximum(done, lo), hi)
-                r = y - goal
-                if dist > float(r.dot(S * r)):
-                    x = _body_step(start, goal - start, lo, hi, off)
-                    r = y - x
-                    if float(r.dot(S * r)) < dist:
-                        best = x
-                best = _nearby(moved, best, y, S, lo, hi, off)
+                best = _nearby(
+                    moved,
+                    y,
+                    S,
+                    lo,
+                    hi,
+                    off,
+                    start,
+                    lambda: _cut_answer(y, S, lo, hi, off, start, moved[0], done),
+                )
                 # the answer's face, read off it, is what a later step with time for one
                 # face solve tries first: the exact projection, where this one is not (read
                 # then: most answers are followed by another answer, not a face solve)
@@ -615,6 +631,25 @@ def _solve_body(y, S, lo, hi, off, memo, known, work, stats, inside):
             stats.polished += 1
             return x
     return _into_body(xc, lo, hi, off, inside)
+
+
+def _cut_answer(y, S, lo, hi, off, start, moved, done):
+    """A worker's answer ``done`` moved (``moved``) and cut into one body's set from
+    ``start`` (a point strictly inside, next to the body's last estimate); ``done`` itself
+    cut the same way when the first cut is farther from y, in the diagonal metric S, than
+    ``done`` is, and the nearer of the two taken."""
+    goal = np.minimum(np.maximum(moved, lo), hi)
+    best = _body_step(start, goal - start, lo, hi, off)
+    r = y - best
+    dist = float(r.dot(S * r))
+    goal = np.minimum(np.maximum(done, lo), hi)
+    r = y - goal
+    if dist > float(r.dot(S * r)):
+        x = _body_step(start, goal - start, lo, hi, off)
+        r = y - x
+        if float(r.dot(S * r)) < dist:
+            best = x
+    return best
 
 
 #: the memo's keys of a body's probes: the answers between two, and those left to the next

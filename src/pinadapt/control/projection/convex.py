@@ -397,8 +397,8 @@ def _moved(x, shift, S, w, V):
 #: the flat indices i·k + j, i ≤ j, of a k×k matrix's upper triangle
 _UPPER = {k: np.flatnonzero(np.triu(np.ones((k, k), dtype=bool))) for k in (2, 3)}
 
-#: the eigenvalues of a face's null space, relative to the largest (as a face solve records
-#: the face it found, see :func:`_face_of`)
+#: the eigenvalues of a face's null space, relative to the largest (where a face solve's points
+#: sit: the face of a point read off it, :func:`_face_of`, and the move along it, :func:`_moved`)
 _FACE_TOL = 1e-6
 
 
@@ -452,7 +452,7 @@ def _nearby(goals, y, S, lo, hi, off, last, cut):
     return c
 
 
-def _face_of(x, lo, hi, w, tol=1e-6):
+def _face_of(x, lo, hi, w, tol=_FACE_TOL):
     """The face a conic answer x lies on, read off x itself: (its rank: the eigenvalues ``w``
     of P(x − f), ascending, within ``tol`` of zero relative to the largest; the bounds held at
     lo, at hi: within ``tol``, relative, of x), as a face solve records the face it found."""

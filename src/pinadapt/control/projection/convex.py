@@ -204,7 +204,7 @@ class ConvexSet:
         diagonal metric ``S``, in closed form from ``xb`` (a point of the set, the body's last
         estimate): ``xb`` moved along its face by y − xb and lifted into the set, when that is
         nearer to y in the metric than ``xb``; else the nearer of it and the cut from ``xb``
-        toward y clipped (:meth:`retract_body`; see :func:`_nearby`). What a body whose
+        toward y clipped (:meth:`retract_body`). What a body whose
         projection ran out takes: from a face the cut stays at ``xb`` itself, where the moved
         point follows the projection to second order in the step."""
         _, sl, off = self._lmi[b]

@@ -218,7 +218,7 @@ class ConvexSet:
             hi,
             off,
             xb,
-            lambda: _body_step(xb, np.minimum(np.maximum(y, lo), hi) - xb, lo, hi, off),
+            lambda: self.retract_body(b, xb, np.minimum(np.maximum(y, lo), hi) - xb),
         )
 
     def retract(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -432,23 +432,19 @@ def _nearby(goals, y, S, lo, hi, off, last, cut):
     set on the way from ``last`` toward y, computed only then), or the lifted goal when
     nearer than that."""
     if len(goals) > 1:
-        goals = sorted(goals, key=lambda g: float((y - g).dot(S * (y - g))))
+        goals = sorted(goals, key=lambda g: _dist2(g, y, S))
     x = None
     for goal in goals:
         x = _lifted(goal, lo, hi, off)
         if x is not None:
             break
     if x is not None:
-        r = y - x
-        d = float(r.dot(S * r))
-        r = y - last
-        if d < float(r.dot(S * r)):
+        d = _dist2(x, y, S)
+        if d < _dist2(last, y, S):
             return x
     c = cut()
-    if x is not None:
-        r = y - c
-        if d < float(r.dot(S * r)):
-            return x
+    if x is not None and d < _dist2(c, y, S):
+        return x
     return c
 
 
@@ -640,16 +636,19 @@ def _cut_answer(y, S, lo, hi, off, start, moved, done):
     ``done`` is, and the nearer of the two taken."""
     goal = np.minimum(np.maximum(moved, lo), hi)
     best = _body_step(start, goal - start, lo, hi, off)
-    r = y - best
-    dist = float(r.dot(S * r))
+    dist = _dist2(best, y, S)
     goal = np.minimum(np.maximum(done, lo), hi)
-    r = y - goal
-    if dist > float(r.dot(S * r)):
+    if dist > _dist2(goal, y, S):
         x = _body_step(start, goal - start, lo, hi, off)
-        r = y - x
-        if float(r.dot(S * r)) < dist:
+        if _dist2(x, y, S) < dist:
             best = x
     return best
+
+
+def _dist2(x, y, S):
+    """(x − y)ᵀ S (x − y), S diagonal: the projection's own measure."""
+    r = y - x
+    return float(r.dot(S * r))
 
 
 #: the memo's keys of a body's probes: the answers between two, and those left to the next
